@@ -1,0 +1,121 @@
+"""Packing of per-body topologies into padded, robot-index-outermost arrays for the kernels."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..envs.voxel_object import FIXED, VoxelObject
+from ..envs.worlds import World
+from . import physics as P
+
+TERRAIN_PAIR_RANGE = 2  # terrain cell pairs within this Chebyshev grid distance are pre-listed
+
+
+@dataclass(frozen=True)
+class RobotBatch:
+    """Padded static topology of N robots (numpy, int32 / float64)."""
+
+    count: np.ndarray  # (N, 6)
+    edge: np.ndarray  # (N, ER, 4) a, b, driver0, driver1
+    edgef: np.ndarray  # (N, ER, 2) L0, k
+    cell: np.ndarray  # (N, CR, N_CELL_COLS)
+    lists: np.ndarray  # (N, 2, CR) surface cells, rigid cells
+    pos0: np.ndarray  # (N, PR, 2)
+    n_actuators: np.ndarray  # (N,)
+
+    @property
+    def size(self) -> int:
+        return len(self.count)
+
+
+@dataclass(frozen=True)
+class TerrainArrays:
+    count: np.ndarray  # (5,)
+    edge: np.ndarray  # (ET, 2) unified point indices (offset by PR)
+    edgef: np.ndarray  # (ET, 2)
+    cell: np.ndarray  # (CT, N_CELL_COLS) unified point indices
+    lists: np.ndarray  # (1, CT) surface cells
+    fixed: np.ndarray  # (PT,)
+    pairs: np.ndarray  # (Q, 2) terrain cell pairs considered for self-contact
+    pos0: np.ndarray  # (PT, 2)
+
+
+def _cell_table(obj: VoxelObject, point_offset: int, edge_offset: int) -> np.ndarray:
+    table = np.zeros((obj.n_cells, P.N_CELL_COLS), dtype=np.int32)
+    table[:, P.C_CORNER:P.C_CORNER + 4] = obj.cell_corners + point_offset
+    table[:, P.C_SIDE_END:P.C_SIDE_END + 8] = obj.side_ends.reshape(obj.n_cells, 8) + point_offset
+    table[:, P.C_SURF] = (obj.side_surface * (1 << np.arange(4))).sum(axis=1)
+    table[:, P.C_ROW] = obj.cell_rc[:, 0]
+    table[:, P.C_COL] = obj.cell_rc[:, 1]
+    table[:, P.C_TYPE] = obj.cell_type
+    table[:, P.C_SIDE_EDGE:P.C_SIDE_EDGE + 4] = obj.cell_sides + edge_offset
+    return table
+
+
+def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
+    N = len(robots)
+    PR = max(r.n_points for r in robots)
+    ER = max(r.n_edges for r in robots)
+    CR = max(r.n_cells for r in robots)
+    count = np.zeros((N, 6), dtype=np.int32)
+    edge = np.full((N, ER, 4), -1, dtype=np.int32)
+    edgef = np.ones((N, ER, 2), dtype=np.float64)
+    cell = np.zeros((N, CR, P.N_CELL_COLS), dtype=np.int32)
+    lists = np.zeros((N, 2, CR), dtype=np.int32)
+    pos0 = np.zeros((N, PR, 2), dtype=np.float64)
+    n_act = np.zeros(N, dtype=np.int32)
+    for b, r in enumerate(robots):
+        surf, rigid = r.surface_cells, r.rigid_cells
+        count[b] = (r.n_points, r.n_edges, r.n_cells, len(surf), len(rigid), len(r.actuator_cells))
+        edge[b, :r.n_edges, :2] = r.edges
+        for i, (e0, e1) in enumerate(r.actuator_edges):
+            for e in (e0, e1):
+                slot = 2 if edge[b, e, 2] < 0 else 3
+                edge[b, e, slot] = i
+        edgef[b, :r.n_edges, 0] = r.rest_length
+        edgef[b, :r.n_edges, 1] = r.stiffness
+        cell[b, :r.n_cells] = _cell_table(r, 0, 0)
+        lists[b, 0, :len(surf)] = surf
+        lists[b, 1, :len(rigid)] = rigid
+        pos0[b, :r.n_points] = r.positions
+        n_act[b] = len(r.actuator_cells)
+    return RobotBatch(count, edge, edgef, cell, lists, pos0, n_act)
+
+
+@lru_cache(maxsize=None)
+def _terrain_pairs(world_name: str) -> np.ndarray:
+    from ..envs.worlds import get_world
+
+    terrain = get_world(world_name).terrain
+    surf = terrain.surface_cells
+    rc = terrain.cell_rc
+    pairs = []
+    for i, c1 in enumerate(surf):
+        for c2 in surf[i + 1:]:
+            if terrain.cell_type[c1] == FIXED and terrain.cell_type[c2] == FIXED:
+                continue  # never moves: contact between two fixed cells acts only on fixed points
+            if np.abs(rc[c1] - rc[c2]).max() <= TERRAIN_PAIR_RANGE:
+                pairs.append((c1, c2))
+    return np.array(pairs, dtype=np.int32).reshape(-1, 2)
+
+
+def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
+    t = world.terrain
+    surf = t.surface_cells
+    count = np.array([t.n_points, t.n_edges, t.n_cells, len(surf), 0], dtype=np.int32)
+    pairs = _terrain_pairs(world.name) if world.soft_terrain else np.zeros((1, 2), dtype=np.int32)
+    if world.soft_terrain:
+        count[P.TC_PAIRS] = len(pairs)
+    edgef = np.stack([t.rest_length, t.stiffness], axis=1).astype(np.float64)
+    return TerrainArrays(
+        count=count,
+        edge=(t.edges + point_offset).astype(np.int32),
+        edgef=np.ascontiguousarray(edgef),
+        cell=_cell_table(t, point_offset, 0),
+        lists=surf.astype(np.int32).reshape(1, -1),
+        fixed=t.fixed.astype(np.int32),
+        pairs=np.ascontiguousarray(pairs),
+        pos0=np.ascontiguousarray(t.positions),
+    )

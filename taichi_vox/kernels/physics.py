@@ -1,0 +1,538 @@
+"""Batched EvoGym physics in Taichi.
+
+Layout: every array is indexed by robot instance first. Points of one instance form one
+index space -- the robot's points ``[0, PR)`` (padded to the batch's largest body) followed
+by the terrain's points ``[PR, PR + PT)``; edges and cells likewise (robot first, terrain
+after). Static terrain topology is shared by all instances; terrain *state* is per instance
+(the bridge deck moves). Each instance is advanced by one thread through whole env steps
+with plain serial loops, so results never depend on the batch or on thread scheduling.
+
+One call of ``advance`` runs many env steps (30 substeps each) for every instance, with the
+controller evaluated in-kernel at every decision.
+"""
+
+
+from functools import lru_cache
+
+import taichi as ti
+
+# --- slots of the per-point state array  pstate[b, slot, point] -----------------------
+POS, VEL, VTRUE, PLAST, FC, P0, V0, DP, DV, FRC = range(10)
+N_PSLOTS = 10
+# --- slots of the per-edge state array   estate[b, slot, edge] ------------------------
+LEQ, GOAL = 0, 1
+# --- columns of the cell tables r_cell[b, c, :] and t_cell[c, :] ------------------------
+C_CORNER = 0  # 4 point indices TL, TR, BR, BL
+C_SIDE_END = 4  # 8 point indices: (a, b) of top, right, bottom, left in stored orientation
+C_SURF = 12  # bit s set when side s is a surface side
+C_ROW, C_COL, C_TYPE = 13, 14, 15
+C_SIDE_EDGE = 16  # 4 edge indices top, right, bottom, left
+N_CELL_COLS = 20
+# --- columns of r_edge[b, e, :] ----------------------------------------------------------
+E_A, E_B, E_DRV0, E_DRV1 = 0, 1, 2, 3
+# --- r_count[b, :] -----------------------------------------------------------------------
+RC_POINTS, RC_EDGES, RC_CELLS, RC_SURF, RC_RIGID, RC_ACT = range(6)
+# --- t_count[:] ----------------------------------------------------------------------------
+TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_PAIRS = range(5)
+# --- istate[b, :] (episode bookkeeping) --------------------------------------------------
+I_T, I_DONE, I_GOAL, I_UNSTABLE = range(4)
+# --- controller kinds (compile-time) -----------------------------------------------------
+CTRL_OPEN_LOOP, CTRL_FIXED = 0, 1
+
+DT = 1e-4
+SUBSTEPS = 30
+GRAVITY = 110.0
+DRAG = 0.1
+REBASE = 0.006
+GROUND_K = 1.4e7
+CONTACT_K = 2.1e6
+CONTACT_OFFSET = 0.005
+MAX_DISPLACEMENT_FOR_PAIR_LIST = 0.09  # terrain pair list valid while every point moved less
+
+
+@lru_cache(maxsize=None)
+def episode_kernels(precision: str):
+    """Compile-once kernels for one float precision ('f64' or 'f32')."""
+    real = ti.f64 if precision == "f64" else ti.f32
+    vec2 = ti.types.vector(2, real)
+    nd_v = ti.types.ndarray(dtype=vec2)
+    nd_f = ti.types.ndarray(dtype=real)
+    nd_i = ti.types.ndarray(dtype=ti.i32)
+
+    @ti.func
+    def cross(u, w):
+        return u[0] * w[1] - u[1] * w[0]
+
+    @ti.func
+    def cell_col(r_cell: ti.template(), t_cell: ti.template(), b, c, col, CR):
+        v = 0
+        if c < CR:
+            v = r_cell[b, c, col]
+        else:
+            v = t_cell[c - CR, col]
+        return v
+
+    @ti.func
+    def overlap(boxes: ti.template(), b, i, j):
+        return (
+            boxes[b, i, 0] <= boxes[b, j, 1]
+            and boxes[b, j, 0] <= boxes[b, i, 1]
+            and boxes[b, i, 2] <= boxes[b, j, 3]
+            and boxes[b, j, 2] <= boxes[b, i, 3]
+        )
+
+    @ti.func
+    def segments_intersect(a1, b1, a2, b2):
+        d1 = b1 - a1
+        d2 = b2 - a2
+        det = d2[0] * d1[1] - d1[0] * d2[1]
+        hit = False
+        if ti.abs(det) >= real(1e-4):
+            dx = a2[0] - a1[0]
+            dy = a2[1] - a1[1]
+            t = (d2[0] * dy - d2[1] * dx) / det
+            s = (d1[0] * dy - d1[1] * dx) / det
+            hit = t >= 0 and t <= 1 and s >= 0 and s <= 1
+        return hit
+
+    @ti.func
+    def point_in_cell(pstate: ti.template(), b, p, q_tl, q_tr, q_br, q_bl):
+        pp = pstate[b, POS, p]
+        u_tl = pstate[b, POS, q_tl] - pp
+        u_tr = pstate[b, POS, q_tr] - pp
+        u_br = pstate[b, POS, q_br] - pp
+        u_bl = pstate[b, POS, q_bl] - pp
+        alpha = cross(u_tl, u_tr)
+        beta = cross(u_tr, u_br)
+        gamma = cross(u_br, u_tl)
+        delta = cross(u_tl, u_bl)
+        eps = cross(u_bl, u_br)
+        return (gamma * alpha >= 0 and gamma * beta >= 0) or (gamma * delta >= 0 and gamma * eps >= 0)
+
+    @ti.func
+    def resolve_point(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
+                      b, CR, m, k, p, r, factor):
+        """Contact force of corner slot k (point p) of cell m inside cell r, added to FC."""
+        pp = pstate[b, POS, p]
+        # the two sides of m meeting at corner k: TL->(top,left) TR->(top,right)
+        # BR->(bottom,right) BL->(bottom,left)
+        s0 = 0
+        s1 = 3
+        if k == 1:
+            s1 = 1
+        elif k == 2:
+            s0 = 2
+            s1 = 1
+        elif k == 3:
+            s0 = 2
+        e0a = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s0, CR)]
+        e0b = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s0 + 1, CR)]
+        e1a = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s1, CR)]
+        e1b = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s1 + 1, CR)]
+        surf = cell_col(r_cell, t_cell, b, r, C_SURF, CR)
+        best = real(0.0)
+        best_a = -1
+        best_b = -1
+        for s in range(4):
+            if (surf >> s) & 1:
+                ia = cell_col(r_cell, t_cell, b, r, C_SIDE_END + 2 * s, CR)
+                ib = cell_col(r_cell, t_cell, b, r, C_SIDE_END + 2 * s + 1, CR)
+                qa = pstate[b, POS, ia]
+                qb = pstate[b, POS, ib]
+                if segments_intersect(e0a, e0b, qa, qb) or segments_intersect(e1a, e1b, qa, qb):
+                    base = qb - qa
+                    blen = base.norm()
+                    score = real(1000.0)
+                    if blen >= real(1e-6):
+                        score = ti.abs(cross(base, pp - qa)) / blen
+                    if best_a < 0 or score < best:
+                        best = score
+                        best_a = ia
+                        best_b = ib
+        if best_a >= 0:
+            base = pstate[b, POS, best_b] - pstate[b, POS, best_a]
+            n = ti.Vector([-base[1], base[0]], dt=real)
+            n = n / n.norm()
+            normal = real(CONTACT_K) * (best + real(CONTACT_OFFSET)) * n
+            vp = pstate[b, VTRUE, p]
+            va = pstate[b, VTRUE, best_a]
+            vb = pstate[b, VTRUE, best_b]
+            fp = normal - real(140.0) * n.dot(vp) * n
+            fa = -normal / real(2.0) - real(70.0) * n.dot(va) * n
+            fb = -normal / real(2.0) - real(70.0) * n.dot(vb) * n
+            tan = ti.Vector([-n[1], n[0]], dt=real)
+            sigma = tan.dot(vp)
+            if sigma < 0:
+                tan = -tan
+                sigma = -sigma
+            mu = real(0.2) * normal.norm()
+            ff = -real(1200.0) * mu * ti.tanh(sigma / mu) * tan
+            fp += ff
+            fa -= ff / real(2.0)
+            fb -= ff / real(2.0)
+            pstate[b, FC, p] += factor * fp
+            pstate[b, FC, best_a] += factor * fa
+            pstate[b, FC, best_b] += factor * fb
+
+    @ti.func
+    def test_cells(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
+                   b, CR, m, r, factor):
+        """EvoGym's test(M->R): each corner of m inside r (and not shared with r) is resolved."""
+        q_tl = cell_col(r_cell, t_cell, b, r, C_CORNER + 0, CR)
+        q_tr = cell_col(r_cell, t_cell, b, r, C_CORNER + 1, CR)
+        q_br = cell_col(r_cell, t_cell, b, r, C_CORNER + 2, CR)
+        q_bl = cell_col(r_cell, t_cell, b, r, C_CORNER + 3, CR)
+        for k in range(4):
+            p = cell_col(r_cell, t_cell, b, m, C_CORNER + k, CR)
+            if p != q_tl and p != q_tr and p != q_br and p != q_bl:
+                if point_in_cell(pstate, b, p, q_tl, q_tr, q_br, q_bl):
+                    resolve_point(pstate, r_cell, t_cell, b, CR, m, k, p, r, factor)
+
+    @ti.func
+    def cell_box(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
+                 boxes: ti.template(), b, c, CR):
+        p = pstate[b, POS, cell_col(r_cell, t_cell, b, c, C_CORNER, CR)]
+        lo = p
+        hi = p
+        for k in ti.static(range(1, 4)):
+            q = pstate[b, POS, cell_col(r_cell, t_cell, b, c, C_CORNER + k, CR)]
+            lo = ti.min(lo, q)
+            hi = ti.max(hi, q)
+        boxes[b, c, 0] = lo[0]
+        boxes[b, c, 1] = hi[0]
+        boxes[b, c, 2] = lo[1]
+        boxes[b, c, 3] = hi[1]
+
+    @ti.func
+    def point_index(k, nr, PR):
+        """Map a loop counter over active points to the unified point index."""
+        i = k
+        if k >= nr:
+            i = PR + (k - nr)
+        return i
+
+    @ti.func
+    def edge_ends(r_edge: ti.template(), t_edge: ti.template(), b, k, ner):
+        a = 0
+        c = 0
+        if k < ner:
+            a = r_edge[b, k, E_A]
+            c = r_edge[b, k, E_B]
+        else:
+            a = t_edge[k - ner, 0]
+            c = t_edge[k - ner, 1]
+        return a, c
+
+    @ti.func
+    def edge_params(r_edgef: ti.template(), t_edgef: ti.template(), b, k, ner):
+        L0 = real(0.0)
+        kk = real(0.0)
+        if k < ner:
+            L0 = r_edgef[b, k, 0]
+            kk = r_edgef[b, k, 1]
+        else:
+            L0 = t_edgef[k - ner, 0]
+            kk = t_edgef[k - ner, 1]
+        return L0, kk
+
+    @ti.func
+    def edge_slot(k, ner, ER):
+        e = k
+        if k >= ner:
+            e = ER + (k - ner)
+        return e
+
+    @ti.func
+    def is_fixed(t_fixed: ti.template(), i, PR):
+        f = False
+        if i >= PR:
+            f = t_fixed[i - PR] != 0
+        return f
+
+    @ti.kernel
+    def reset(
+        pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v,
+        r_count: nd_i, r_edgef: nd_f, r_cell: nd_i, r_pos0: nd_v,
+        t_count: nd_i, t_edgef: nd_f, t_cell: nd_i, t_pos0: nd_v,
+    ):
+        N = pstate.shape[0]
+        PR = r_pos0.shape[1]
+        ER = r_edgef.shape[1]
+        CR = r_cell.shape[1]
+        for b in range(N):
+            nr = r_count[b, RC_POINTS]
+            for i in range(nr):
+                pstate[b, POS, i] = r_pos0[b, i]
+            for j in range(t_count[TC_POINTS]):
+                pstate[b, POS, PR + j] = t_pos0[j]
+            for i in range(pstate.shape[2]):
+                z = ti.Vector([0.0, 0.0], dt=real)
+                pstate[b, VEL, i] = z
+                pstate[b, VTRUE, i] = z
+                pstate[b, FC, i] = z
+                pstate[b, PLAST, i] = pstate[b, POS, i]
+            for e in range(r_count[b, RC_EDGES]):
+                estate[b, GOAL, e] = r_edgef[b, e, 0]
+                estate[b, LEQ, e] = r_edgef[b, e, 0]
+            for e in range(t_count[TC_EDGES]):
+                estate[b, GOAL, ER + e] = t_edgef[e, 0]
+                estate[b, LEQ, ER + e] = t_edgef[e, 0]
+            for c in range(t_count[TC_CELLS]):
+                cell_box(pstate, r_cell, t_cell, boxes, b, CR + c, CR)
+            s = ti.Vector([0.0, 0.0], dt=real)
+            for i in range(nr):
+                s += pstate[b, POS, i]
+            com_trace[b, 0] = s / nr
+            for k in ti.static(range(4)):
+                istate[b, k] = 0
+
+    @ti.kernel
+    def advance(
+        n_steps: ti.i32, soft_terrain: ti.template(), controller: ti.template(), goal_x: real,
+        pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
+        actions: nd_f,
+        r_count: nd_i, r_edge: nd_i, r_edgef: nd_f, r_cell: nd_i, r_list: nd_i,
+        t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_list: nd_i, t_fixed: nd_i,
+        t_pairs: nd_i, t_pos0: nd_v,
+    ):
+        N = pstate.shape[0]
+        PR = pstate.shape[2] - t_pos0.shape[0]
+        ER = r_edgef.shape[1]
+        CR = r_cell.shape[1]
+        T = com_trace.shape[1] - 1
+        dt = real(DT)
+        for b in range(N):
+            nr = r_count[b, RC_POINTS]
+            ner = r_count[b, RC_EDGES]
+            n_surf = r_count[b, RC_SURF]
+            n_rigid = r_count[b, RC_RIGID]
+            nt = 0
+            net = 0
+            if ti.static(soft_terrain):
+                nt = t_count[TC_POINTS]
+                net = t_count[TC_EDGES]
+            n_pts = nr + nt
+            n_edg = ner + net
+            for _ in range(n_steps):
+                if istate[b, I_DONE] != 0:
+                    break
+                t = istate[b, I_T]
+                # ---- actuation: target length multiplier per actuator -> edge goals
+                for e in range(ner):
+                    d0 = r_edge[b, e, E_DRV0]
+                    if d0 >= 0:
+                        d1 = r_edge[b, e, E_DRV1]
+                        a0 = real(0.0)
+                        a1 = real(0.0)
+                        cnt = 1
+                        if ti.static(controller == CTRL_FIXED):
+                            a0 = ti.select((t // 5) % 2 == 0, real(0.6), real(1.6))
+                            a1 = a0
+                        else:
+                            a0 = ti.min(ti.max(actions[b, t, d0], real(0.6)), real(1.6))
+                            if d1 >= 0:
+                                a1 = ti.min(ti.max(actions[b, t, d1], real(0.6)), real(1.6))
+                        total = a0
+                        if d1 >= 0:
+                            total += a1
+                            cnt = 2
+                        estate[b, GOAL, e] = total * (r_edgef[b, e, 0] / real(cnt))
+                unstable = False
+                for _sub in range(SUBSTEPS):
+                    # ---- 1. contact forces from current positions and vel_true
+                    for k in range(n_pts):
+                        i = point_index(k, nr, PR)
+                        pstate[b, FC, i] = ti.Vector([0.0, 0.0], dt=real)
+                    lo = ti.Vector([1e30, 1e30], dt=real)
+                    hi = ti.Vector([-1e30, -1e30], dt=real)
+                    for q in range(n_surf):
+                        c = r_list[b, 0, q]
+                        cell_box(pstate, r_cell, t_cell, boxes, b, c, CR)
+                        lo[0] = ti.min(lo[0], boxes[b, c, 0])
+                        hi[0] = ti.max(hi[0], boxes[b, c, 1])
+                        lo[1] = ti.min(lo[1], boxes[b, c, 2])
+                        hi[1] = ti.max(hi[1], boxes[b, c, 3])
+                    max_disp = real(0.0)
+                    if ti.static(soft_terrain):
+                        for q in range(t_count[TC_SURF]):
+                            cell_box(pstate, r_cell, t_cell, boxes, b, CR + t_list[0, q], CR)
+                        for j in range(nt):
+                            dpos = ti.abs(pstate[b, POS, PR + j] - t_pos0[j])
+                            max_disp = ti.max(max_disp, ti.max(dpos[0], dpos[1]))
+                    # robot self-contact (each unordered pair doubled) + instability count
+                    close_pairs = 0
+                    for q1 in range(n_surf):
+                        c1 = r_list[b, 0, q1]
+                        for q2 in range(q1 + 1, n_surf):
+                            c2 = r_list[b, 0, q2]
+                            if overlap(boxes, b, c1, c2):
+                                dr = ti.abs(r_cell[b, c1, C_ROW] - r_cell[b, c2, C_ROW])
+                                dc = ti.abs(r_cell[b, c1, C_COL] - r_cell[b, c2, C_COL])
+                                if dr > 1 or dc > 1:
+                                    close_pairs += 1
+                                test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(2.0))
+                                test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(2.0))
+                    # robot vs terrain, both directions; terrain cells pre-filtered by the robot box
+                    n_cand = 0
+                    for q in range(t_count[TC_SURF]):
+                        c = CR + t_list[0, q]
+                        if (boxes[b, c, 0] <= hi[0] and lo[0] <= boxes[b, c, 1]
+                                and boxes[b, c, 2] <= hi[1] and lo[1] <= boxes[b, c, 3]):
+                            cand[b, n_cand] = c
+                            n_cand += 1
+                    for q1 in range(n_surf):
+                        c1 = r_list[b, 0, q1]
+                        for q2 in range(n_cand):
+                            c2 = cand[b, q2]
+                            if overlap(boxes, b, c1, c2):
+                                test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(1.0))
+                                test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(1.0))
+                    # deformable terrain self-contact (doubled, as EvoGym does)
+                    if ti.static(soft_terrain):
+                        if max_disp < real(MAX_DISPLACEMENT_FOR_PAIR_LIST):
+                            for q in range(t_count[TC_PAIRS]):
+                                c1 = CR + t_pairs[q, 0]
+                                c2 = CR + t_pairs[q, 1]
+                                if overlap(boxes, b, c1, c2):
+                                    test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(2.0))
+                                    test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(2.0))
+                        else:
+                            ns = t_count[TC_SURF]
+                            for q1 in range(ns):
+                                c1 = CR + t_list[0, q1]
+                                for q2 in range(q1 + 1, ns):
+                                    c2 = CR + t_list[0, q2]
+                                    if overlap(boxes, b, c1, c2):
+                                        test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(2.0))
+                                        test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(2.0))
+                    # ---- 2. rest lengths re-based on current lengths
+                    for k in range(n_edg):
+                        ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
+                        e = edge_slot(k, ner, ER)
+                        L = (pstate[b, POS, ia] - pstate[b, POS, ib]).norm()
+                        estate[b, LEQ, e] = L + real(REBASE) * (estate[b, GOAL, e] - L)
+                    # ---- 3. RK4 with frozen FC and rest lengths
+                    for k in range(n_pts):
+                        i = point_index(k, nr, PR)
+                        pstate[b, P0, i] = pstate[b, POS, i]
+                        pstate[b, V0, i] = pstate[b, VEL, i]
+                        pstate[b, DP, i] = ti.Vector([0.0, 0.0], dt=real)
+                        pstate[b, DV, i] = ti.Vector([0.0, 0.0], dt=real)
+                    for stage in ti.static(range(4)):
+                        # stage state lives in POS/VEL (restored from P0/V0 at the end)
+                        for k in range(n_pts):
+                            i = point_index(k, nr, PR)
+                            pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
+                        for k in range(n_edg):
+                            ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
+                            L0, kk = edge_params(r_edgef, t_edgef, b, k, ner)
+                            e = edge_slot(k, ner, ER)
+                            d = pstate[b, POS, ia] - pstate[b, POS, ib]
+                            L = d.norm()
+                            sd = (kk * (L - estate[b, LEQ, e]) / L) * d
+                            pstate[b, FRC, ia] -= sd
+                            pstate[b, FRC, ib] += sd
+                        for k in range(n_pts):
+                            i = point_index(k, nr, PR)
+                            ps = pstate[b, POS, i]
+                            vs = pstate[b, VEL, i]
+                            f = pstate[b, FRC, i] - real(DRAG) * vs
+                            f[1] -= real(GRAVITY)
+                            f += pstate[b, FC, i]
+                            if ps[1] < 0:
+                                nf = -real(GROUND_K) * ps[1]
+                                f[1] += nf
+                                f[0] += -real(2.0) * nf * ti.tanh(real(0.2) * nf * vs[0])
+                            kp = dt * vs
+                            kv = dt * f
+                            if ti.static(stage == 0 or stage == 3):
+                                pstate[b, DP, i] += kp
+                                pstate[b, DV, i] += kv
+                            else:
+                                pstate[b, DP, i] += real(2.0) * kp
+                                pstate[b, DV, i] += real(2.0) * kv
+                            if ti.static(stage < 2):
+                                pstate[b, POS, i] = pstate[b, P0, i] + kp * real(0.5)
+                                pstate[b, VEL, i] = pstate[b, V0, i] + kv * real(0.5)
+                            elif ti.static(stage == 2):
+                                pstate[b, POS, i] = pstate[b, P0, i] + kp
+                                pstate[b, VEL, i] = pstate[b, V0, i] + kv
+                    for k in range(n_pts):
+                        i = point_index(k, nr, PR)
+                        if is_fixed(t_fixed, i, PR):
+                            pstate[b, POS, i] = pstate[b, P0, i]
+                            pstate[b, VEL, i] = pstate[b, V0, i]
+                        else:
+                            pstate[b, POS, i] = pstate[b, P0, i] + pstate[b, DP, i] / real(6.0)
+                            pstate[b, VEL, i] = pstate[b, V0, i] + pstate[b, DV, i] / real(6.0)
+                    # ---- 4. edge-length projection: Jacobi pass on all edges ...
+                    for k in range(n_pts):
+                        i = point_index(k, nr, PR)
+                        pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
+                    for k in range(n_edg):
+                        ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
+                        L0, kk = edge_params(r_edgef, t_edgef, b, k, ner)
+                        d = pstate[b, POS, ia] - pstate[b, POS, ib]
+                        L = d.norm()
+                        rho = L / L0
+                        lim = real(0.0)
+                        if rho > real(1.25):
+                            lim = real(1.25)
+                        elif rho < real(0.75):
+                            lim = real(0.75)
+                        if lim != 0:
+                            c = d * (L - lim * L0) / (real(2.0) * L)
+                            if not is_fixed(t_fixed, ia, PR):
+                                pstate[b, FRC, ia] -= real(0.8) * c
+                            if not is_fixed(t_fixed, ib, PR):
+                                pstate[b, FRC, ib] += real(0.8) * c
+                    for k in range(n_pts):
+                        i = point_index(k, nr, PR)
+                        pstate[b, POS, i] += pstate[b, FRC, i]
+                    # ... then Gauss-Seidel on rigid robot cells' sides
+                    for q in range(n_rigid):
+                        c = r_list[b, 1, q]
+                        for s in ti.static(range(4)):
+                            e = r_cell[b, c, C_SIDE_EDGE + s]
+                            ia = r_edge[b, e, E_A]
+                            ib = r_edge[b, e, E_B]
+                            L0 = r_edgef[b, e, 0]
+                            d = pstate[b, POS, ia] - pstate[b, POS, ib]
+                            L = d.norm()
+                            lim = real(0.0)
+                            if L / L0 >= real(1.03):
+                                lim = real(1.03)
+                            elif L / L0 <= real(0.97):
+                                lim = real(0.97)
+                            if lim != 0:
+                                c2 = d * (L - lim * L0) / (real(2.0) * L)
+                                pstate[b, POS, ia] -= c2 / real(2.0)
+                                pstate[b, POS, ib] += c2 / real(2.0)
+                    # ---- 5. finite-difference velocity for the next contacts
+                    for k in range(n_pts):
+                        i = point_index(k, nr, PR)
+                        pstate[b, VTRUE, i] = (pstate[b, POS, i] - pstate[b, PLAST, i]) / dt
+                        pstate[b, PLAST, i] = pstate[b, POS, i]
+                    # ---- 6. instability: too many overlapping non-neighbour surface pairs
+                    if 2 * close_pairs > n_surf:
+                        unstable = True
+                        break
+                if unstable:
+                    istate[b, I_UNSTABLE] = 1
+                    istate[b, I_DONE] = 1
+                    istate[b, I_T] = t + 1
+                    com_trace[b, t + 1] = com_trace[b, t]
+                    break
+                s = ti.Vector([0.0, 0.0], dt=real)
+                for i in range(nr):
+                    s += pstate[b, POS, i]
+                com = s / nr
+                istate[b, I_T] = t + 1
+                com_trace[b, t + 1] = com
+                if com[0] > goal_x:
+                    istate[b, I_GOAL] = 1
+                    istate[b, I_DONE] = 1
+                elif t + 1 >= T:
+                    istate[b, I_DONE] = 1
+
+    return reset, advance

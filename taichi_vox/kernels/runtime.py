@@ -1,0 +1,71 @@
+"""Taichi initialisation: one process-wide runtime, chosen by option or automatically."""
+from __future__ import annotations
+
+import os
+import threading
+
+import taichi as ti
+
+ARCHES = ("auto", "cpu", "cuda")
+PRECISIONS = ("f64", "f32")
+
+_lock = threading.Lock()
+_active: dict[str, str] = {}  # Taichi's own initialisation state, mirrored: {"arch": ...}
+
+
+def _cuda_available() -> bool:
+    try:
+        import torch
+
+        if torch.cuda.is_available():
+            return True
+    except Exception:  # pragma: no cover - torch import problems are reported elsewhere
+        pass
+    return False
+
+
+def resolve_arch(arch: str) -> str:
+    if arch not in ARCHES:
+        raise ValueError(f"unknown arch {arch!r}: expected one of {', '.join(ARCHES)}")
+    if arch == "auto":
+        return "cuda" if _cuda_available() else "cpu"
+    return arch
+
+
+def real_type(precision: str):
+    if precision == "f64":
+        return ti.f64
+    if precision == "f32":
+        return ti.f32
+    raise ValueError(f"unknown precision {precision!r}: expected 'f64' or 'f32'")
+
+
+def ensure_runtime(arch: str = "auto") -> str:
+    """Initialise Taichi for `arch` once per process and return the arch in use.
+
+    Asking for a different arch later re-initialises Taichi (compiled kernels are rebuilt).
+    """
+    resolved = resolve_arch(arch)
+    with _lock:
+        if _active.get("arch") == resolved:
+            return resolved
+        if resolved == "cuda" and not _cuda_available():
+            raise RuntimeError("arch='cuda' requested but no CUDA device is available")
+        if _active:
+            ti.reset()
+            from . import physics
+
+            physics.episode_kernels.cache_clear()
+        ti_arch = ti.cuda if resolved == "cuda" else ti.cpu
+        threads = os.environ.get("TVOX_CPU_THREADS")
+        kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}
+        ti.init(
+            arch=ti_arch,
+            default_fp=ti.f64,
+            default_ip=ti.i32,
+            offline_cache=True,
+            log_level=ti.WARN,
+            **kwargs,
+        )
+        _active["arch"] = resolved
+        return resolved
