@@ -76,8 +76,8 @@ def evaluate(
         kind = P.CTRL_OPEN_LOOP
         actions = np.ascontiguousarray(np.clip(actions, MIN_ACTION, MAX_ACTION))
 
-    ensure_runtime(arch)
-    sim = BatchSimulation(batch, world, precision)
+    resolved = ensure_runtime(arch)
+    sim = BatchSimulation(batch, world, precision, resolved)
     sim.run(steps, kind, actions)
     return sim.result(steps, record_com)
 
@@ -85,13 +85,13 @@ def evaluate(
 class BatchSimulation:
     """Device state of one batch of episodes; the kernels advance it in chunks of env steps."""
 
-    def __init__(self, batch, world, precision: str):
+    def __init__(self, batch, world, precision: str, arch: str = "cpu"):
         self.batch = batch
         self.world = world
         self.precision = precision
         self.real_np = np.float64 if precision == "f64" else np.float32
         self.terrain = pack_terrain(world, batch.pos0.shape[1])
-        self.reset_kernel, self.advance_kernel = P.episode_kernels(precision)
+        self.reset_kernel, self.advance_kernel = P.episode_kernels(precision, arch)
 
     def _f(self, a):
         return np.ascontiguousarray(a, dtype=self.real_np)
@@ -114,7 +114,7 @@ class BatchSimulation:
         self.args_static = dict(
             r_count=b.count, r_edge=b.edge, r_edgef=self._f(b.edgef), r_cell=b.cell, r_list=b.lists,
             t_count=t.count, t_edge=t.edge, t_edgef=self._f(t.edgef), t_cell=t.cell, t_list=t.lists,
-            t_fixed=t.fixed, t_pairs=t.pairs, t_pos0=self._f(t.pos0),
+            t_fixed=t.fixed, t_pairs=t.pairs, t_pos0=self._f(t.pos0), t_dyn=t.dynamic,
         )
         self.reset_kernel(
             self.pstate, self.estate, self.boxes, self.istate, self.com_trace,
@@ -128,11 +128,11 @@ class BatchSimulation:
         while done_steps < steps:
             n = min(chunk, steps - done_steps)
             self.advance_kernel(
-                n, self.world.soft_terrain, controller_kind, self.world.goal_x,
+                n, controller_kind, self.world.goal_x,
                 self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand, actions,
                 a["r_count"], a["r_edge"], a["r_edgef"], a["r_cell"], a["r_list"],
                 a["t_count"], a["t_edge"], a["t_edgef"], a["t_cell"], a["t_list"], a["t_fixed"],
-                a["t_pairs"], a["t_pos0"],
+                a["t_pairs"], a["t_pos0"], a["t_dyn"],
             )
             done_steps += n
             if self.istate[:, P.I_DONE].all():

@@ -40,6 +40,7 @@ class TerrainArrays:
     fixed: np.ndarray  # (PT,)
     pairs: np.ndarray  # (Q, 2) terrain cell pairs considered for self-contact
     pos0: np.ndarray  # (PT, 2)
+    dynamic: np.ndarray  # (max(1, D),) unified indices of the terrain points to integrate
 
 
 def _cell_table(obj: VoxelObject, point_offset: int, edge_offset: int) -> np.ndarray:
@@ -104,18 +105,32 @@ def _terrain_pairs(world_name: str) -> np.ndarray:
 def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     t = world.terrain
     surf = t.surface_cells
-    count = np.array([t.n_points, t.n_edges, t.n_cells, len(surf), 0], dtype=np.int32)
+    # Fixed points only matter through springs to movable points: integrate the movable points
+    # and their fixed neighbours, spring only edges with a movable end (others are exact no-ops
+    # for every movable point; fixed points' own increments are discarded anyway).
+    movable = ~t.fixed
+    edge_live = movable[t.edges].any(axis=1)
+    order = np.concatenate([np.flatnonzero(edge_live), np.flatnonzero(~edge_live)])
+    dyn = np.zeros(t.n_points, dtype=bool)
+    dyn[t.edges[edge_live].ravel()] = True
+    dyn |= movable
+    dynamic = np.flatnonzero(dyn).astype(np.int32) + point_offset
+    count = np.zeros(7, dtype=np.int32)
+    count[:4] = (t.n_points, t.n_edges, t.n_cells, len(surf))
+    count[P.TC_DYN_POINTS] = len(dynamic)
+    count[P.TC_DYN_EDGES] = int(edge_live.sum())
     pairs = _terrain_pairs(world.name) if world.soft_terrain else np.zeros((1, 2), dtype=np.int32)
     if world.soft_terrain:
         count[P.TC_PAIRS] = len(pairs)
-    edgef = np.stack([t.rest_length, t.stiffness], axis=1).astype(np.float64)
+    edgef = np.stack([t.rest_length, t.stiffness], axis=1).astype(np.float64)[order]
     return TerrainArrays(
         count=count,
-        edge=(t.edges + point_offset).astype(np.int32),
+        edge=(t.edges[order] + point_offset).astype(np.int32),
         edgef=np.ascontiguousarray(edgef),
         cell=_cell_table(t, point_offset, 0),
         lists=surf.astype(np.int32).reshape(1, -1),
         fixed=t.fixed.astype(np.int32),
         pairs=np.ascontiguousarray(pairs),
         pos0=np.ascontiguousarray(t.positions),
+        dynamic=dynamic if len(dynamic) else np.zeros(1, dtype=np.int32),
     )

@@ -33,7 +33,9 @@ E_A, E_B, E_DRV0, E_DRV1 = 0, 1, 2, 3
 # --- r_count[b, :] -----------------------------------------------------------------------
 RC_POINTS, RC_EDGES, RC_CELLS, RC_SURF, RC_RIGID, RC_ACT = range(6)
 # --- t_count[:] ----------------------------------------------------------------------------
-TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_PAIRS = range(5)
+# TC_DYN_POINTS: terrain points that can influence a movable point (movable ones and fixed
+# ones sharing an edge with a movable one); TC_DYN_EDGES: edges with a movable end.
+TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_PAIRS, TC_DYN_POINTS, TC_DYN_EDGES = range(7)
 # --- istate[b, :] (episode bookkeeping) --------------------------------------------------
 I_T, I_DONE, I_GOAL, I_UNSTABLE = range(4)
 # --- controller kinds (compile-time) -----------------------------------------------------
@@ -51,9 +53,11 @@ MAX_DISPLACEMENT_FOR_PAIR_LIST = 0.09  # terrain pair list valid while every poi
 
 
 @lru_cache(maxsize=None)
-def episode_kernels(precision: str):
-    """Compile-once kernels for one float precision ('f64' or 'f32')."""
+def episode_kernels(precision: str, arch: str = "cpu"):
+    """Compile-once kernels for one float precision ('f64' or 'f32') and arch."""
     real = ti.f64 if precision == "f64" else ti.f32
+    # one instance per thread: on CPU hand instances out one at a time for load balance
+    block_dim = 1 if arch == "cpu" else 64
     vec2 = ti.types.vector(2, real)
     nd_v = ti.types.ndarray(dtype=vec2)
     nd_f = ti.types.ndarray(dtype=real)
@@ -170,9 +174,9 @@ def episode_kernels(precision: str):
             fp += ff
             fa -= ff / real(2.0)
             fb -= ff / real(2.0)
-            pstate[b, FC, p] += factor * fp
-            pstate[b, FC, best_a] += factor * fa
-            pstate[b, FC, best_b] += factor * fb
+            pstate[b, FC, p] = pstate[b, FC, p] + (factor * fp)
+            pstate[b, FC, best_a] = pstate[b, FC, best_a] + (factor * fa)
+            pstate[b, FC, best_b] = pstate[b, FC, best_b] + (factor * fb)
 
     @ti.func
     def test_cells(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
@@ -204,11 +208,11 @@ def episode_kernels(precision: str):
         boxes[b, c, 3] = hi[1]
 
     @ti.func
-    def point_index(k, nr, PR):
-        """Map a loop counter over active points to the unified point index."""
+    def point_index(t_dyn: ti.template(), k, nr):
+        """Map a loop counter over simulated points to the unified point index."""
         i = k
         if k >= nr:
-            i = PR + (k - nr)
+            i = t_dyn[k - nr]
         return i
 
     @ti.func
@@ -288,12 +292,12 @@ def episode_kernels(precision: str):
 
     @ti.kernel
     def advance(
-        n_steps: ti.i32, soft_terrain: ti.template(), controller: ti.template(), goal_x: real,
+        n_steps: ti.i32, controller: ti.i32, goal_x: real,
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
         actions: nd_f,
         r_count: nd_i, r_edge: nd_i, r_edgef: nd_f, r_cell: nd_i, r_list: nd_i,
         t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_list: nd_i, t_fixed: nd_i,
-        t_pairs: nd_i, t_pos0: nd_v,
+        t_pairs: nd_i, t_pos0: nd_v, t_dyn: nd_i,
     ):
         N = pstate.shape[0]
         PR = pstate.shape[2] - t_pos0.shape[0]
@@ -301,16 +305,15 @@ def episode_kernels(precision: str):
         CR = r_cell.shape[1]
         T = com_trace.shape[1] - 1
         dt = real(DT)
+        ti.loop_config(block_dim=block_dim)
         for b in range(N):
             nr = r_count[b, RC_POINTS]
             ner = r_count[b, RC_EDGES]
             n_surf = r_count[b, RC_SURF]
             n_rigid = r_count[b, RC_RIGID]
-            nt = 0
-            net = 0
-            if ti.static(soft_terrain):
-                nt = t_count[TC_POINTS]
-                net = t_count[TC_EDGES]
+            nt = t_count[TC_DYN_POINTS]
+            net = t_count[TC_DYN_EDGES]
+            soft_terrain = nt > 0
             n_pts = nr + nt
             n_edg = ner + net
             for _ in range(n_steps):
@@ -325,7 +328,7 @@ def episode_kernels(precision: str):
                         a0 = real(0.0)
                         a1 = real(0.0)
                         cnt = 1
-                        if ti.static(controller == CTRL_FIXED):
+                        if controller == CTRL_FIXED:
                             a0 = ti.select((t // 5) % 2 == 0, real(0.6), real(1.6))
                             a1 = a0
                         else:
@@ -341,7 +344,7 @@ def episode_kernels(precision: str):
                 for _sub in range(SUBSTEPS):
                     # ---- 1. contact forces from current positions and vel_true
                     for k in range(n_pts):
-                        i = point_index(k, nr, PR)
+                        i = point_index(t_dyn, k, nr)
                         pstate[b, FC, i] = ti.Vector([0.0, 0.0], dt=real)
                     lo = ti.Vector([1e30, 1e30], dt=real)
                     hi = ti.Vector([-1e30, -1e30], dt=real)
@@ -353,26 +356,14 @@ def episode_kernels(precision: str):
                         lo[1] = ti.min(lo[1], boxes[b, c, 2])
                         hi[1] = ti.max(hi[1], boxes[b, c, 3])
                     max_disp = real(0.0)
-                    if ti.static(soft_terrain):
+                    if soft_terrain:
                         for q in range(t_count[TC_SURF]):
                             cell_box(pstate, r_cell, t_cell, boxes, b, CR + t_list[0, q], CR)
                         for j in range(nt):
-                            dpos = ti.abs(pstate[b, POS, PR + j] - t_pos0[j])
+                            i = t_dyn[j]
+                            dpos = ti.abs(pstate[b, POS, i] - t_pos0[i - PR])
                             max_disp = ti.max(max_disp, ti.max(dpos[0], dpos[1]))
-                    # robot self-contact (each unordered pair doubled) + instability count
-                    close_pairs = 0
-                    for q1 in range(n_surf):
-                        c1 = r_list[b, 0, q1]
-                        for q2 in range(q1 + 1, n_surf):
-                            c2 = r_list[b, 0, q2]
-                            if overlap(boxes, b, c1, c2):
-                                dr = ti.abs(r_cell[b, c1, C_ROW] - r_cell[b, c2, C_ROW])
-                                dc = ti.abs(r_cell[b, c1, C_COL] - r_cell[b, c2, C_COL])
-                                if dr > 1 or dc > 1:
-                                    close_pairs += 1
-                                test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(2.0))
-                                test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(2.0))
-                    # robot vs terrain, both directions; terrain cells pre-filtered by the robot box
+                    # robot vs terrain candidates: terrain cells pre-filtered by the robot's box
                     n_cand = 0
                     for q in range(t_count[TC_SURF]):
                         c = CR + t_list[0, q]
@@ -380,31 +371,67 @@ def episode_kernels(precision: str):
                                 and boxes[b, c, 2] <= hi[1] and lo[1] <= boxes[b, c, 3]):
                             cand[b, n_cand] = c
                             n_cand += 1
-                    for q1 in range(n_surf):
-                        c1 = r_list[b, 0, q1]
-                        for q2 in range(n_cand):
-                            c2 = cand[b, q2]
-                            if overlap(boxes, b, c1, c2):
-                                test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(1.0))
-                                test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(1.0))
-                    # deformable terrain self-contact (doubled, as EvoGym does)
-                    if ti.static(soft_terrain):
-                        if max_disp < real(MAX_DISPLACEMENT_FOR_PAIR_LIST):
-                            for q in range(t_count[TC_PAIRS]):
-                                c1 = CR + t_pairs[q, 0]
-                                c2 = CR + t_pairs[q, 1]
-                                if overlap(boxes, b, c1, c2):
-                                    test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(2.0))
-                                    test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(2.0))
-                        else:
-                            ns = t_count[TC_SURF]
-                            for q1 in range(ns):
+                    # Cell pairs, in four phases: 0 robot self-contact (doubled, and counted for
+                    # the instability rule), 1 robot vs terrain (both directions), 2 deformable
+                    # terrain self-contact from the static near-pair list (doubled), 3 the same
+                    # over all pairs, used only once the terrain has moved too far for the list.
+                    close_pairs = 0
+                    n_tsurf = t_count[TC_SURF]
+                    use_list = max_disp < real(MAX_DISPLACEMENT_FOR_PAIR_LIST)
+                    for phase in range(4):
+                        n_outer = 0
+                        factor = real(2.0)
+                        if phase == 0:
+                            n_outer = n_surf
+                        elif phase == 1:
+                            n_outer = n_surf
+                            factor = real(1.0)
+                        elif phase == 2:
+                            if soft_terrain and use_list:
+                                n_outer = t_count[TC_PAIRS]
+                        elif soft_terrain and not use_list:
+                            n_outer = n_tsurf
+                        for q1 in range(n_outer):
+                            c1 = 0
+                            lo2 = 0
+                            hi2 = 0
+                            if phase == 0:
+                                c1 = r_list[b, 0, q1]
+                                lo2 = q1 + 1
+                                hi2 = n_surf
+                            elif phase == 1:
+                                c1 = r_list[b, 0, q1]
+                                hi2 = n_cand
+                            elif phase == 2:
+                                c1 = CR + t_pairs[q1, 0]
+                                hi2 = 1
+                            else:
                                 c1 = CR + t_list[0, q1]
-                                for q2 in range(q1 + 1, ns):
+                                lo2 = q1 + 1
+                                hi2 = n_tsurf
+                            for q2 in range(lo2, hi2):
+                                c2 = 0
+                                if phase == 0:
+                                    c2 = r_list[b, 0, q2]
+                                elif phase == 1:
+                                    c2 = cand[b, q2]
+                                elif phase == 2:
+                                    c2 = CR + t_pairs[q1, 1]
+                                else:
                                     c2 = CR + t_list[0, q2]
-                                    if overlap(boxes, b, c1, c2):
-                                        test_cells(pstate, r_cell, t_cell, b, CR, c1, c2, real(2.0))
-                                        test_cells(pstate, r_cell, t_cell, b, CR, c2, c1, real(2.0))
+                                if overlap(boxes, b, c1, c2):
+                                    if phase == 0:
+                                        dr = ti.abs(r_cell[b, c1, C_ROW] - r_cell[b, c2, C_ROW])
+                                        dc = ti.abs(r_cell[b, c1, C_COL] - r_cell[b, c2, C_COL])
+                                        if dr > 1 or dc > 1:
+                                            close_pairs += 1
+                                    for direction in range(2):
+                                        m = c1
+                                        r = c2
+                                        if direction == 1:
+                                            m = c2
+                                            r = c1
+                                        test_cells(pstate, r_cell, t_cell, b, CR, m, r, factor)
                     # ---- 2. rest lengths re-based on current lengths
                     for k in range(n_edg):
                         ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
@@ -413,15 +440,21 @@ def episode_kernels(precision: str):
                         estate[b, LEQ, e] = L + real(REBASE) * (estate[b, GOAL, e] - L)
                     # ---- 3. RK4 with frozen FC and rest lengths
                     for k in range(n_pts):
-                        i = point_index(k, nr, PR)
+                        i = point_index(t_dyn, k, nr)
                         pstate[b, P0, i] = pstate[b, POS, i]
                         pstate[b, V0, i] = pstate[b, VEL, i]
                         pstate[b, DP, i] = ti.Vector([0.0, 0.0], dt=real)
                         pstate[b, DV, i] = ti.Vector([0.0, 0.0], dt=real)
-                    for stage in ti.static(range(4)):
-                        # stage state lives in POS/VEL (restored from P0/V0 at the end)
+                    for stage in range(4):
+                        # the stage state lives in POS/VEL (restored from P0/V0 afterwards)
+                        weight = real(2.0)
+                        step_frac = real(0.5)
+                        if stage == 0 or stage == 3:
+                            weight = real(1.0)
+                        if stage == 2:
+                            step_frac = real(1.0)
                         for k in range(n_pts):
-                            i = point_index(k, nr, PR)
+                            i = point_index(t_dyn, k, nr)
                             pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
                         for k in range(n_edg):
                             ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
@@ -430,10 +463,10 @@ def episode_kernels(precision: str):
                             d = pstate[b, POS, ia] - pstate[b, POS, ib]
                             L = d.norm()
                             sd = (kk * (L - estate[b, LEQ, e]) / L) * d
-                            pstate[b, FRC, ia] -= sd
-                            pstate[b, FRC, ib] += sd
+                            pstate[b, FRC, ia] = pstate[b, FRC, ia] - (sd)
+                            pstate[b, FRC, ib] = pstate[b, FRC, ib] + (sd)
                         for k in range(n_pts):
-                            i = point_index(k, nr, PR)
+                            i = point_index(t_dyn, k, nr)
                             ps = pstate[b, POS, i]
                             vs = pstate[b, VEL, i]
                             f = pstate[b, FRC, i] - real(DRAG) * vs
@@ -445,20 +478,13 @@ def episode_kernels(precision: str):
                                 f[0] += -real(2.0) * nf * ti.tanh(real(0.2) * nf * vs[0])
                             kp = dt * vs
                             kv = dt * f
-                            if ti.static(stage == 0 or stage == 3):
-                                pstate[b, DP, i] += kp
-                                pstate[b, DV, i] += kv
-                            else:
-                                pstate[b, DP, i] += real(2.0) * kp
-                                pstate[b, DV, i] += real(2.0) * kv
-                            if ti.static(stage < 2):
-                                pstate[b, POS, i] = pstate[b, P0, i] + kp * real(0.5)
-                                pstate[b, VEL, i] = pstate[b, V0, i] + kv * real(0.5)
-                            elif ti.static(stage == 2):
-                                pstate[b, POS, i] = pstate[b, P0, i] + kp
-                                pstate[b, VEL, i] = pstate[b, V0, i] + kv
+                            pstate[b, DP, i] = pstate[b, DP, i] + (weight * kp)
+                            pstate[b, DV, i] = pstate[b, DV, i] + (weight * kv)
+                            if stage < 3:
+                                pstate[b, POS, i] = pstate[b, P0, i] + kp * step_frac
+                                pstate[b, VEL, i] = pstate[b, V0, i] + kv * step_frac
                     for k in range(n_pts):
-                        i = point_index(k, nr, PR)
+                        i = point_index(t_dyn, k, nr)
                         if is_fixed(t_fixed, i, PR):
                             pstate[b, POS, i] = pstate[b, P0, i]
                             pstate[b, VEL, i] = pstate[b, V0, i]
@@ -467,7 +493,7 @@ def episode_kernels(precision: str):
                             pstate[b, VEL, i] = pstate[b, V0, i] + pstate[b, DV, i] / real(6.0)
                     # ---- 4. edge-length projection: Jacobi pass on all edges ...
                     for k in range(n_pts):
-                        i = point_index(k, nr, PR)
+                        i = point_index(t_dyn, k, nr)
                         pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
                     for k in range(n_edg):
                         ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
@@ -483,12 +509,12 @@ def episode_kernels(precision: str):
                         if lim != 0:
                             c = d * (L - lim * L0) / (real(2.0) * L)
                             if not is_fixed(t_fixed, ia, PR):
-                                pstate[b, FRC, ia] -= real(0.8) * c
+                                pstate[b, FRC, ia] = pstate[b, FRC, ia] - (real(0.8) * c)
                             if not is_fixed(t_fixed, ib, PR):
-                                pstate[b, FRC, ib] += real(0.8) * c
+                                pstate[b, FRC, ib] = pstate[b, FRC, ib] + (real(0.8) * c)
                     for k in range(n_pts):
-                        i = point_index(k, nr, PR)
-                        pstate[b, POS, i] += pstate[b, FRC, i]
+                        i = point_index(t_dyn, k, nr)
+                        pstate[b, POS, i] = pstate[b, POS, i] + (pstate[b, FRC, i])
                     # ... then Gauss-Seidel on rigid robot cells' sides
                     for q in range(n_rigid):
                         c = r_list[b, 1, q]
@@ -506,11 +532,11 @@ def episode_kernels(precision: str):
                                 lim = real(0.97)
                             if lim != 0:
                                 c2 = d * (L - lim * L0) / (real(2.0) * L)
-                                pstate[b, POS, ia] -= c2 / real(2.0)
-                                pstate[b, POS, ib] += c2 / real(2.0)
+                                pstate[b, POS, ia] = pstate[b, POS, ia] - (c2 / real(2.0))
+                                pstate[b, POS, ib] = pstate[b, POS, ib] + (c2 / real(2.0))
                     # ---- 5. finite-difference velocity for the next contacts
                     for k in range(n_pts):
-                        i = point_index(k, nr, PR)
+                        i = point_index(t_dyn, k, nr)
                         pstate[b, VTRUE, i] = (pstate[b, POS, i] - pstate[b, PLAST, i]) / dt
                         pstate[b, PLAST, i] = pstate[b, POS, i]
                     # ---- 6. instability: too many overlapping non-neighbour surface pairs
