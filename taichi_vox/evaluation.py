@@ -54,10 +54,23 @@ def evaluate(
     or an array (N, steps, max_actuators) of target length multipliers per env step, in
     actuator scan order (clipped to [0.6, 1.6]).
     """
+    result, _ = simulate(bodies, env, controller, steps, arch, precision)
+    if not record_com:
+        result.com = None
+    return result
+
+
+def simulate(bodies, env="walker", controller="fixed", steps=EPISODE_STEPS, arch="auto",
+             precision="f64", robot_origin: tuple[int, int] | None = None):
+    """`evaluate` that also returns the final `BatchSimulation` (for tests and tools).
+
+    `robot_origin` overrides the world's start cell (e.g. to drop a robot from a height).
+    """
     _check_options(env, steps, precision)
     bodies = validate_bodies(bodies)
     world = get_world(env)
-    robots = [build_voxel_object(b, world.robot_origin) for b in bodies]
+    origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
+    robots = [build_voxel_object(b, origin) for b in bodies]
     batch = pack_robots(robots)
     N = batch.size
 
@@ -79,7 +92,7 @@ def evaluate(
     resolved = ensure_runtime(arch)
     sim = BatchSimulation(batch, world, precision, resolved)
     sim.run(steps, kind, actions)
-    return sim.result(steps, record_com)
+    return sim.result(steps, True), sim
 
 
 class BatchSimulation:
@@ -137,6 +150,10 @@ class BatchSimulation:
             done_steps += n
             if self.istate[:, P.I_DONE].all():
                 break
+
+    def positions(self) -> np.ndarray:
+        """Current point positions (N, PR + PT, 2): robot points first, then the terrain's."""
+        return self.pstate.to_numpy()[:, P.POS].astype(np.float64)
 
     def result(self, steps: int, record_com: bool) -> EvaluationResult:
         ist = self.istate
