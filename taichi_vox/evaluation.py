@@ -1,27 +1,36 @@
-"""`evaluate`: score many bodies in one batched simulation."""
+"""`evaluate`: score many bodies in one batched simulation, controllers run in-kernel."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
 import taichi as ti
+import torch
 
+from .controllers import get_controller
 from .envs.bodies import validate_bodies
 from .envs.voxel_object import build_voxel_object
 from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, get_world
 from .kernels import physics as P
-from .kernels.batch import pack_robots, pack_terrain
+from .kernels.batch import RobotBatch, pack_robots, pack_terrain
 from .kernels.runtime import PRECISIONS, ensure_runtime
 
-DECISION_PERIOD = 5
+DECISION_PERIOD = P.DECISION_PERIOD
 DECISION_COST = 0.05
 FITNESS_SHIFT = 5.0
 MIN_ACTION, MAX_ACTION = 0.6, 1.6
+CONTROLLER_KINDS = {"fixed": P.CTRL_FIXED, "modular": P.CTRL_MODULAR, "global": P.CTRL_GLOBAL}
 
 
 @dataclass
 class EvaluationResult:
-    """Per-robot outcome of one episode; every array has the batch as first axis."""
+    """Per-robot outcome of one episode; every array has the batch as first axis.
+
+    With ``record_decisions=True``: ``observations`` is (N, D, A, 73) for modular (one row
+    per actuator in scan order) or (N, D, 1, 8*H*W+1) for global, and ``actions`` (N, D, A)
+    holds the target length multipliers chosen at each of the D = ceil(steps/5) decisions;
+    entries past a robot's actuator count or past the end of its episode are NaN.
+    """
 
     fitness: np.ndarray  # (N,) dx + goal - 3 unstable - 0.05 decisions + 5
     dx: np.ndarray  # (N,) COM x displacement (simulation units)
@@ -29,11 +38,13 @@ class EvaluationResult:
     reached_goal: np.ndarray  # (N,) bool
     unstable: np.ndarray  # (N,) bool
     com: np.ndarray | None = None  # (N, steps+1, 2) COM after each env step, NaN after the end
+    observations: np.ndarray | None = None
+    actions: np.ndarray | None = None
 
 
 def _check_options(env, steps, precision):
     get_world(env)  # raises ValueError for an unknown env
-    if not isinstance(steps, (int, np.integer)) or steps < 1:
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}: expected 'f64' or 'f32'")
@@ -47,21 +58,26 @@ def evaluate(
     arch: str = "auto",
     precision: str = "f64",
     record_com: bool = False,
+    weights=None,
+    record_decisions: bool = False,
 ) -> EvaluationResult:
     """Simulate every body for one episode (at most `steps` env steps) and score it.
 
-    `controller` is "fixed" (0.6 / 1.6 alternating every 5 env steps, starting contracted)
-    or an array (N, steps, max_actuators) of target length multipliers per env step, in
-    actuator scan order (clipped to [0.6, 1.6]).
+    `controller`: "fixed" (0.6 / 1.6 alternating every 5 env steps, starting contracted);
+    "modular" or "global" with `weights` (N, P) (torch tensor or array, one flat
+    `parameters_to_vector` row per robot); or an array (N, steps, max_actuators) of target
+    length multipliers per env step in actuator scan order (clipped to [0.6, 1.6]).
     """
-    result, _ = simulate(bodies, env, controller, steps, arch, precision)
+    result, _ = simulate(bodies, env, controller, steps, arch, precision, weights=weights,
+                         record_decisions=record_decisions)
     if not record_com:
         result.com = None
     return result
 
 
 def simulate(bodies, env="walker", controller="fixed", steps=EPISODE_STEPS, arch="auto",
-             precision="f64", robot_origin: tuple[int, int] | None = None):
+             precision="f64", robot_origin: tuple[int, int] | None = None, weights=None,
+             record_decisions: bool = False):
     """`evaluate` that also returns the final `BatchSimulation` (for tests and tools).
 
     `robot_origin` overrides the world's start cell (e.g. to drop a robot from a height).
@@ -72,80 +88,134 @@ def simulate(bodies, env="walker", controller="fixed", steps=EPISODE_STEPS, arch
     origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
     robots = [build_voxel_object(b, origin) for b in bodies]
     batch = pack_robots(robots)
-    N = batch.size
-
-    if isinstance(controller, str):
-        if controller != "fixed":
-            raise ValueError(f"unknown controller {controller!r}: expected 'fixed' or an action array")
-        kind = P.CTRL_FIXED
-        actions = np.zeros((1, 1, 1), dtype=np.float64)
-    else:
-        actions = np.asarray(controller, dtype=np.float64)
-        need = (N, steps, int(batch.n_actuators.max()))
-        if actions.ndim != 3 or actions.shape[0] != N or actions.shape[1] < steps or actions.shape[2] < need[2]:
-            raise ValueError(f"action array must have shape {need}, got {actions.shape}")
-        if not np.all(np.isfinite(actions)):
-            raise ValueError("action array contains NaN or infinite values")
-        kind = P.CTRL_OPEN_LOOP
-        actions = np.ascontiguousarray(np.clip(actions, MIN_ACTION, MAX_ACTION))
-
+    plan = _controller_plan(controller, weights, batch, steps, record_decisions)
     resolved = ensure_runtime(arch)
     sim = BatchSimulation(batch, world, precision, resolved)
-    sim.run(steps, kind, actions)
+    sim.run(steps, plan)
     return sim.result(steps, True), sim
+
+
+@dataclass
+class ControllerPlan:
+    """What the kernel needs to know about the controller of one batch."""
+
+    kind: int
+    actions: np.ndarray  # open-loop multipliers, or a dummy
+    weights: torch.Tensor | np.ndarray  # (N, P), or a dummy
+    n_inputs: int = 0
+    grid: tuple[int, int] = (1, 1)
+    record: bool = False
+
+
+def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record: bool) -> ControllerPlan:
+    N = batch.size
+    dummy_w = np.zeros((1, 1))
+    if isinstance(controller, str):
+        if controller not in CONTROLLER_KINDS:
+            raise ValueError(
+                f"unknown controller {controller!r}: expected one of {', '.join(CONTROLLER_KINDS)} "
+                "or an action array")
+        kind = CONTROLLER_KINDS[controller]
+        if kind == P.CTRL_FIXED:
+            if weights is not None and np.prod(np.shape(weights)) > 0:
+                raise ValueError("the fixed controller takes no weights")
+            return ControllerPlan(kind, np.zeros((1, 1, 1)), dummy_w, record=record)
+        spec = get_controller(controller, grid_shape=batch.max_shape)
+        expected = (N, spec.n_params)
+        if weights is None:
+            raise ValueError(f"controller {controller!r} needs weights of shape {expected}")
+        if tuple(np.shape(weights)) != expected:
+            raise ValueError(
+                f"weights for controller {controller!r} must have shape {expected}, "
+                f"got {tuple(np.shape(weights))}")
+        w = weights if isinstance(weights, torch.Tensor) else torch.as_tensor(np.asarray(weights))
+        if not torch.isfinite(w).all():
+            raise ValueError("weights contain NaN or infinite values")
+        return ControllerPlan(kind, np.zeros((1, 1, 1)), w.detach(), spec.n_inputs, batch.max_shape, record)
+    if record:
+        raise ValueError("record_decisions needs a fixed, modular or global controller")
+    actions = np.asarray(controller, dtype=np.float64)
+    need = (N, steps, int(batch.n_actuators.max()))
+    if actions.ndim != 3 or actions.shape[0] != N or actions.shape[1] < steps or actions.shape[2] < need[2]:
+        raise ValueError(f"action array must have shape {need}, got {actions.shape}")
+    if not np.all(np.isfinite(actions)):
+        raise ValueError("action array contains NaN or infinite values")
+    actions = np.ascontiguousarray(np.clip(actions, MIN_ACTION, MAX_ACTION))
+    return ControllerPlan(P.CTRL_OPEN_LOOP, actions, dummy_w)
 
 
 class BatchSimulation:
     """Device state of one batch of episodes; the kernels advance it in chunks of env steps."""
 
-    def __init__(self, batch, world, precision: str, arch: str = "cpu"):
+    def __init__(self, batch: RobotBatch, world, precision: str, arch: str = "cpu"):
         self.batch = batch
         self.world = world
         self.precision = precision
+        self.arch = arch
         self.real_np = np.float64 if precision == "f64" else np.float32
+        self.real_torch = torch.float64 if precision == "f64" else torch.float32
         self.terrain = pack_terrain(world, batch.pos0.shape[1])
         self.reset_kernel, self.advance_kernel = P.episode_kernels(precision, arch)
 
     def _f(self, a):
         return np.ascontiguousarray(a, dtype=self.real_np)
 
-    def run(self, steps: int, controller_kind: int, actions: np.ndarray, chunk: int | None = None):
+    def run(self, steps: int, plan: ControllerPlan | int, actions: np.ndarray | None = None,
+            chunk: int | None = None):
+        if not isinstance(plan, ControllerPlan):  # (kind, actions) shorthand used by tests
+            plan = ControllerPlan(plan, actions if actions is not None else np.zeros((1, 1, 1)), np.zeros((1, 1)))
         b, t = self.batch, self.terrain
         N = b.size
         real = ti.f64 if self.precision == "f64" else ti.f32
         PT = len(t.pos0)
+        CR = b.cell.shape[1]
+        A = b.ctrl.shape[1] - b.max_shape[0] * b.max_shape[1]
         n_points = b.pos0.shape[1] + PT
         n_edges = b.edge.shape[1] + len(t.edge)
-        n_cells = b.cell.shape[1] + len(t.cell)
+        n_cells = CR + len(t.cell)
         vec2 = ti.types.vector(2, real)
         self.pstate = ti.ndarray(dtype=vec2, shape=(N, P.N_PSLOTS, n_points))
         self.estate = ti.ndarray(dtype=real, shape=(N, 2, n_edges))
         self.boxes = ti.ndarray(dtype=real, shape=(N, n_cells, 4))
+        scratch = ti.ndarray(dtype=real, shape=(N, 3 * CR + P.N_HIDDEN + A))
         self.istate = np.zeros((N, 4), dtype=np.int32)
         self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
         cand = ti.ndarray(dtype=ti.i32, shape=(N, max(1, len(t.cell))))
-        self.args_static = dict(
-            r_count=b.count, r_edge=b.edge, r_edgef=self._f(b.edgef), r_cell=b.cell, r_list=b.lists,
-            t_count=t.count, t_edge=t.edge, t_edgef=self._f(t.edgef), t_cell=t.cell, t_list=t.lists,
-            t_fixed=t.fixed, t_pairs=t.pairs, t_pos0=self._f(t.pos0), t_dyn=t.dynamic,
-        )
+        D = -(-steps // DECISION_PERIOD)
+        if plan.record:
+            rows = A if plan.kind == P.CTRL_MODULAR else 1
+            self.rec_obs = np.full((N, D, rows, max(1, plan.n_inputs)), np.nan, dtype=self.real_np)
+            self.rec_act = np.full((N, D, A), np.nan, dtype=self.real_np)
+        else:
+            self.rec_obs = np.zeros((1, 1, 1, 1), dtype=self.real_np)
+            self.rec_act = np.zeros((1, 1, 1), dtype=self.real_np)
+        self.record = plan.record
+        weights = plan.weights
+        if isinstance(weights, torch.Tensor):
+            device = "cuda" if self.arch == "cuda" else "cpu"
+            weights = weights.to(device=device, dtype=self.real_torch).contiguous()
+        else:
+            weights = self._f(weights)
         self.reset_kernel(
             self.pstate, self.estate, self.boxes, self.istate, self.com_trace,
             b.count, self._f(b.edgef), b.cell, self._f(b.pos0),
             t.count, self._f(t.edgef), t.cell, self._f(t.pos0),
         )
-        actions = self._f(actions)
-        a = self.args_static
+        actions = self._f(plan.actions)
+        static = (
+            b.count, b.edge, self._f(b.edgef), b.cell, b.lists,
+            t.count, t.edge, self._f(t.edgef), t.cell, t.lists, t.fixed, t.pairs, self._f(t.pos0),
+            t.dynamic,
+        )
         chunk = chunk or steps
         done_steps = 0
         while done_steps < steps:
             n = min(chunk, steps - done_steps)
             self.advance_kernel(
-                n, controller_kind, self.world.goal_x,
-                self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand, actions,
-                a["r_count"], a["r_edge"], a["r_edgef"], a["r_cell"], a["r_list"],
-                a["t_count"], a["t_edge"], a["t_edgef"], a["t_cell"], a["t_list"], a["t_fixed"],
-                a["t_pairs"], a["t_pos0"], a["t_dyn"],
+                n, plan.kind, self.world.goal_x, plan.n_inputs, plan.grid[0], plan.grid[1],
+                b.max_shape[0], b.max_shape[1], int(plan.record),
+                self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand,
+                scratch, actions, weights, b.ctrl, self.rec_obs, self.rec_act, *static,
             )
             done_steps += n
             if self.istate[:, P.I_DONE].all():
@@ -168,7 +238,17 @@ class BatchSimulation:
                    - DECISION_COST * decisions + FITNESS_SHIFT)
         for i, n in enumerate(simulated):
             com[i, n + 1:] = np.nan
-        return EvaluationResult(
+        res = EvaluationResult(
             fitness=fitness, dx=dx, steps=simulated, reached_goal=goal, unstable=unstable,
             com=com if record_com else None,
         )
+        if self.record:
+            obs = self.rec_obs.astype(np.float64)
+            act = self.rec_act.astype(np.float64)
+            n_act = self.batch.n_actuators
+            for i in range(len(obs)):
+                act[i, :, n_act[i]:] = np.nan
+                if obs.shape[2] > 1:
+                    obs[i, :, n_act[i]:] = np.nan
+            res.observations, res.actions = obs, act
+        return res

@@ -17,13 +17,15 @@ TERRAIN_PAIR_RANGE = 2  # terrain cell pairs within this Chebyshev grid distance
 class RobotBatch:
     """Padded static topology of N robots (numpy, int32 / float64)."""
 
-    count: np.ndarray  # (N, 6)
+    count: np.ndarray  # (N, 8)
     edge: np.ndarray  # (N, ER, 4) a, b, driver0, driver1
     edgef: np.ndarray  # (N, ER, 2) L0, k
     cell: np.ndarray  # (N, CR, N_CELL_COLS)
     lists: np.ndarray  # (N, 2, CR) surface cells, rigid cells
     pos0: np.ndarray  # (N, PR, 2)
     n_actuators: np.ndarray  # (N,)
+    ctrl: np.ndarray  # (N, A + Hmax*Wmax) actuator cells, then cell index per (r, c) or -1
+    max_shape: tuple[int, int]  # (Hmax, Wmax) over the batch
 
     @property
     def size(self) -> int:
@@ -60,7 +62,11 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
     PR = max(r.n_points for r in robots)
     ER = max(r.n_edges for r in robots)
     CR = max(r.n_cells for r in robots)
-    count = np.zeros((N, 6), dtype=np.int32)
+    count = np.zeros((N, 8), dtype=np.int32)
+    Hmax = max(r.grid.shape[0] for r in robots)
+    Wmax = max(r.grid.shape[1] for r in robots)
+    A = max(1, max(len(r.actuator_cells) for r in robots))
+    ctrl = np.full((N, A + Hmax * Wmax), -1, dtype=np.int32)
     edge = np.full((N, ER, 4), -1, dtype=np.int32)
     edgef = np.ones((N, ER, 2), dtype=np.float64)
     cell = np.zeros((N, CR, P.N_CELL_COLS), dtype=np.int32)
@@ -69,7 +75,10 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
     n_act = np.zeros(N, dtype=np.int32)
     for b, r in enumerate(robots):
         surf, rigid = r.surface_cells, r.rigid_cells
-        count[b] = (r.n_points, r.n_edges, r.n_cells, len(surf), len(rigid), len(r.actuator_cells))
+        H, W = r.grid.shape
+        count[b] = (r.n_points, r.n_edges, r.n_cells, len(surf), len(rigid), len(r.actuator_cells), H, W)
+        ctrl[b, :len(r.actuator_cells)] = r.actuator_cells
+        ctrl[b, A + r.cell_rc[:, 0] * W + r.cell_rc[:, 1]] = np.arange(r.n_cells)
         edge[b, :r.n_edges, :2] = r.edges
         for i, (e0, e1) in enumerate(r.actuator_edges):
             for e in (e0, e1):
@@ -82,7 +91,7 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
         lists[b, 1, :len(rigid)] = rigid
         pos0[b, :r.n_points] = r.positions
         n_act[b] = len(r.actuator_cells)
-    return RobotBatch(count, edge, edgef, cell, lists, pos0, n_act)
+    return RobotBatch(count, edge, edgef, cell, lists, pos0, n_act, ctrl, (Hmax, Wmax))
 
 
 @lru_cache(maxsize=None)

@@ -31,7 +31,7 @@ N_CELL_COLS = 20
 # --- columns of r_edge[b, e, :] ----------------------------------------------------------
 E_A, E_B, E_DRV0, E_DRV1 = 0, 1, 2, 3
 # --- r_count[b, :] -----------------------------------------------------------------------
-RC_POINTS, RC_EDGES, RC_CELLS, RC_SURF, RC_RIGID, RC_ACT = range(6)
+RC_POINTS, RC_EDGES, RC_CELLS, RC_SURF, RC_RIGID, RC_ACT, RC_H, RC_W = range(8)
 # --- t_count[:] ----------------------------------------------------------------------------
 # TC_DYN_POINTS: terrain points that can influence a movable point (movable ones and fixed
 # ones sharing an edge with a movable one); TC_DYN_EDGES: edges with a movable end.
@@ -39,7 +39,12 @@ TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_PAIRS, TC_DYN_POINTS, TC_DYN_EDGES = 
 # --- istate[b, :] (episode bookkeeping) --------------------------------------------------
 I_T, I_DONE, I_GOAL, I_UNSTABLE = range(4)
 # --- controller kinds (compile-time) -----------------------------------------------------
-CTRL_OPEN_LOOP, CTRL_FIXED = 0, 1
+CTRL_OPEN_LOOP, CTRL_FIXED, CTRL_MODULAR, CTRL_GLOBAL = 0, 1, 2, 3
+DECISION_PERIOD = 5
+N_HIDDEN = 32
+N_FEATURES = 8
+# --- layout of the per-instance float scratch  scratch[b, :] -------------------------------
+# [0, 3*CR): per robot cell volume, vx, vy; then N_HIDDEN hidden units; then A multipliers
 
 DT = 1e-4
 SUBSTEPS = 30
@@ -170,7 +175,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 tan = -tan
                 sigma = -sigma
             mu = real(0.2) * normal.norm()
-            ff = -real(1200.0) * mu * ti.tanh(sigma / mu) * tan
+            ff = ti.cast(-real(1200.0) * mu * ti.tanh(sigma / mu) * tan, real)
             fp += ff
             fa -= ff / real(2.0)
             fb -= ff / real(2.0)
@@ -253,6 +258,77 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             f = t_fixed[i - PR] != 0
         return f
 
+    @ti.func
+    def cell_features(pstate: ti.template(), r_cell: ti.template(), scratch: ti.template(), b, nc):
+        """Volume (shoelace area over TR, TL, BL, BR, /0.01 - 1) and mean corner velocity."""
+        for c in range(nc):
+            q_tl = r_cell[b, c, C_CORNER + 0]
+            q_tr = r_cell[b, c, C_CORNER + 1]
+            q_br = r_cell[b, c, C_CORNER + 2]
+            q_bl = r_cell[b, c, C_CORNER + 3]
+            p1 = pstate[b, POS, q_tr]
+            p2 = pstate[b, POS, q_tl]
+            p3 = pstate[b, POS, q_bl]
+            p4 = pstate[b, POS, q_br]
+            twice = (p1[0] * p2[1] - p2[0] * p1[1]) + (p2[0] * p3[1] - p3[0] * p2[1]) \
+                + (p3[0] * p4[1] - p4[0] * p3[1]) + (p4[0] * p1[1] - p1[0] * p4[1])
+            area = real(0.5) * ti.abs(twice)
+            v = (pstate[b, VEL, q_tl] + pstate[b, VEL, q_tr] + pstate[b, VEL, q_br]
+                 + pstate[b, VEL, q_bl]) / real(4.0)
+            scratch[b, 3 * c + 0] = area / real(0.01) - real(1.0)
+            scratch[b, 3 * c + 1] = v[0]
+            scratch[b, 3 * c + 2] = v[1]
+
+    @ti.func
+    def feature(r_cell: ti.template(), scratch: ti.template(), b, c, f):
+        """Feature f of robot cell c (c < 0: empty or outside the box -> one-hot of empty)."""
+        x = real(0.0)
+        if c < 0:
+            if f == 0:
+                x = real(1.0)
+        elif f < 5:
+            if r_cell[b, c, C_TYPE] == f:
+                x = real(1.0)
+        else:
+            x = scratch[b, 3 * c + (f - 5)]
+        return x
+
+    @ti.func
+    def grid_cell(r_ctrl: ti.template(), b, A, W, H, r, c):
+        """Robot cell index at body row r, column c, or -1 when empty or outside the body."""
+        v = -1
+        if r >= 0 and r < H and c >= 0 and c < W:
+            v = r_ctrl[b, A + r * W + c]
+        return v
+
+    @ti.func
+    def modular_input(r_ctrl: ti.template(), r_cell: ti.template(), scratch: ti.template(),
+                      b, A, W, H, row, col, i, s_time):
+        """Input i of the 73-vector seen by the actuator at (row, col)."""
+        x = s_time
+        if i < 9 * N_FEATURES:
+            m = i // N_FEATURES
+            f = i % N_FEATURES
+            c = grid_cell(r_ctrl, b, A, W, H, row + m // 3 - 1, col + m % 3 - 1)
+            x = feature(r_cell, scratch, b, c, f)
+        return x
+
+    @ti.func
+    def global_input(r_ctrl: ti.template(), r_cell: ti.template(), scratch: ti.template(),
+                     b, A, W, H, Hg, Wg, i, s_time):
+        """Input i of the global observation (body at the bottom-left of the Hg x Wg grid)."""
+        x = s_time
+        if i < N_FEATURES * Hg * Wg:
+            g = i // N_FEATURES
+            f = i % N_FEATURES
+            c = grid_cell(r_ctrl, b, A, W, H, g // Wg - (Hg - H), g % Wg)
+            x = feature(r_cell, scratch, b, c, f)
+        return x
+
+    @ti.func
+    def sigmoid(x):
+        return real(1.0) / (real(1.0) + ti.exp(-x))
+
     @ti.kernel
     def reset(
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v,
@@ -293,8 +369,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     @ti.kernel
     def advance(
         n_steps: ti.i32, controller: ti.i32, goal_x: real,
+        n_inputs: ti.i32, Hg: ti.i32, Wg: ti.i32, Hmax: ti.i32, Wmax: ti.i32, record: ti.i32,
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
-        actions: nd_f,
+        scratch: nd_f, actions: nd_f, weights: nd_f, r_ctrl: nd_i, rec_obs: nd_f, rec_act: nd_f,
         r_count: nd_i, r_edge: nd_i, r_edgef: nd_f, r_cell: nd_i, r_list: nd_i,
         t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_list: nd_i, t_fixed: nd_i,
         t_pairs: nd_i, t_pos0: nd_v, t_dyn: nd_i,
@@ -320,24 +397,86 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 if istate[b, I_DONE] != 0:
                     break
                 t = istate[b, I_T]
-                # ---- actuation: target length multiplier per actuator -> edge goals
+                # ---- controller: target length multipliers (held for a decision period)
+                n_act = r_count[b, RC_ACT]
+                A_OFF = 3 * CR + N_HIDDEN
+                if controller == CTRL_OPEN_LOOP:
+                    for a in range(n_act):
+                        scratch[b, A_OFF + a] = ti.min(ti.max(actions[b, t, a], real(0.6)), real(1.6))
+                elif t % DECISION_PERIOD == 0:
+                    k = t // DECISION_PERIOD
+                    s_time = real(k % 2)
+                    if controller == CTRL_FIXED:
+                        for a in range(n_act):
+                            scratch[b, A_OFF + a] = real(1.0) + (s_time - real(0.4))
+                    else:
+                        A = r_ctrl.shape[1] - Hmax * Wmax
+                        H = r_count[b, RC_H]
+                        W = r_count[b, RC_W]
+                        n_in = n_inputs
+                        cell_features(pstate, r_cell, scratch, b, r_count[b, RC_CELLS])
+                        if record != 0:
+                            if controller == CTRL_MODULAR:
+                                for a in range(n_act):
+                                    c = r_ctrl[b, a]
+                                    for i in range(n_in):
+                                        rec_obs[b, k, a, i] = modular_input(
+                                            r_ctrl, r_cell, scratch, b, A, W, H,
+                                            r_cell[b, c, C_ROW], r_cell[b, c, C_COL], i, s_time)
+                            else:
+                                for i in range(n_in):
+                                    rec_obs[b, k, 0, i] = global_input(
+                                        r_ctrl, r_cell, scratch, b, A, W, H, Hg, Wg, i, s_time)
+                        n_units = n_act
+                        if controller == CTRL_GLOBAL:
+                            n_units = 1  # one hidden layer for the whole body
+                        for a in range(n_units):
+                            c = r_ctrl[b, a]
+                            row = r_cell[b, c, C_ROW]
+                            col = r_cell[b, c, C_COL]
+                            for j in range(N_HIDDEN):
+                                h = weights[b, n_in * N_HIDDEN + j]
+                                acc = real(0.0)
+                                for i in range(n_in):
+                                    x = real(0.0)
+                                    if controller == CTRL_MODULAR:
+                                        x = modular_input(r_ctrl, r_cell, scratch, b, A, W, H, row, col, i, s_time)
+                                    else:
+                                        x = global_input(r_ctrl, r_cell, scratch, b, A, W, H, Hg, Wg, i, s_time)
+                                    acc += weights[b, j * n_in + i] * x
+                                scratch[b, 3 * CR + j] = ti.max(h + acc, real(0.0))
+                            if controller == CTRL_MODULAR:
+                                w2 = n_in * N_HIDDEN + N_HIDDEN
+                                out = weights[b, w2 + N_HIDDEN]
+                                acc = real(0.0)
+                                for j in range(N_HIDDEN):
+                                    acc += weights[b, w2 + j] * scratch[b, 3 * CR + j]
+                                mult = real(1.0) + (sigmoid(out + acc) - real(0.4))
+                                scratch[b, A_OFF + a] = ti.min(ti.max(mult, real(0.6)), real(1.6))
+                        if controller == CTRL_GLOBAL:
+                            n_out = Hg * Wg
+                            w2 = n_in * N_HIDDEN + N_HIDDEN
+                            for a in range(n_act):
+                                c = r_ctrl[b, a]
+                                o = (r_cell[b, c, C_ROW] + (Hg - H)) * Wg + r_cell[b, c, C_COL]
+                                out = weights[b, w2 + n_out * N_HIDDEN + o]
+                                acc = real(0.0)
+                                for j in range(N_HIDDEN):
+                                    acc += weights[b, w2 + o * N_HIDDEN + j] * scratch[b, 3 * CR + j]
+                                mult = real(1.0) + (sigmoid(out + acc) - real(0.4))
+                                scratch[b, A_OFF + a] = ti.min(ti.max(mult, real(0.6)), real(1.6))
+                    if record != 0:
+                        for a in range(n_act):
+                            rec_act[b, k, a] = scratch[b, A_OFF + a]
+                # ---- multipliers -> goals of the driven sides (mean over the sharing actuators)
                 for e in range(ner):
                     d0 = r_edge[b, e, E_DRV0]
                     if d0 >= 0:
                         d1 = r_edge[b, e, E_DRV1]
-                        a0 = real(0.0)
-                        a1 = real(0.0)
+                        total = scratch[b, A_OFF + d0]
                         cnt = 1
-                        if controller == CTRL_FIXED:
-                            a0 = ti.select((t // 5) % 2 == 0, real(0.6), real(1.6))
-                            a1 = a0
-                        else:
-                            a0 = ti.min(ti.max(actions[b, t, d0], real(0.6)), real(1.6))
-                            if d1 >= 0:
-                                a1 = ti.min(ti.max(actions[b, t, d1], real(0.6)), real(1.6))
-                        total = a0
                         if d1 >= 0:
-                            total += a1
+                            total = total + scratch[b, A_OFF + d1]
                             cnt = 2
                         estate[b, GOAL, e] = total * (r_edgef[b, e, 0] / real(cnt))
                 unstable = False
@@ -475,7 +614,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             if ps[1] < 0:
                                 nf = -real(GROUND_K) * ps[1]
                                 f[1] += nf
-                                f[0] += -real(2.0) * nf * ti.tanh(real(0.2) * nf * vs[0])
+                                f[0] += -real(2.0) * nf * ti.cast(ti.tanh(real(0.2) * nf * vs[0]), real)
                             kp = dt * vs
                             kv = dt * f
                             pstate[b, DP, i] = pstate[b, DP, i] + (weight * kp)
