@@ -95,6 +95,38 @@ def simulate(bodies, env="walker", controller="fixed", steps=EPISODE_STEPS, arch
     return sim.result(steps, True), sim
 
 
+def record_trajectory(body, env="walker", controller="fixed", weights=None, steps=EPISODE_STEPS,
+                      arch="auto", precision="f64"):
+    """Simulate one robot and return (robot points (T+1, n, 2), terrain points (T+1, m, 2), result).
+
+    Runs one kernel call per env step: meant for rendering a single champion, not for speed.
+    """
+    _check_options(env, steps, precision)
+    body = validate_bodies([body])[0]
+    world = get_world(env)
+    robot = build_voxel_object(body, world.robot_origin)
+    batch = pack_robots([robot])
+    if weights is not None and not isinstance(controller, str):
+        raise ValueError("weights go with a named controller")
+    w = None if weights is None else torch.as_tensor(weights).reshape(1, -1)
+    plan = _controller_plan(controller, w, batch, steps, False)
+    sim = BatchSimulation(batch, world, precision, ensure_runtime(arch))
+    PR = batch.pos0.shape[1]
+    n_t = world.terrain.n_points
+    frames = []
+
+    def grab(s, _done):
+        pos = s.positions()[0]
+        frames.append((pos[:robot.n_points].copy(), pos[PR:PR + n_t].copy()))
+
+    frames.append((robot.positions.copy(), world.terrain.positions.copy()))
+    sim.run(steps, plan, chunk=1, on_chunk=grab)
+    res = sim.result(steps, True)
+    robot_frames = np.stack([f[0] for f in frames])
+    terrain_frames = np.stack([f[1] for f in frames])
+    return robot_frames, terrain_frames, res
+
+
 @dataclass
 class ControllerPlan:
     """What the kernel needs to know about the controller of one batch."""
@@ -161,7 +193,11 @@ class BatchSimulation:
         return np.ascontiguousarray(a, dtype=self.real_np)
 
     def run(self, steps: int, plan: ControllerPlan | int, actions: np.ndarray | None = None,
-            chunk: int | None = None):
+            chunk: int | None = None, on_chunk=None):
+        """Reset, then advance `steps` env steps in kernel calls of `chunk` steps each.
+
+        `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames).
+        """
         if not isinstance(plan, ControllerPlan):  # (kind, actions) shorthand used by tests
             plan = ControllerPlan(plan, actions if actions is not None else np.zeros((1, 1, 1)), np.zeros((1, 1)))
         b, t = self.batch, self.terrain
@@ -218,6 +254,8 @@ class BatchSimulation:
                 scratch, actions, weights, b.ctrl, self.rec_obs, self.rec_act, *static,
             )
             done_steps += n
+            if on_chunk is not None:
+                on_chunk(self, done_steps)
             if self.istate[:, P.I_DONE].all():
                 break
 

@@ -290,6 +290,7 @@ def run_evolution(
     evaluate: Callable | None = None,
     controller_spec=None,
     progress: Callable[[GenerationProgress], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> list[RunResult]:
     """Run (or resume) one AFPO run per seed of `config`, all in lockstep, to `config.generations`.
 
@@ -302,6 +303,8 @@ def run_evolution(
     controller_spec: object with `.n_params` and `.init_weights(n, generator=, dtype=)`;
     default taichi_vox.controllers.get_controller(config.controller, grid_shape=(size, size)).
     progress: called after every generation with a GenerationProgress.
+    should_stop: polled after every generation; when it returns True every run is checkpointed
+    and the function returns early (rerunning resumes). The CLI sets it from Ctrl-C.
     """
     config.validate()
     run_dirs = [Path(d) for d in run_dirs]
@@ -355,4 +358,8 @@ def run_evolution(
                 elapsed=time.perf_counter() - started,
             ))
         active = [r for r in active if r.generation < G]
+        if active and should_stop is not None and should_stop():
+            for r in active:
+                r.save()
+            break
     return [r.result() for r in runs]

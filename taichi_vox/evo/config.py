@@ -52,6 +52,7 @@ class EvolutionConfig:
     steps: int = 500
     mutation_rate: float = 0.1  # per-cell body mutation probability
     weight_sigma: float = 0.1  # standard deviation of the controller mutation noise
+    source: str = ""  # retrain: the setting whose champion bodies are frozen, e.g. 'walker5-fixed'
 
     def __post_init__(self):
         seeds = (self.seeds,) if isinstance(self.seeds, numbers.Integral) else self.seeds
