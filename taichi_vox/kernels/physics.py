@@ -54,6 +54,7 @@ REBASE = 0.006
 GROUND_K = 1.4e7
 CONTACT_K = 2.1e6
 CONTACT_OFFSET = 0.005
+BOX_SLACK = 1e-9  # widening of a cell's box before the exact point-in-quad test
 MAX_DISPLACEMENT_FOR_PAIR_LIST = 0.09  # terrain pair list valid while every point moved less
 
 
@@ -185,15 +186,26 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.func
     def test_cells(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
-                   b, CR, m, r, factor):
-        """EvoGym's test(M->R): each corner of m inside r (and not shared with r) is resolved."""
+                   boxes: ti.template(), b, CR, m, r, factor):
+        """EvoGym's test(M->R): each corner of m inside r (and not shared with r) is resolved.
+
+        A corner outside r's box (widened by BOX_SLACK) cannot be inside r, so the quad test is
+        skipped for it. This only drops EvoGym's degenerate "on the infinite TL-BR line" hits
+        far from the cell.
+        """
         q_tl = cell_col(r_cell, t_cell, b, r, C_CORNER + 0, CR)
         q_tr = cell_col(r_cell, t_cell, b, r, C_CORNER + 1, CR)
         q_br = cell_col(r_cell, t_cell, b, r, C_CORNER + 2, CR)
         q_bl = cell_col(r_cell, t_cell, b, r, C_CORNER + 3, CR)
+        x0 = boxes[b, r, 0] - real(BOX_SLACK)
+        x1 = boxes[b, r, 1] + real(BOX_SLACK)
+        y0 = boxes[b, r, 2] - real(BOX_SLACK)
+        y1 = boxes[b, r, 3] + real(BOX_SLACK)
         for k in range(4):
             p = cell_col(r_cell, t_cell, b, m, C_CORNER + k, CR)
-            if p != q_tl and p != q_tr and p != q_br and p != q_bl:
+            pp = pstate[b, POS, p]
+            if (pp[0] >= x0 and pp[0] <= x1 and pp[1] >= y0 and pp[1] <= y1
+                    and p != q_tl and p != q_tr and p != q_br and p != q_bl):
                 if point_in_cell(pstate, b, p, q_tl, q_tr, q_br, q_bl):
                     resolve_point(pstate, r_cell, t_cell, b, CR, m, k, p, r, factor)
 
@@ -570,7 +582,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                         if direction == 1:
                                             m = c2
                                             r = c1
-                                        test_cells(pstate, r_cell, t_cell, b, CR, m, r, factor)
+                                        test_cells(pstate, r_cell, t_cell, boxes, b, CR, m, r, factor)
                     # ---- 2. rest lengths re-based on current lengths
                     for k in range(n_edg):
                         ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
