@@ -216,7 +216,7 @@ class BatchSimulation:
         scratch = ti.ndarray(dtype=real, shape=(N, 3 * CR + P.N_HIDDEN + A))
         self.istate = np.zeros((N, 4), dtype=np.int32)
         self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
-        cand = ti.ndarray(dtype=ti.i32, shape=(N, max(1, len(t.cell))))
+        cand = ti.ndarray(dtype=ti.i32, shape=(N, 3, max(CR, len(t.cell))))
         D = -(-steps // DECISION_PERIOD)
         if plan.record:
             rows = A if plan.kind == P.CTRL_MODULAR else 1
@@ -233,14 +233,14 @@ class BatchSimulation:
         else:
             weights = self._f(weights)
         self.reset_kernel(
-            self.pstate, self.estate, self.boxes, self.istate, self.com_trace,
+            self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand, b.lists, t.lists,
             b.count, self._f(b.edgef), b.cell, self._f(b.pos0),
             t.count, self._f(t.edgef), t.cell, self._f(t.pos0),
         )
         actions = self._f(plan.actions)
         static = (
             b.count, b.edge, self._f(b.edgef), b.cell, b.lists,
-            t.count, t.edge, self._f(t.edgef), t.cell, t.lists, t.fixed, t.pairs, self._f(t.pos0),
+            t.count, t.edge, self._f(t.edgef), t.cell, t.lists, t.fixed, self._f(t.pos0),
             t.dynamic,
         )
         chunk = chunk or steps

@@ -10,7 +10,6 @@ from ..envs.voxel_object import FIXED, VoxelObject
 from ..envs.worlds import World
 from . import physics as P
 
-TERRAIN_PAIR_RANGE = 2  # terrain cell pairs within this Chebyshev grid distance are pre-listed
 
 
 @dataclass(frozen=True)
@@ -40,7 +39,6 @@ class TerrainArrays:
     cell: np.ndarray  # (CT, N_CELL_COLS) unified point indices
     lists: np.ndarray  # (1, CT) surface cells
     fixed: np.ndarray  # (PT,)
-    pairs: np.ndarray  # (Q, 2) terrain cell pairs considered for self-contact
     pos0: np.ndarray  # (PT, 2)
     dynamic: np.ndarray  # (max(1, D),) unified indices of the terrain points to integrate
 
@@ -94,23 +92,6 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
     return RobotBatch(count, edge, edgef, cell, lists, pos0, n_act, ctrl, (Hmax, Wmax))
 
 
-@lru_cache(maxsize=None)
-def _terrain_pairs(world_name: str) -> np.ndarray:
-    from ..envs.worlds import get_world
-
-    terrain = get_world(world_name).terrain
-    surf = terrain.surface_cells
-    rc = terrain.cell_rc
-    pairs = []
-    for i, c1 in enumerate(surf):
-        for c2 in surf[i + 1:]:
-            if terrain.cell_type[c1] == FIXED and terrain.cell_type[c2] == FIXED:
-                continue  # never moves: contact between two fixed cells acts only on fixed points
-            if np.abs(rc[c1] - rc[c2]).max() <= TERRAIN_PAIR_RANGE:
-                pairs.append((c1, c2))
-    return np.array(pairs, dtype=np.int32).reshape(-1, 2)
-
-
 def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     t = world.terrain
     surf = t.surface_cells
@@ -124,13 +105,10 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     dyn[t.edges[edge_live].ravel()] = True
     dyn |= movable
     dynamic = np.flatnonzero(dyn).astype(np.int32) + point_offset
-    count = np.zeros(7, dtype=np.int32)
+    count = np.zeros(6, dtype=np.int32)
     count[:4] = (t.n_points, t.n_edges, t.n_cells, len(surf))
     count[P.TC_DYN_POINTS] = len(dynamic)
     count[P.TC_DYN_EDGES] = int(edge_live.sum())
-    pairs = _terrain_pairs(world.name) if world.soft_terrain else np.zeros((1, 2), dtype=np.int32)
-    if world.soft_terrain:
-        count[P.TC_PAIRS] = len(pairs)
     edgef = np.stack([t.rest_length, t.stiffness], axis=1).astype(np.float64)[order]
     return TerrainArrays(
         count=count,
@@ -139,7 +117,6 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
         cell=_cell_table(t, point_offset, 0),
         lists=surf.astype(np.int32).reshape(1, -1),
         fixed=t.fixed.astype(np.int32),
-        pairs=np.ascontiguousarray(pairs),
         pos0=np.ascontiguousarray(t.positions),
         dynamic=dynamic if len(dynamic) else np.zeros(1, dtype=np.int32),
     )

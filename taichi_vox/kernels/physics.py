@@ -35,7 +35,7 @@ RC_POINTS, RC_EDGES, RC_CELLS, RC_SURF, RC_RIGID, RC_ACT, RC_H, RC_W = range(8)
 # --- t_count[:] ----------------------------------------------------------------------------
 # TC_DYN_POINTS: terrain points that can influence a movable point (movable ones and fixed
 # ones sharing an edge with a movable one); TC_DYN_EDGES: edges with a movable end.
-TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_PAIRS, TC_DYN_POINTS, TC_DYN_EDGES = range(7)
+TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_DYN_POINTS, TC_DYN_EDGES = range(6)
 # --- istate[b, :] (episode bookkeeping) --------------------------------------------------
 I_T, I_DONE, I_GOAL, I_UNSTABLE = range(4)
 # --- controller kinds (compile-time) -----------------------------------------------------
@@ -55,7 +55,7 @@ GROUND_K = 1.4e7
 CONTACT_K = 2.1e6
 CONTACT_OFFSET = 0.005
 BOX_SLACK = 1e-9  # widening of a cell's box before the exact point-in-quad test
-MAX_DISPLACEMENT_FOR_PAIR_LIST = 0.09  # terrain pair list valid while every point moved less
+FIXED_CELL = 5
 
 
 @lru_cache(maxsize=None)
@@ -343,7 +343,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.kernel
     def reset(
-        pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v,
+        pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
+        r_list: nd_i, t_list: nd_i,
         r_count: nd_i, r_edgef: nd_f, r_cell: nd_i, r_pos0: nd_v,
         t_count: nd_i, t_edgef: nd_f, t_cell: nd_i, t_pos0: nd_v,
     ):
@@ -362,6 +363,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 pstate[b, VEL, i] = z
                 pstate[b, VTRUE, i] = z
                 pstate[b, FC, i] = z
+                pstate[b, FRC, i] = z
                 pstate[b, PLAST, i] = pstate[b, POS, i]
             for e in range(r_count[b, RC_EDGES]):
                 estate[b, GOAL, e] = r_edgef[b, e, 0]
@@ -371,6 +373,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 estate[b, LEQ, ER + e] = t_edgef[e, 0]
             for c in range(t_count[TC_CELLS]):
                 cell_box(pstate, r_cell, t_cell, boxes, b, CR + c, CR)
+            for q in range(r_count[b, RC_SURF]):
+                cand[b, 1, q] = r_list[b, 0, q]
+            for q in range(t_count[TC_SURF]):
+                cand[b, 2, q] = CR + t_list[0, q]
             s = ti.Vector([0.0, 0.0], dt=real)
             for i in range(nr):
                 s += pstate[b, POS, i]
@@ -386,7 +392,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         scratch: nd_f, actions: nd_f, weights: nd_f, r_ctrl: nd_i, rec_obs: nd_f, rec_act: nd_f,
         r_count: nd_i, r_edge: nd_i, r_edgef: nd_f, r_cell: nd_i, r_list: nd_i,
         t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_list: nd_i, t_fixed: nd_i,
-        t_pairs: nd_i, t_pos0: nd_v, t_dyn: nd_i,
+        t_pos0: nd_v, t_dyn: nd_i,
     ):
         N = pstate.shape[0]
         PR = pstate.shape[2] - t_pos0.shape[0]
@@ -493,10 +499,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         estate[b, GOAL, e] = total * (r_edgef[b, e, 0] / real(cnt))
                 unstable = False
                 for _sub in range(SUBSTEPS):
-                    # ---- 1. contact forces from current positions and vel_true
-                    for k in range(n_pts):
-                        i = point_index(t_dyn, k, nr)
-                        pstate[b, FC, i] = ti.Vector([0.0, 0.0], dt=real)
+                    # ---- 1. contact forces from current positions and vel_true (FC was
+                    # zeroed by the previous substep's last pass, or by reset)
                     lo = ti.Vector([1e30, 1e30], dt=real)
                     hi = ti.Vector([-1e30, -1e30], dt=real)
                     for q in range(n_surf):
@@ -506,71 +510,73 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         hi[0] = ti.max(hi[0], boxes[b, c, 1])
                         lo[1] = ti.min(lo[1], boxes[b, c, 2])
                         hi[1] = ti.max(hi[1], boxes[b, c, 3])
-                    max_disp = real(0.0)
+                    n_tsurf = t_count[TC_SURF]
                     if soft_terrain:
-                        for q in range(t_count[TC_SURF]):
+                        for q in range(n_tsurf):
                             cell_box(pstate, r_cell, t_cell, boxes, b, CR + t_list[0, q], CR)
-                        for j in range(nt):
-                            i = t_dyn[j]
-                            dpos = ti.abs(pstate[b, POS, i] - t_pos0[i - PR])
-                            max_disp = ti.max(max_disp, ti.max(dpos[0], dpos[1]))
                     # robot vs terrain candidates: terrain cells pre-filtered by the robot's box
                     n_cand = 0
-                    for q in range(t_count[TC_SURF]):
+                    for q in range(n_tsurf):
                         c = CR + t_list[0, q]
                         if (boxes[b, c, 0] <= hi[0] and lo[0] <= boxes[b, c, 1]
                                 and boxes[b, c, 2] <= hi[1] and lo[1] <= boxes[b, c, 3]):
-                            cand[b, n_cand] = c
+                            cand[b, 0, n_cand] = c
                             n_cand += 1
-                    # Cell pairs, in four phases: 0 robot self-contact (doubled, and counted for
-                    # the instability rule), 1 robot vs terrain (both directions), 2 deformable
-                    # terrain self-contact from the static near-pair list (doubled), 3 the same
-                    # over all pairs, used only once the terrain has moved too far for the list.
+                    # sweep orders: surface cells sorted by their box's left edge (insertion sort,
+                    # nearly sorted from the previous substep)
+                    for side in range(2):
+                        n_sort = n_surf
+                        if side == 1:
+                            n_sort = n_tsurf if soft_terrain else 0
+                        for q in range(1, n_sort):
+                            key = cand[b, 1 + side, q]
+                            x = boxes[b, key, 0]
+                            j = q - 1
+                            while j >= 0 and boxes[b, cand[b, 1 + side, j], 0] > x:
+                                cand[b, 1 + side, j + 1] = cand[b, 1 + side, j]
+                                j -= 1
+                            cand[b, 1 + side, j + 1] = key
+                    # Cell pairs, in three phases: 0 robot self-contact (sweep; doubled, and
+                    # counted for the instability rule), 1 robot vs terrain candidates (both
+                    # directions), 2 deformable terrain self-contact (sweep; doubled; pairs of
+                    # two fixed cells skipped: they only push fixed points, which never move).
                     close_pairs = 0
-                    n_tsurf = t_count[TC_SURF]
-                    use_list = max_disp < real(MAX_DISPLACEMENT_FOR_PAIR_LIST)
-                    for phase in range(4):
-                        n_outer = 0
+                    for phase in range(3):
+                        n_outer = n_surf
                         factor = real(2.0)
-                        if phase == 0:
-                            n_outer = n_surf
-                        elif phase == 1:
-                            n_outer = n_surf
+                        if phase == 1:
                             factor = real(1.0)
                         elif phase == 2:
-                            if soft_terrain and use_list:
-                                n_outer = t_count[TC_PAIRS]
-                        elif soft_terrain and not use_list:
-                            n_outer = n_tsurf
+                            n_outer = n_tsurf if soft_terrain else 0
                         for q1 in range(n_outer):
                             c1 = 0
-                            lo2 = 0
-                            hi2 = 0
+                            lo2 = q1 + 1
+                            hi2 = n_surf
                             if phase == 0:
-                                c1 = r_list[b, 0, q1]
-                                lo2 = q1 + 1
-                                hi2 = n_surf
+                                c1 = cand[b, 1, q1]
                             elif phase == 1:
                                 c1 = r_list[b, 0, q1]
+                                lo2 = 0
                                 hi2 = n_cand
-                            elif phase == 2:
-                                c1 = CR + t_pairs[q1, 0]
-                                hi2 = 1
                             else:
-                                c1 = CR + t_list[0, q1]
-                                lo2 = q1 + 1
+                                c1 = cand[b, 2, q1]
                                 hi2 = n_tsurf
+                            x_end = boxes[b, c1, 1]
                             for q2 in range(lo2, hi2):
                                 c2 = 0
                                 if phase == 0:
-                                    c2 = r_list[b, 0, q2]
+                                    c2 = cand[b, 1, q2]
                                 elif phase == 1:
-                                    c2 = cand[b, q2]
-                                elif phase == 2:
-                                    c2 = CR + t_pairs[q1, 1]
+                                    c2 = cand[b, 0, q2]
                                 else:
-                                    c2 = CR + t_list[0, q2]
-                                if overlap(boxes, b, c1, c2):
+                                    c2 = cand[b, 2, q2]
+                                if phase != 1 and boxes[b, c2, 0] > x_end:
+                                    break  # sorted by left edge: no later cell overlaps c1 in x
+                                skip = False
+                                if phase == 2:
+                                    skip = (t_cell[c1 - CR, C_TYPE] == FIXED_CELL
+                                            and t_cell[c2 - CR, C_TYPE] == FIXED_CELL)
+                                if not skip and overlap(boxes, b, c1, c2):
                                     if phase == 0:
                                         dr = ti.abs(r_cell[b, c1, C_ROW] - r_cell[b, c2, C_ROW])
                                         dc = ti.abs(r_cell[b, c1, C_COL] - r_cell[b, c2, C_COL])
@@ -589,24 +595,15 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         e = edge_slot(k, ner, ER)
                         L = (pstate[b, POS, ia] - pstate[b, POS, ib]).norm()
                         estate[b, LEQ, e] = L + real(REBASE) * (estate[b, GOAL, e] - L)
-                    # ---- 3. RK4 with frozen FC and rest lengths
-                    for k in range(n_pts):
-                        i = point_index(t_dyn, k, nr)
-                        pstate[b, P0, i] = pstate[b, POS, i]
-                        pstate[b, V0, i] = pstate[b, VEL, i]
-                        pstate[b, DP, i] = ti.Vector([0.0, 0.0], dt=real)
-                        pstate[b, DV, i] = ti.Vector([0.0, 0.0], dt=real)
+                    # ---- 3. RK4 with frozen FC and rest lengths. The stage state lives in
+                    # POS/VEL; FRC accumulates spring forces and is zeroed as it is consumed.
                     for stage in range(4):
-                        # the stage state lives in POS/VEL (restored from P0/V0 afterwards)
                         weight = real(2.0)
                         step_frac = real(0.5)
                         if stage == 0 or stage == 3:
                             weight = real(1.0)
                         if stage == 2:
                             step_frac = real(1.0)
-                        for k in range(n_pts):
-                            i = point_index(t_dyn, k, nr)
-                            pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
                         for k in range(n_edg):
                             ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
                             L0, kk = edge_params(r_edgef, t_edgef, b, k, ner)
@@ -614,13 +611,17 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             d = pstate[b, POS, ia] - pstate[b, POS, ib]
                             L = d.norm()
                             sd = (kk * (L - estate[b, LEQ, e]) / L) * d
-                            pstate[b, FRC, ia] = pstate[b, FRC, ia] - (sd)
-                            pstate[b, FRC, ib] = pstate[b, FRC, ib] + (sd)
+                            pstate[b, FRC, ia] = pstate[b, FRC, ia] - sd
+                            pstate[b, FRC, ib] = pstate[b, FRC, ib] + sd
                         for k in range(n_pts):
                             i = point_index(t_dyn, k, nr)
                             ps = pstate[b, POS, i]
                             vs = pstate[b, VEL, i]
+                            if stage == 0:
+                                pstate[b, P0, i] = ps
+                                pstate[b, V0, i] = vs
                             f = pstate[b, FRC, i] - real(DRAG) * vs
+                            pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
                             f[1] -= real(GRAVITY)
                             f += pstate[b, FC, i]
                             if ps[1] < 0:
@@ -629,23 +630,22 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 f[0] += -real(2.0) * nf * ti.cast(ti.tanh(real(0.2) * nf * vs[0]), real)
                             kp = dt * vs
                             kv = dt * f
-                            pstate[b, DP, i] = pstate[b, DP, i] + (weight * kp)
-                            pstate[b, DV, i] = pstate[b, DV, i] + (weight * kv)
+                            if stage == 0:
+                                pstate[b, DP, i] = kp
+                                pstate[b, DV, i] = kv
+                            elif stage < 3:
+                                pstate[b, DP, i] = pstate[b, DP, i] + weight * kp
+                                pstate[b, DV, i] = pstate[b, DV, i] + weight * kv
                             if stage < 3:
                                 pstate[b, POS, i] = pstate[b, P0, i] + kp * step_frac
                                 pstate[b, VEL, i] = pstate[b, V0, i] + kv * step_frac
-                    for k in range(n_pts):
-                        i = point_index(t_dyn, k, nr)
-                        if is_fixed(t_fixed, i, PR):
-                            pstate[b, POS, i] = pstate[b, P0, i]
-                            pstate[b, VEL, i] = pstate[b, V0, i]
-                        else:
-                            pstate[b, POS, i] = pstate[b, P0, i] + pstate[b, DP, i] / real(6.0)
-                            pstate[b, VEL, i] = pstate[b, V0, i] + pstate[b, DV, i] / real(6.0)
-                    # ---- 4. edge-length projection: Jacobi pass on all edges ...
-                    for k in range(n_pts):
-                        i = point_index(t_dyn, k, nr)
-                        pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
+                            elif is_fixed(t_fixed, i, PR):  # fixed points drop their increment
+                                pstate[b, POS, i] = pstate[b, P0, i]
+                                pstate[b, VEL, i] = pstate[b, V0, i]
+                            else:
+                                pstate[b, POS, i] = pstate[b, P0, i] + (pstate[b, DP, i] + kp) / real(6.0)
+                                pstate[b, VEL, i] = pstate[b, V0, i] + (pstate[b, DV, i] + kv) / real(6.0)
+                    # ---- 4. edge-length projection: Jacobi pass on all edges (into FRC) ...
                     for k in range(n_edg):
                         ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
                         L0, kk = edge_params(r_edgef, t_edgef, b, k, ner)
@@ -665,7 +665,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 pstate[b, FRC, ib] = pstate[b, FRC, ib] + (real(0.8) * c)
                     for k in range(n_pts):
                         i = point_index(t_dyn, k, nr)
-                        pstate[b, POS, i] = pstate[b, POS, i] + (pstate[b, FRC, i])
+                        pstate[b, POS, i] = pstate[b, POS, i] + pstate[b, FRC, i]
+                        pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
                     # ... then Gauss-Seidel on rigid robot cells' sides
                     for q in range(n_rigid):
                         c = r_list[b, 1, q]
@@ -690,6 +691,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         i = point_index(t_dyn, k, nr)
                         pstate[b, VTRUE, i] = (pstate[b, POS, i] - pstate[b, PLAST, i]) / dt
                         pstate[b, PLAST, i] = pstate[b, POS, i]
+                        pstate[b, FC, i] = ti.Vector([0.0, 0.0], dt=real)
                     # ---- 6. instability: too many overlapping non-neighbour surface pairs
                     if 2 * close_pairs > n_surf:
                         unstable = True
