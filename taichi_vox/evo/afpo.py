@@ -94,6 +94,8 @@ def run_config_of(config: EvolutionConfig, seed: int, spec, frozen_body) -> dict
     """The content of a run's config.json."""
     d = config.run_config(seed)
     d["body"] = None if frozen_body is None else np.asarray(frozen_body).astype(int).tolist()
+    if config.source:  # e.g. 'walker5-fixed': the controller whose champion bodies are frozen
+        d["source_controller"] = config.source.rsplit("-", 1)[-1]
     d["n_params"] = int(spec.n_params)
     d["taichi_vox_version"] = _package_version()
     d["format"] = storage.FORMAT_VERSION
