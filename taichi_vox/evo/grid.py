@@ -1,0 +1,265 @@
+"""The paper's whole protocol as one resumable plan: co-optimisation, retraining, cross-evaluation.
+
+A grid directory holds ``grid.json`` (the plan and each task's state) and one folder per stage::
+
+    OUT/coopt/{env}{size}-{controller}/seed{k}/          stage 1: AFPO co-optimisation
+    OUT/retrain/{env}{size}-{controller}-retrain-modular/seed{k}/   stage 2: frozen champion bodies
+    OUT/evaluate/fixed-on-modular.csv                     stage 3: fixed controller on modular champions
+    OUT/figures/, OUT/report.md                           stage 4: figures and the headline table
+
+Tasks of stages 1 and 2 are one setting x controller group each (all its seeds run in lockstep,
+one kernel call per generation). They run locally one after another, or as Ray tasks. A task is
+marked done in grid.json only once all its runs reached their generation count, and runs resume
+from their checkpoints, so rerunning the same command never redoes finished work.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from .config import EvolutionConfig, default_run_dirs
+
+SETTING_ENVS = {"W": "walker", "B": "bridge"}
+GRID_FORMAT = 1
+
+
+def parse_setting(name: str) -> tuple[str, int]:
+    """'W5' -> ('walker', 5); 'B7' -> ('bridge', 7)."""
+    name = name.strip().upper()
+    if len(name) < 2 or name[0] not in SETTING_ENVS or not name[1:].isdigit():
+        raise ValueError(f"setting {name!r} is not like W5, W7, B5 or B7 (W = walker, B = bridge, then the size)")
+    size = int(name[1:])
+    if not 3 <= size <= 10:
+        raise ValueError(f"setting {name!r}: size must be in 3..10")
+    return SETTING_ENVS[name[0]], size
+
+
+@dataclass(frozen=True)
+class GridPlan:
+    """Every parameter of a grid; stored in grid.json and compared on rerun."""
+
+    settings: tuple[str, ...] = ("W5", "W7", "B5", "B7")
+    controllers: tuple[str, ...] = ("fixed", "modular")
+    seeds: tuple[int, ...] = tuple(range(1, 11))
+    generations: int = 10000
+    retrain_generations: int = 5000
+    population: int = 16
+    steps: int = 500
+    arch: str = "auto"
+    precision: str = "f64"
+    checkpoint_every: int = 50
+
+    def __post_init__(self):
+        object.__setattr__(self, "settings", tuple(s.strip().upper() for s in self.settings))
+        object.__setattr__(self, "controllers", tuple(self.controllers))
+        object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+        for s in self.settings:
+            parse_setting(s)
+        if not self.settings or not self.controllers:
+            raise ValueError("a grid needs at least one setting and one controller")
+        for c in self.controllers:
+            if c not in ("fixed", "modular", "global"):
+                raise ValueError(f"unknown controller {c!r}: expected fixed, modular or global")
+        if self.retrain_generations < 1 or self.generations < 1:
+            raise ValueError("generations and retrain generations must be >= 1")
+
+    def comparable(self) -> dict:
+        d = asdict(self)
+        d.pop("checkpoint_every")
+        d.pop("arch")  # where it runs does not change what is run
+        return d
+
+    def coopt_configs(self) -> list[EvolutionConfig]:
+        out = []
+        for s in self.settings:
+            env, size = parse_setting(s)
+            for c in self.controllers:
+                out.append(EvolutionConfig(env=env, size=size, controller=c, generations=self.generations,
+                                           seeds=self.seeds, population=self.population, steps=self.steps,
+                                           arch=self.arch, precision=self.precision,
+                                           checkpoint_every=self.checkpoint_every))
+        return out
+
+
+@dataclass
+class Task:
+    """One unit of work: a stage-1 or stage-2 group, or a single later stage."""
+
+    key: str
+    stage: str
+    state: str = "pending"  # pending | done
+    seconds: float = 0.0
+    info: dict = field(default_factory=dict)
+
+
+class GridState:
+    """grid.json: the plan plus the state of every task, rewritten atomically after each change."""
+
+    def __init__(self, out: Path, plan: GridPlan):
+        self.out = Path(out)
+        self.path = self.out / "grid.json"
+        self.plan = plan
+        self.tasks: dict[str, Task] = {}
+        if self.path.exists():
+            try:
+                stored = json.loads(self.path.read_text())
+            except ValueError as exc:
+                raise ValueError(f"corrupt grid file {self.path}: {exc}") from None
+            if stored.get("plan_compare") != plan.comparable():
+                diff = [k for k, v in plan.comparable().items() if stored.get("plan_compare", {}).get(k) != v]
+                raise ValueError(f"{self.out} holds a grid with a different plan (differs in: "
+                                 f"{', '.join(diff) or 'format'}); use another --out")
+            self.tasks = {k: Task(**t) for k, t in stored.get("tasks", {}).items()}
+        elif self.out.exists() and any(self.out.iterdir()):
+            raise ValueError(f"{self.out} is not empty and holds no grid.json; use another --out")
+
+    def task(self, key: str, stage: str) -> Task:
+        if key not in self.tasks:
+            self.tasks[key] = Task(key, stage)
+        return self.tasks[key]
+
+    def save(self) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        data = {"format": GRID_FORMAT, "plan": asdict(self.plan), "plan_compare": self.plan.comparable(),
+                "tasks": {k: asdict(t) for k, t in self.tasks.items()}}
+        tmp = self.path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(data, indent=1))
+        os.replace(tmp, self.path)
+
+    def counts(self) -> dict[str, tuple[int, int]]:
+        out: dict[str, list[int]] = {}
+        for t in self.tasks.values():
+            c = out.setdefault(t.stage, [0, 0])
+            c[0] += t.state == "done"
+            c[1] += 1
+        return {k: (v[0], v[1]) for k, v in out.items()}
+
+
+def run_group(config_dict: dict, run_dirs: list[str], bodies: list | None = None) -> dict:
+    """Run one setting x controller group to completion (in this process or a Ray worker)."""
+    import numpy as np
+
+    from .afpo import run_evolution
+
+    cfg = EvolutionConfig(**config_dict)
+    frozen = None if bodies is None else [np.asarray(b) for b in bodies]
+    t0 = time.perf_counter()
+    results = run_evolution(cfg, [Path(d) for d in run_dirs], bodies=frozen)
+    return {"generations": [r.generation for r in results], "seconds": time.perf_counter() - t0,
+            "champions": [float(r.champion.fitness) for r in results]}
+
+
+def _config_dict(cfg: EvolutionConfig) -> dict:
+    d = asdict(cfg)
+    d["seeds"] = list(cfg.seeds)
+    return d
+
+
+class Executor:
+    """Runs group tasks: locally (in order) or on Ray (in parallel, with retries)."""
+
+    def __init__(self, ray_address: str | None = None, max_parallel: int | None = None, use_gpu: bool = False):
+        self.ray = None
+        self.max_parallel = max_parallel
+        if ray_address is not None:
+            try:
+                import ray
+            except ImportError:
+                raise ValueError("--ray-address needs Ray: pip install 'taichi_vox[cluster]'") from None
+            if not ray.is_initialized():
+                if ray_address == "local":
+                    ray.init(num_cpus=max_parallel or os.cpu_count(), include_dashboard=False,
+                             ignore_reinit_error=True, log_to_driver=False)
+                else:
+                    ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
+            self.ray = ray
+            resources = {"num_gpus": 1} if use_gpu else {"num_cpus": 1}
+            self.remote = ray.remote(max_retries=3, **resources)(run_group)
+
+    def map(self, jobs: list[tuple[str, dict, list[str], list | None]], on_done: Callable[[str, dict], None]):
+        if self.ray is None:
+            for key, cfg, dirs, bodies in jobs:
+                on_done(key, run_group(cfg, dirs, bodies))
+            return
+        pending = {}
+        queue = list(jobs)
+        limit = self.max_parallel or len(jobs) or 1
+        while queue or pending:
+            while queue and len(pending) < limit:
+                key, cfg, dirs, bodies = queue.pop(0)
+                pending[self.remote.remote(cfg, dirs, bodies)] = key
+            ready, _ = self.ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                on_done(pending.pop(ref), self.ray.get(ref))
+
+
+def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_parallel: int | None = None,
+             report: Callable[[Path], None] | None = None, progress: Callable[[GridState], None] | None = None,
+             use_gpu: bool = False) -> GridState:
+    """Run (or resume) the four stages of `plan` under `out`; returns the final grid state."""
+    from .champions import cross_evaluate, load_champions, retrain_plans
+
+    out = Path(out)
+    state = GridState(out, plan)
+    coopt = plan.coopt_configs()
+    for cfg in coopt:
+        state.task(f"coopt/{cfg.setting}", "coopt")
+    for cfg in coopt:
+        state.task(f"retrain/{cfg.setting}", "retrain")
+    if "modular" in plan.controllers:
+        state.task("evaluate/fixed-on-modular", "evaluate")
+    state.task("figures", "figures")
+    state.save()
+    executor = Executor(ray_address, max_parallel, use_gpu)
+
+    def finish(key: str, info: dict):
+        t = state.tasks[key]
+        t.state, t.seconds, t.info = "done", float(info.get("seconds", 0.0)), info
+        state.save()
+        if progress:
+            progress(state)
+
+    # stage 1: co-optimisation, one group per setting x controller
+    jobs = []
+    for cfg in coopt:
+        key = f"coopt/{cfg.setting}"
+        if state.tasks[key].state != "done":
+            jobs.append((key, _config_dict(cfg), [str(d) for d in default_run_dirs(out / "coopt", cfg)], None))
+    executor.map(jobs, finish)
+
+    # stage 2: fresh modular controllers on every co-optimised champion body
+    jobs = []
+    for cfg in coopt:
+        key = f"retrain/{cfg.setting}"
+        if state.tasks[key].state == "done":
+            continue
+        records = load_champions([out / "coopt" / cfg.setting])
+        for rcfg, dirs, bodies in retrain_plans(records, out / "retrain", plan.retrain_generations,
+                                                population=plan.population, steps=plan.steps, arch=plan.arch,
+                                                precision=plan.precision, checkpoint_every=plan.checkpoint_every):
+            jobs.append((key, _config_dict(rcfg), [str(d) for d in dirs], [b.tolist() for b in bodies]))
+    executor.map(jobs, finish)
+
+    # stage 3: the fixed controller on the modular champions
+    key = "evaluate/fixed-on-modular"
+    if key in state.tasks and state.tasks[key].state != "done":
+        t0 = time.perf_counter()
+        records = [r for r in load_champions([out / "coopt"]) if r.controller == "modular"]
+        table = cross_evaluate(records, "fixed", steps=plan.steps, arch=plan.arch, precision=plan.precision)
+        (out / "evaluate").mkdir(parents=True, exist_ok=True)
+        tmp = out / "evaluate" / "fixed-on-modular.csv.tmp"
+        table.to_csv(tmp, index=False)
+        os.replace(tmp, out / "evaluate" / "fixed-on-modular.csv")
+        finish(key, {"seconds": time.perf_counter() - t0, "rows": len(table)})
+
+    # stage 4: figures and report (cheap: redone whenever an earlier stage changed)
+    if state.tasks["figures"].state != "done":
+        t0 = time.perf_counter()
+        if report is not None:
+            report(out)
+        finish("figures", {"seconds": time.perf_counter() - t0})
+    return state
