@@ -1,0 +1,476 @@
+"""The paper's figures from loaded runs; every figure also returns the numbers it plotted.
+
+Each ``fig_*`` function takes the data (a `RunData`, or a path / list of paths to load) and
+an output directory, writes ``<name>.png`` and ``<name>.pdf`` there and returns a list of
+row dicts (keys: figure, setting, group, group_b, statistic, value, low, high, n, p_value,
+mark, seed -- unused keys are absent) for ``summary.csv``. A function raises `FigureSkipped`
+(a ValueError) when the data it needs is absent; `make_all_figures` runs them all, logs and
+records the skipped ones, and writes ``summary.csv`` and ``runs.csv`` (one row per run).
+Brackets are drawn for significant pairs only (``show_ns=True`` draws all); summary.csv holds
+every tested pair with its P-value and mark.
+
+Figures (file names):
+  fitness_over_time    mean best-so-far fitness across seeds with a 95% bootstrap CI per
+                       co-optimisation controller, one panel per setting (full curves also in
+                       fitness_over_time_curves.csv)
+  final_fitness        final champions' fitness: box + strip, mean in dark red, Wilcoxon
+                       rank-sum brackets between controllers
+  generations_to_85    generations to reach 85% of the run's final best-so-far fitness
+  tsne                 t-SNE of one-hot champion bodies per setting, coloured by controller,
+                       mean intra-cluster distance in the legend
+  champion_bodies      every co-optimisation champion's body in EvoGym colours
+  retrain              per setting: modular co-opt, modular retrained on modular bodies,
+                       modular retrained on fixed bodies, fixed co-opt (+ fixed controller on
+                       modular bodies when present), with rank-sum marks
+
+Fitness is the stored (shifted, +5) fitness throughout.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import textwrap
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import stats as S
+from .render import draw_body, material_legend_handles, new_figure
+from .runs import COOPT_GROUPS, RunData, as_run_data, order_groups, order_settings
+
+log = logging.getLogger(__name__)
+
+SUMMARY_COLUMNS = ["figure", "setting", "group", "group_b", "statistic", "value", "low", "high",
+                   "n", "p_value", "mark", "seed"]
+FIGURE_NAMES = ("fitness_over_time", "final_fitness", "generations_to_85", "tsne",
+                "champion_bodies", "retrain")
+SETTING_TITLES = {"W5": "W5 (Walker-v0, 5×5)", "W7": "W7 (Walker-v0, 7×7)",
+                  "B5": "B5 (BridgeWalker-v0, 5×5)", "B7": "B7 (BridgeWalker-v0, 7×7)"}
+GROUP_COLORS = {
+    "fixed": "#D9822B",
+    "modular": "#2F6DB5",
+    "global": "#3B9A57",
+    "modular retrained on modular bodies": "#8DB3E2",
+    "modular retrained on fixed bodies": "#8E5BB5",
+    "global retrained on global bodies": "#9FD4A9",
+    "global retrained on fixed bodies": "#5E8C6A",
+    "fixed controller on modular bodies": "#E9B98A",
+    "retrained": "#8C8C8C",
+}
+_EXTRA_COLORS = ["#C44E52", "#64B5CD", "#8172B3", "#CCB974", "#937860", "#DA8BC3", "#4C72B0"]
+MEAN_COLOR = "#8B0000"
+
+
+class FigureSkipped(ValueError):
+    """The data needed by a figure is not there (the message says what is missing)."""
+
+
+# ---------------------------------------------------------------- helpers
+
+def group_color(group: str) -> str:
+    if group in GROUP_COLORS:
+        return GROUP_COLORS[group]
+    return _EXTRA_COLORS[sum(map(ord, group)) % len(_EXTRA_COLORS)]
+
+
+def _label(group: str, width: int = 12) -> str:
+    """Short multi-line tick label of a group."""
+    g = group.replace(" controller on ", " ctrl. on ").replace(" retrained on ", " retrained\non ")
+    return "\n".join(line for part in g.split("\n") for line in (textwrap.wrap(part, width) or [part]))
+
+
+def _title(setting: str) -> str:
+    return SETTING_TITLES.get(setting, setting)
+
+
+def _save(fig, out_dir, name: str) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
+    for p in paths:
+        fig.savefig(p, dpi=150, bbox_inches="tight", facecolor="white")
+    return paths
+
+
+def _panels(n: int, panel_size=(4.2, 3.4), max_cols: int = 4):
+    ncols = min(max_cols, n)
+    nrows = math.ceil(n / ncols)
+    fig = new_figure(figsize=(panel_size[0] * ncols, panel_size[1] * nrows))
+    axes = [fig.add_subplot(nrows, ncols, k + 1) for k in range(n)]
+    return fig, axes
+
+
+def _row(figure: str, setting, group, statistic: str, value, **kw) -> dict:
+    d = {"figure": figure, "setting": setting, "group": group, "statistic": statistic,
+         "value": None if value is None else float(value)}
+    d.update(kw)
+    return d
+
+
+def _coopt(data: RunData, groups=None) -> RunData:
+    groups = list(COOPT_GROUPS if groups is None else groups)
+    return data.subset(data.runs["group"].isin(groups))
+
+
+def _draw_brackets(ax, positions: dict, tests: pd.DataFrame, top: float, span: float,
+                   show_ns: bool = False) -> float:
+    """Significance brackets above the boxes; returns the highest y used."""
+    rows = [r for r in tests.itertuples() if (show_ns or r.mark != "ns")
+            and r.group_a in positions and r.group_b in positions]
+    rows.sort(key=lambda r: abs(positions[r.group_a] - positions[r.group_b]))
+    step = 0.13 * span
+    y = top + 0.4 * step
+    levels: list[list[tuple[float, float]]] = []
+    highest = top
+    for r in rows:
+        a, b = sorted((positions[r.group_a], positions[r.group_b]))
+        lvl = 0
+        while lvl < len(levels) and any(not (b < lo - 0.05 or a > hi + 0.05) for lo, hi in levels[lvl]):
+            lvl += 1
+        if lvl == len(levels):
+            levels.append([])
+        levels[lvl].append((a, b))
+        yy = y + lvl * step
+        ax.plot([a + 0.04, a + 0.04, b - 0.04, b - 0.04], [yy - 0.2 * step, yy, yy, yy - 0.2 * step],
+                color="#333333", lw=0.9)
+        ax.text((a + b) / 2, yy + 0.02 * step, r.mark, ha="center", va="bottom", fontsize=8)
+        highest = max(highest, yy + 0.7 * step)
+    return highest
+
+
+def _box_strip(ax, samples: dict, tests: pd.DataFrame, ylabel: str, show_ns: bool = False,
+               seed: int = 0) -> None:
+    names = list(samples)
+    pos = {g: k for k, g in enumerate(names)}
+    data = [np.asarray(samples[g], dtype=float) for g in names]
+    data = [d[~np.isnan(d)] for d in data]
+    bp = ax.boxplot(data, positions=list(range(len(names))), widths=0.55, showfliers=False,
+                    patch_artist=True, medianprops={"color": "#222222"})
+    for patch, g in zip(bp["boxes"], names):
+        patch.set_facecolor(group_color(g))
+        patch.set_alpha(0.35)
+        patch.set_edgecolor("#333333")
+    rng = np.random.default_rng(seed)
+    for k, (g, d) in enumerate(zip(names, data)):
+        if len(d):
+            ax.scatter(k + rng.uniform(-0.14, 0.14, len(d)), d, s=16, color=group_color(g),
+                       edgecolor="#222222", linewidth=0.4, zorder=3)
+            ax.scatter([k], [d.mean()], marker="D", s=30, color=MEAN_COLOR, zorder=4,
+                       label="mean" if k == 0 else None)
+    allv = np.concatenate([d for d in data if len(d)]) if any(len(d) for d in data) else np.zeros(1)
+    lo, hi = float(allv.min()), float(allv.max())
+    span = hi - lo if hi > lo else max(1.0, abs(hi))
+    top = _draw_brackets(ax, pos, tests, hi, span, show_ns=show_ns)
+    ax.set_ylim(lo - 0.08 * span, max(top, hi + 0.08 * span))
+    ax.set_xticks(list(range(len(names))))
+    ax.set_xticklabels([_label(g) for g in names], fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def _sample_rows(figure, setting, samples: dict, tests: pd.DataFrame, statistic: str, n_boot, seed):
+    rows = []
+    for g, v in samples.items():
+        v = np.asarray(v, dtype=float)
+        m, lo, hi = S.bootstrap_ci(v, n_boot=n_boot, seed=seed)
+        rows.append(_row(figure, setting, g, f"mean_{statistic}", m, low=lo, high=hi,
+                         n=int(np.sum(~np.isnan(v)))))
+        rows.append(_row(figure, setting, g, f"median_{statistic}",
+                         np.nanmedian(v) if np.any(~np.isnan(v)) else np.nan, n=int(np.sum(~np.isnan(v)))))
+    for r in tests.itertuples():
+        rows.append(_row(figure, setting, r.group_a, "ranksums_statistic", r.statistic,
+                         group_b=r.group_b, p_value=r.p_value, mark=r.mark, n=int(r.n_a + r.n_b)))
+    return rows
+
+
+# ---------------------------------------------------------------- (1) fitness over time
+
+def fig_fitness_over_time(data, out_dir, *, groups: Sequence[str] | None = None, n_boot: int = 1000,
+                          seed: int = 0, name: str = "fitness_over_time") -> list[dict]:
+    """Mean best-so-far fitness across seeds (95% bootstrap CI shaded), one line per group,
+    one panel per setting. Also writes ``<name>_curves.csv`` (every generation)."""
+    data = _coopt(as_run_data(data), groups)
+    if not len(data):
+        raise FigureSkipped("no co-optimisation runs")
+    curves = S.mean_curves(data.history, by=("setting", "group"), n_boot=n_boot, seed=seed)
+    if curves.empty:
+        raise FigureSkipped("no history rows")
+    settings = order_settings(curves["setting"].unique())
+    fig, axes = _panels(len(settings))
+    rows = []
+    for ax, setting in zip(axes, settings):
+        c = curves[curves["setting"] == setting]
+        for g in order_groups(c["group"].unique()):
+            cg = c[c["group"] == g]
+            col = group_color(g)
+            ax.fill_between(cg["generation"], cg["low"], cg["high"], color=col, alpha=0.25, lw=0)
+            ax.plot(cg["generation"], cg["mean"], color=col, lw=1.6, label=f"{g} (n={int(cg['n_runs'].iloc[0])})")
+            last = cg.iloc[-1]
+            rows.append(_row(name, setting, g, "final_mean_best_so_far", last["mean"], low=last["low"],
+                             high=last["high"], n=int(last["n_runs"]), generation=int(last["generation"])))
+        ax.set_title(_title(setting))
+        ax.set_xlabel("generation")
+        ax.set_ylabel("best fitness so far")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    curves.to_csv(Path(out_dir) / f"{name}_curves.csv", index=False)
+    return rows
+
+
+# ---------------------------------------------------------------- (2) final fitness
+
+def _per_setting_samples(runs: pd.DataFrame, column: str, groups_order=None) -> dict:
+    out = {}
+    for setting in order_settings(runs["setting"].unique()):
+        r = runs[runs["setting"] == setting]
+        names = order_groups(r["group"].unique()) if groups_order is None else \
+            [g for g in groups_order if g in set(r["group"])]
+        out[setting] = {g: r.loc[r["group"] == g, column].to_numpy(dtype=float) for g in names}
+    return out
+
+
+def fig_final_fitness(data, out_dir, *, groups: Sequence[str] | None = None, n_boot: int = 1000,
+                      seed: int = 0, show_ns: bool = False, name: str = "final_fitness") -> list[dict]:
+    """Final champions' fitness per group and setting (box + strip, mean in dark red) with
+    Wilcoxon rank-sum brackets (significant pairs; all pairs with `show_ns`)."""
+    data = _coopt(as_run_data(data), groups)
+    if not len(data):
+        raise FigureSkipped("no co-optimisation runs")
+    per = _per_setting_samples(data.runs, "final_fitness")
+    fig, axes = _panels(len(per), panel_size=(3.4, 3.6))
+    rows = []
+    for ax, (setting, samples) in zip(axes, per.items()):
+        tests = S.pairwise_ranksums(samples)
+        _box_strip(ax, samples, tests, "final best fitness", show_ns=show_ns, seed=seed)
+        ax.set_title(_title(setting), fontsize=10)
+        rows += _sample_rows(name, setting, samples, tests, "final_fitness", n_boot, seed)
+    axes[0].legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    return rows
+
+
+# ---------------------------------------------------------------- (3) generations to 85 %
+
+def fig_generations_to_85(data, out_dir, *, groups: Sequence[str] | None = None, fraction: float = 0.85,
+                          n_boot: int = 1000, seed: int = 0, show_ns: bool = False,
+                          name: str = "generations_to_85") -> list[dict]:
+    """Generations each run needed to reach `fraction` of its final best-so-far fitness."""
+    data = _coopt(as_run_data(data), groups)
+    if not len(data):
+        raise FigureSkipped("no co-optimisation runs")
+    g85 = S.generations_to_85(data.history, fraction=fraction)
+    per = _per_setting_samples(g85, "generation_to_85")
+    fig, axes = _panels(len(per), panel_size=(3.4, 3.6))
+    rows = []
+    for ax, (setting, samples) in zip(axes, per.items()):
+        tests = S.pairwise_ranksums(samples)
+        _box_strip(ax, samples, tests, f"generations to {fraction:.0%} of final", show_ns=show_ns, seed=seed)
+        ax.set_title(_title(setting), fontsize=10)
+        rows += _sample_rows(name, setting, samples, tests, "generations_to_85", n_boot, seed)
+    for r in g85.itertuples():
+        rows.append(_row(name, r.setting, r.group, "generation_to_85", r.generation_to_85,
+                         seed=r.seed, n=1))
+    axes[0].legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    return rows
+
+
+# ---------------------------------------------------------------- (4) t-SNE
+
+def fig_tsne(data, out_dir, *, groups: Sequence[str] | None = None, seed: int = 0,
+             perplexity: float | None = None, name: str = "tsne") -> list[dict]:
+    """t-SNE of one-hot champion bodies per setting, coloured by group; mean intra-cluster
+    pairwise distance (in the embedding) per group in the legend."""
+    data = _coopt(as_run_data(data), groups)
+    runs = data.runs[data.runs["champion_body"].notna()]
+    counts = runs.groupby("setting").size()
+    if runs.empty or counts.max() < 2:
+        raise FigureSkipped("fewer than 2 co-optimisation champion bodies in every setting")
+    points, dists = S.tsne_bodies(runs, groups=list(COOPT_GROUPS if groups is None else groups),
+                                  seed=seed, perplexity=perplexity)
+    if points.empty:
+        raise FigureSkipped("no setting with champion bodies of one shape")
+    settings = order_settings(points["setting"].unique())
+    fig, axes = _panels(len(settings), panel_size=(3.8, 3.6))
+    rows = []
+    for ax, setting in zip(axes, settings):
+        p = points[points["setting"] == setting]
+        d = dists[dists["setting"] == setting].set_index("group")
+        for g in order_groups(p["group"].unique()):
+            pg = p[p["group"] == g]
+            dist = d.loc[g, "intra_distance"]
+            ax.scatter(pg["x"], pg["y"], s=30, color=group_color(g), edgecolor="#222222", linewidth=0.4,
+                       label=f"{g} (n={len(pg)}): mean intra-dist. {dist:.2f}" if np.isfinite(dist)
+                       else f"{g} (n={len(pg)})")
+            rows.append(_row(name, setting, g, "mean_intra_cluster_distance", dist, n=int(d.loc[g, "n"])))
+            for r in pg.itertuples():
+                rows.append(_row(name, setting, g, "tsne_x", r.x, seed=r.seed))
+                rows.append(_row(name, setting, g, "tsne_y", r.y, seed=r.seed))
+        ax.set_title(_title(setting), fontsize=10)
+        ax.set_xlabel("t-SNE 1")
+        ax.set_ylabel("t-SNE 2")
+        ax.legend(fontsize=7, loc="best")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    return rows
+
+
+# ---------------------------------------------------------------- (5) champion bodies
+
+def fig_champion_bodies(data, out_dir, *, groups: Sequence[str] | None = None,
+                        name: str = "champion_bodies") -> list[dict]:
+    """Every champion body in EvoGym colours: one row per (setting, group), one column per
+    run (by seed), titled with seed and final fitness."""
+    data = _coopt(as_run_data(data), groups)
+    runs = data.runs[data.runs["champion_body"].notna()]
+    if runs.empty:
+        raise FigureSkipped("no champion bodies")
+    lines = []
+    for setting in order_settings(runs["setting"].unique()):
+        rs = runs[runs["setting"] == setting]
+        for g in order_groups(rs["group"].unique()):
+            lines.append((setting, g, rs[rs["group"] == g].sort_values(["seed", "run"])))
+    ncols = max(len(x[2]) for x in lines)
+    fig = new_figure(figsize=(1.15 * ncols + 1.2, 1.35 * len(lines) + 0.5))
+    gs = fig.add_gridspec(len(lines), ncols, left=1.2 / (1.15 * ncols + 1.2), right=0.99,
+                          top=1 - 0.4 / (1.35 * len(lines) + 0.5), bottom=0.02, hspace=0.45, wspace=0.15)
+    rows = []
+    for i, (setting, g, rg) in enumerate(lines):
+        for j, r in enumerate(rg.itertuples()):
+            ax = fig.add_subplot(gs[i, j])
+            draw_body(ax, r.champion_body)
+            seed_txt = "?" if r.seed is None or (isinstance(r.seed, float) and np.isnan(r.seed)) else int(r.seed)
+            ax.set_title(f"s{seed_txt}: {r.final_fitness:.2f}", fontsize=7, pad=2)
+            if j == 0:
+                ax.set_ylabel(f"{setting}\n{_label(g, 12)}", fontsize=8, rotation=0, ha="right", va="center",
+                              labelpad=8)
+            rows.append(_row(name, setting, g, "final_fitness", r.final_fitness, seed=r.seed, n=1))
+    fig.legend(handles=material_legend_handles(), loc="upper center", ncol=4, fontsize=8, frameon=False)
+    _save(fig, out_dir, name)
+    return rows
+
+
+# ---------------------------------------------------------------- (6) retrain comparison
+
+def retrain_columns(learnable: str = "modular", baseline: str = "fixed") -> list[str]:
+    """The paper's Figure 5 columns, left to right."""
+    return [learnable, f"{learnable} retrained on {learnable} bodies",
+            f"{learnable} retrained on {baseline} bodies", baseline]
+
+
+def fig_retrain(data, out_dir, *, learnable: str = "modular", baseline: str = "fixed", n_boot: int = 1000,
+                seed: int = 0, show_ns: bool = False, name: str = "retrain") -> list[dict]:
+    """Per setting: learnable co-opt, learnable retrained on its own champions' bodies, learnable
+    retrained on the baseline's champions' bodies, baseline co-opt (and, when present, the
+    baseline controller on the learnable champions' bodies), with rank-sum marks between the
+    pairs the paper discusses: 1-2, 1-3, 3-4, 1-4 (and 5 against 1 and 4)."""
+    data = as_run_data(data)
+    cols = retrain_columns(learnable, baseline)
+    extra = f"{baseline} controller on {learnable} bodies"
+    retrain_groups = set(cols[1:3]) | {extra}
+    present = data.runs[data.runs["group"].isin(retrain_groups)]
+    if present.empty:
+        other = sorted(g for g in data.runs["group"].unique() if "retrain" in g or "bodies" in g)
+        hint = f" (found {other}: their source controller is unknown)" if other else ""
+        raise FigureSkipped(f"no retrain runs ({', '.join(sorted(retrain_groups))}){hint}")
+    order = cols + [extra]
+    runs = data.runs[data.runs["group"].isin(order) & data.runs["setting"].isin(set(present["setting"]))]
+    per = _per_setting_samples(runs, "final_fitness", groups_order=order)
+    pairs = [(cols[0], cols[1]), (cols[0], cols[2]), (cols[2], cols[3]), (cols[0], cols[3]),
+             (extra, cols[0]), (extra, cols[3])]
+    fig, axes = _panels(len(per), panel_size=(0.95 * max(len(s) for s in per.values()) + 0.8, 4.0), max_cols=2)
+    rows = []
+    for ax, (setting, samples) in zip(axes, per.items()):
+        tests = S.pairwise_ranksums(samples, pairs=pairs)
+        _box_strip(ax, samples, tests, "final best fitness", show_ns=show_ns, seed=seed)
+        ax.set_title(_title(setting), fontsize=10)
+        rows += _sample_rows(name, setting, samples, tests, "final_fitness", n_boot, seed)
+    axes[0].legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    return rows
+
+
+# ---------------------------------------------------------------- everything
+
+FIGURES = {
+    "fitness_over_time": fig_fitness_over_time,
+    "final_fitness": fig_final_fitness,
+    "generations_to_85": fig_generations_to_85,
+    "tsne": fig_tsne,
+    "champion_bodies": fig_champion_bodies,
+    "retrain": fig_retrain,
+}
+_TAKES_BOOT = {"fitness_over_time", "final_fitness", "generations_to_85", "retrain"}
+_TAKES_SEED = {"fitness_over_time", "final_fitness", "generations_to_85", "tsne", "retrain"}
+
+
+def summary_frame(rows: list[dict]) -> pd.DataFrame:
+    """Rows as a DataFrame with the SUMMARY_COLUMNS first (extra keys kept after them)."""
+    df = pd.DataFrame(rows)
+    for c in SUMMARY_COLUMNS:
+        if c not in df.columns:
+            df[c] = None
+    return df[SUMMARY_COLUMNS + [c for c in df.columns if c not in SUMMARY_COLUMNS]]
+
+
+def make_all_figures(paths, out_dir, *, figures: Sequence[str] | None = None, n_boot: int = 1000,
+                     seed: int = 0) -> dict:
+    """Load runs (paths, or a RunData) and write every figure their data allows, plus
+    ``summary.csv``, under `out_dir`.
+
+    Returns {'files': {figure: [png, pdf]}, 'skipped': {figure: reason}, 'summary': path of
+    summary.csv, 'runs': path of runs.csv (one row per run, see `runs_table`), 'n_runs':
+    number of runs loaded}. Raises ValueError when no run is found.
+    """
+    data = as_run_data(paths)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = list(FIGURES if figures is None else figures)
+    unknown = [n for n in names if n not in FIGURES]
+    if unknown:
+        raise ValueError(f"unknown figure(s) {unknown}: expected some of {', '.join(FIGURES)}")
+    files, skipped, rows = {}, {}, []
+    for n in names:
+        kw = {}
+        if n in _TAKES_BOOT:
+            kw["n_boot"] = n_boot
+        if n in _TAKES_SEED:
+            kw["seed"] = seed
+        try:
+            rows += FIGURES[n](data, out_dir, **kw)
+        except FigureSkipped as exc:
+            log.warning("figure %s skipped: %s", n, exc)
+            skipped[n] = str(exc)
+            continue
+        files[n] = [out_dir / f"{n}.png", out_dir / f"{n}.pdf"]
+    summary = out_dir / "summary.csv"
+    summary_frame(rows).to_csv(summary, index=False)
+    runs_table(data).to_csv(out_dir / "runs.csv", index=False)
+    return {"files": files, "skipped": skipped, "summary": summary, "runs": out_dir / "runs.csv",
+            "n_runs": len(data)}
+
+
+def runs_table(data) -> pd.DataFrame:
+    """One row per run (bodies as JSON lists, paths as strings) with its generations to 85%."""
+    data = as_run_data(data)
+    t = data.runs.copy()
+    t["champion_body"] = t["champion_body"].map(lambda b: None if b is None else json.dumps(np.asarray(b).tolist()))
+    t["path"] = t["path"].map(str)
+    g85 = S.generations_to_85(data.history)[["run", "generation_to_85"]]
+    return t.merge(g85, on="run", how="left")
+
+
+__all__ = [
+    "FigureSkipped", "fig_fitness_over_time", "fig_final_fitness", "fig_generations_to_85", "fig_tsne",
+    "fig_champion_bodies", "fig_retrain", "make_all_figures", "retrain_columns", "summary_frame",
+    "runs_table", "FIGURES", "SUMMARY_COLUMNS", "GROUP_COLORS", "group_color",
+]

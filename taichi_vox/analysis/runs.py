@@ -1,0 +1,363 @@
+"""Discover run directories written by `taichi_vox.evo` and load them as tidy DataFrames.
+
+A run directory holds ``config.json`` and ``history.parquet`` (and normally ``champion.json``
+and ``champion.pt``); see `taichi_vox.evo.storage` for the format. `load_runs` returns a
+`RunData` with
+
+* ``runs``: one row per run -- ``run`` (unique id: the resolved path as a string), ``path``,
+  ``setting`` ('W5', 'B7', ...), ``env``, ``size``, ``controller``, ``mode``, ``seed``,
+  ``group`` (see `group_label`), ``source_controller`` (controller whose champion body a
+  retrain run froze, or None), ``generations`` (as configured), ``last_generation`` (last
+  row of the history), ``final_fitness`` (best-so-far fitness at the last generation, i.e.
+  max of ``best_fitness`` over the history), ``champion_fitness``, ``champion_generation``,
+  ``champion_id`` and ``champion_body`` (an int64 (s, s) array, or None when champion.json is
+  missing; a retrain run without champion.json falls back to its frozen config body).
+* ``history``: every history row, with the run's ``run``, ``setting``, ``group``,
+  ``controller``, ``mode`` and ``seed`` prepended and a ``best_so_far`` column (cummax of
+  ``best_fitness`` over generations within the run).
+
+Fitness is kept exactly as stored (the paper's shifted fitness: Δx + goal - 0.01/step + 5).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import warnings
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+log = logging.getLogger(__name__)
+
+ENV_LETTER = {"walker": "W", "bridge": "B"}
+SETTING_ORDER = ("W5", "W7", "B5", "B7")  # order_settings puts these first, in this order
+COOPT_GROUPS = ("fixed", "modular", "global")
+LEARNABLE = ("modular", "global")
+
+# Keys under which a retrain (or frozen-body) config may name the controller of the run whose
+# champion body it froze; a nested dict under any of the `_SOURCE_DICT_KEYS` may carry
+# 'controller' (or a 'path'/'run_dir' to that run). The first one present wins.
+_SOURCE_KEYS = ("source_controller", "body_source_controller", "body_controller", "body_source",
+                "source_run_controller")
+_SOURCE_DICT_KEYS = ("source", "body_from", "source_run", "retrain_source", "origin")
+_SOURCE_PATH_KEYS = ("source_run_dir", "source_dir", "source_path", "body_path", "source_run")
+
+RUN_COLUMNS = [
+    "run", "path", "setting", "env", "size", "controller", "mode", "seed", "group",
+    "source_controller", "generations", "last_generation", "final_fitness", "champion_fitness",
+    "champion_generation", "champion_id", "champion_body",
+]
+
+
+@dataclass
+class RunData:
+    """Loaded runs: ``runs`` (one row per run) and ``history`` (one row per run and generation)."""
+
+    runs: pd.DataFrame
+    history: pd.DataFrame
+
+    def __iter__(self):  # allows `runs, history = load_runs(...)`
+        return iter((self.runs, self.history))
+
+    def __len__(self) -> int:
+        return len(self.runs)
+
+    def settings(self) -> list[str]:
+        return order_settings(self.runs["setting"].unique())
+
+    def subset(self, mask) -> "RunData":
+        """Runs where `mask` (boolean Series over ``runs``) is true, with their history."""
+        runs = self.runs[mask].reset_index(drop=True)
+        hist = self.history[self.history["run"].isin(set(runs["run"]))].reset_index(drop=True)
+        return RunData(runs, hist)
+
+
+def setting_name(env: str, size) -> str:
+    """'walker', 5 -> 'W5'; unknown envs use their capitalised first letter."""
+    letter = ENV_LETTER.get(str(env), str(env)[:1].upper() or "?")
+    return f"{letter}{int(size)}"
+
+
+def _setting_key(setting: str):
+    letter, digits = setting[:1], setting[1:]
+    rank = {"W": 0, "B": 1}.get(letter, 2)
+    return (rank, letter, int(digits) if digits.isdigit() else 10**9, setting)
+
+
+def order_settings(settings: Iterable[str]) -> list[str]:
+    """Walker settings first, then bridge, then others, each by size: W5, W7, B5, B7 (paper order)."""
+    return sorted(dict.fromkeys(settings), key=_setting_key)
+
+
+def order_groups(groups: Iterable[str]) -> list[str]:
+    """Co-opt controllers first (fixed, modular, global), then derived groups sorted."""
+    groups = list(dict.fromkeys(groups))
+    known = [g for g in COOPT_GROUPS if g in groups]
+    return known + sorted(g for g in groups if g not in COOPT_GROUPS)
+
+
+# ---------------------------------------------------------------- discovery
+
+def _as_paths(paths) -> list[Path]:
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    return [Path(p) for p in paths]
+
+
+def discover_runs(paths) -> list[Path]:
+    """Run directories (holding config.json and history.parquet) at or below `paths`.
+
+    `paths` is one path or an iterable of paths; each may be a run directory itself or any
+    directory above run directories (searched recursively). Sorted, without duplicates.
+    Raises ValueError when a given path does not exist or nothing is found.
+    """
+    found: dict[Path, None] = {}
+    roots = _as_paths(paths)
+    if not roots:
+        raise ValueError("no paths given to search for run directories")
+    for root in roots:
+        if not root.exists():
+            raise ValueError(f"path {root} does not exist")
+        if root.is_file():
+            if root.name not in ("config.json", "history.parquet"):
+                continue
+            root = root.parent
+        for cfg in sorted(root.rglob("config.json")):
+            d = cfg.parent
+            if cfg.is_file() and (d / "history.parquet").is_file():
+                found[d.resolve()] = None
+    if not found:
+        raise ValueError(
+            "no run directories (a directory holding config.json and history.parquet) found under "
+            + ", ".join(str(p) for p in roots)
+        )
+    return sorted(found)
+
+
+# ---------------------------------------------------------------- labels
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        with open(path) as fh:
+            obj = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+def _controller_of_run_dir(path) -> str | None:
+    try:
+        cfg = _read_json(Path(path) / "config.json")
+    except (TypeError, ValueError):
+        return None
+    if cfg and cfg.get("mode", "coopt") == "coopt":
+        return cfg.get("controller")
+    return None
+
+
+def source_controller_of(config: dict) -> str | None:
+    """The controller of the run whose champion body `config` froze, when the config says so.
+
+    Looks at keys such as 'source_controller' / 'body_source' (a controller name), a nested
+    dict under 'source' / 'source_run' / 'body_from' holding 'controller' (or a run directory
+    under 'path' / 'run_dir'), or a path to the source run directory ('source_run_dir', ...),
+    whose config.json is read. Returns None when nothing tells.
+    """
+    for k in _SOURCE_KEYS:
+        v = config.get(k)
+        if isinstance(v, str) and v:
+            if v in COOPT_GROUPS:
+                return v
+            c = _controller_of_run_dir(v)
+            if c:
+                return c
+    for k in _SOURCE_DICT_KEYS:
+        v = config.get(k)
+        if isinstance(v, dict):
+            c = v.get("controller") or v.get("source_controller")
+            if isinstance(c, str) and c:
+                return c
+            for pk in ("path", "run_dir", "dir"):
+                if isinstance(v.get(pk), str):
+                    c = _controller_of_run_dir(v[pk])
+                    if c:
+                        return c
+        elif isinstance(v, str) and v in COOPT_GROUPS:
+            return v
+    for k in _SOURCE_PATH_KEYS:
+        v = config.get(k)
+        if isinstance(v, str) and v:
+            c = _controller_of_run_dir(v)
+            if c:
+                return c
+    return None
+
+
+def group_label(controller: str, mode: str, source_controller: str | None,
+                frozen_body: bool = False) -> str:
+    """Label of the experimental group a run belongs to.
+
+    * co-optimisation: the controller name ('fixed', 'modular', 'global');
+    * mode 'retrain' (learnable controller on a frozen body):
+      '<controller> retrained on <source> bodies' when the source controller is known,
+      otherwise 'retrained';
+    * a fixed controller with a frozen body (any non-coopt mode): 'fixed controller on
+      <source> bodies' (or 'fixed controller on frozen bodies').
+    """
+    if mode == "coopt" and not frozen_body:
+        return str(controller)
+    if controller == "fixed":
+        return f"fixed controller on {source_controller or 'frozen'} bodies"
+    if source_controller:
+        return f"{controller} retrained on {source_controller} bodies"
+    return "retrained"
+
+
+# ---------------------------------------------------------------- loading
+
+def _int_or_none(x):
+    try:
+        return None if x is None else int(x)
+    except (TypeError, ValueError):
+        return None
+
+
+def _body_or_none(b):
+    if b is None:
+        return None
+    try:
+        arr = np.asarray(b, dtype=np.int64)
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.ndim == 2 and arr.size else None
+
+
+def _load_one(run_dir: Path):
+    cfg = _read_json(run_dir / "config.json")
+    if cfg is None:
+        raise ValueError(f"cannot read {run_dir / 'config.json'}")
+    hist = pd.read_parquet(run_dir / "history.parquet")
+    for col in ("generation", "best_fitness"):
+        if col not in hist.columns:
+            raise ValueError(f"{run_dir / 'history.parquet'} has no {col!r} column")
+    hist = hist.sort_values("generation").reset_index(drop=True)
+    champ = _read_json(run_dir / "champion.json") if (run_dir / "champion.json").exists() else None
+
+    env = str(cfg.get("env", "?"))
+    size = _int_or_none(cfg.get("size"))
+    champ_body = _body_or_none(champ.get("body")) if champ else None
+    frozen = _body_or_none(cfg.get("body"))
+    if champ_body is None:
+        champ_body = frozen
+    if size is None and champ_body is not None:
+        size = int(champ_body.shape[0])
+    controller = str(cfg.get("controller", "?"))
+    mode = str(cfg.get("mode", "coopt"))
+    seed = _int_or_none(cfg.get("seed"))
+    if seed is None and champ:
+        seed = _int_or_none(champ.get("seed"))
+    src = source_controller_of(cfg)
+    bsf = hist["best_fitness"].astype(float).cummax()
+    row = {
+        "run": str(run_dir),
+        "path": run_dir,
+        "setting": setting_name(env, size if size is not None else 0),
+        "env": env,
+        "size": size,
+        "controller": controller,
+        "mode": mode,
+        "seed": seed,
+        "group": cfg.get("group") if isinstance(cfg.get("group"), str) else None,
+        "source_controller": src,
+        "generations": _int_or_none(cfg.get("generations")),
+        "last_generation": int(hist["generation"].iloc[-1]) if len(hist) else None,
+        "final_fitness": float(bsf.iloc[-1]) if len(hist) else float("nan"),
+        "champion_fitness": float(champ["fitness"]) if champ and "fitness" in champ else float("nan"),
+        "champion_generation": _int_or_none(champ.get("generation")) if champ else None,
+        "champion_id": _int_or_none(champ.get("id")) if champ else None,
+        "champion_body": champ_body,
+        "_frozen_body": frozen,
+    }
+    hist = hist.copy()
+    hist["best_so_far"] = bsf.to_numpy()
+    return row, hist
+
+
+def _infer_sources(rows: list[dict]) -> None:
+    """Fill source_controller of frozen-body runs by matching their body against the champion
+    bodies of co-optimisation runs of the same env and size (only when the controller is unique,
+    among all matches or else among the matches of the same seed)."""
+    champs: dict[tuple, list] = {}
+    for r in rows:
+        if r["mode"] == "coopt" and r["_frozen_body"] is None and r["champion_body"] is not None:
+            key = (r["env"], r["size"], r["champion_body"].tobytes(), r["champion_body"].shape)
+            champs.setdefault(key, []).append((r["controller"], r["seed"]))
+    for r in rows:
+        if r["source_controller"] or r["_frozen_body"] is None:
+            continue
+        b = r["_frozen_body"]
+        matches = champs.get((r["env"], r["size"], b.tobytes(), b.shape), [])
+        ctrls = {c for c, _ in matches}
+        if len(ctrls) > 1:  # ambiguous: prefer the champions of the same seed
+            ctrls = {c for c, s in matches if s == r["seed"]}
+        if len(ctrls) == 1:
+            r["source_controller"] = next(iter(ctrls))
+
+
+def load_runs(paths, *, strict: bool = False) -> RunData:
+    """Load every run directory at or below `paths` (see `discover_runs`) into a `RunData`.
+
+    A directory whose files cannot be read is skipped with a warning (or raises ValueError when
+    `strict`). Raises ValueError when no run could be loaded. When a retrain config does not
+    name its source controller, the frozen body is matched against the co-optimisation
+    champions found among the loaded runs; failing that its group is 'retrained'.
+    """
+    dirs = discover_runs(paths)
+    rows, hists, problems = [], [], []
+    for d in dirs:
+        try:
+            row, hist = _load_one(d)
+        except Exception as exc:  # unreadable or inconsistent files
+            msg = f"skipping run directory {d}: {exc}"
+            if strict:
+                raise ValueError(msg) from exc
+            warnings.warn(msg, stacklevel=2)
+            problems.append(msg)
+            continue
+        rows.append(row)
+        hists.append(hist.assign(run=row["run"]))
+    if not rows:
+        raise ValueError("no run could be loaded: " + "; ".join(problems))
+    _infer_sources(rows)
+    for r in rows:
+        if r["group"] is None:
+            r["group"] = group_label(r["controller"], r["mode"], r["source_controller"],
+                                     frozen_body=r["_frozen_body"] is not None)
+        del r["_frozen_body"]
+    runs = pd.DataFrame(rows, columns=RUN_COLUMNS)
+    runs = runs.sort_values(["setting", "group", "seed", "run"], na_position="last").reset_index(drop=True)
+    meta = runs[["run", "setting", "group", "controller", "mode", "seed"]]
+    history = pd.concat(hists, ignore_index=True).merge(meta, on="run", how="left")
+    lead = ["run", "setting", "group", "controller", "mode", "seed"]
+    history = history[lead + [c for c in history.columns if c not in lead]]
+    history = history.sort_values(["run", "generation"]).reset_index(drop=True)
+    log.info("loaded %d runs (%d history rows) from %s", len(runs), len(history), paths)
+    return RunData(runs, history)
+
+
+def as_run_data(data) -> RunData:
+    """`data` if it is already a RunData, else `load_runs(data)` (a path or list of paths)."""
+    if isinstance(data, RunData):
+        return data
+    if isinstance(data, tuple) and len(data) == 2 and all(isinstance(x, pd.DataFrame) for x in data):
+        return RunData(*data)
+    return load_runs(data)
+
+
+__all__ = [
+    "RunData", "discover_runs", "load_runs", "as_run_data", "group_label", "source_controller_of",
+    "setting_name", "order_settings", "order_groups", "SETTING_ORDER", "COOPT_GROUPS", "LEARNABLE",
+]
