@@ -1,9 +1,9 @@
-"""Parity of taichi_vox against EvoGym 2.0.0 on random bodies with the fixed controller.
+"""Parity of taichi_vox against EvoGym 2.0.0 on random bodies (fixed and modular controllers).
 
 Run with the project's Python::
 
     python bench/parity_evogym.py [--venv DIR] [--bodies-per-world N] [--steps S]
-                                  [--record-traces] [--quick]
+                                  [--controller fixed|modular|both] [--record-traces] [--quick]
 
 EvoGym runs in a separate venv (Python 3.10, ``evogym==2.0.0``) through
 ``bench/evogym_oracle.py``; the venv is created when missing (``--venv``, default: env var
@@ -17,6 +17,16 @@ details in ``bench/out/parity_evogym_bodies.csv``):
   * agreement of the unstable and goal flags (target >= 95 %);
   * median |delta fitness|.
 Bodies whose COM traces separate by more than 1e-9 are listed with the first such step.
+
+``--controller modular`` (or ``both``; the default is ``fixed``) gives every body random
+research modular-MLP weights (``get_controller('modular').init_weights``, seed
+``MODULAR_SEED`` + world) and runs taichi_vox's in-kernel network against the oracle's own
+numpy implementation of the same network, driving EvoGym. Targets there: max COM error over
+the first 50 steps <= 1e-6, median |delta fitness| <= 0.05, flag agreement >= 95 %; the
+Spearman rho is reported only (random networks barely move the robots, so ranks are noise).
+It also compares the network inputs and chosen multipliers of the first 10 decisions
+(``record_decisions``) to tell an observation mismatch from a physics one. Results go to
+``bench/out/parity_evogym_modular.{csv,md}`` and ``parity_evogym_modular_bodies.csv``.
 
 ``--record-traces`` also writes ``tests/data/evogym_trace_{walker,bridge}.npz``: one body per
 world, seeded random multipliers in [0.6, 1.6], EvoGym's COM and all robot points after each
@@ -54,6 +64,11 @@ DIVERGENCE_TOL = 1e-9
 TARGET_COM = 1e-6
 TARGET_RHO = 0.95
 TARGET_FLAGS = 95.0
+TARGET_DFIT = 0.05  # modular controller: median |delta fitness|
+MODULAR_SEED = 20240501
+DECISION_PERIOD = 5
+N_RECORD_DECISIONS = -(-COM_WINDOW // DECISION_PERIOD)  # decisions inside the COM window
+CONTROLLERS = ("fixed", "modular")
 
 EXAMPLE_BODY = np.array(
     [[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]], dtype=np.int64
@@ -145,7 +160,7 @@ def make_bodies(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
 
 # ----------------------------------------------------------------------------- oracle
 def run_oracle(py: Path, bodies, env: str, steps: int, actions=None, workers: int = 1,
-               record_points: int = 0) -> dict:
+               record_points: int = 0, weights=None, record_decisions: int = 0) -> dict:
     arr = np.empty(len(bodies), dtype=object)
     for i, b in enumerate(bodies):
         arr[i] = np.asarray(b, dtype=np.int64)
@@ -154,10 +169,14 @@ def run_oracle(py: Path, bodies, env: str, steps: int, actions=None, workers: in
         payload = dict(bodies=arr, env=env, steps=steps)
         if actions is not None:
             payload["actions"] = actions
+        if weights is not None:
+            payload["weights"] = np.asarray(weights, dtype=np.float64)
         np.savez(job, **payload)
         cmd = [str(py), str(ORACLE), str(job), str(res), "--workers", str(workers)]
         if record_points:
             cmd += ["--record-points", str(record_points)]
+        if record_decisions:
+            cmd += ["--record-decisions", str(record_decisions)]
         proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"evogym_oracle failed ({proc.returncode}):\n{proc.stderr}")
@@ -218,7 +237,14 @@ def compare_world(world: str, bodies, labels, evo: dict, tvr) -> tuple[dict, lis
     return summary, rows
 
 
-def verdicts(s: dict) -> dict:
+def verdicts(s: dict, controller: str = "fixed") -> dict:
+    if controller == "modular":
+        return {
+            "com_err_50": s["com_err_50"] <= TARGET_COM,
+            "median_abs_dfit": s["median_abs_dfit"] <= TARGET_DFIT,
+            "unstable_agree": s["unstable_agree"] >= TARGET_FLAGS,
+            "goal_agree": s["goal_agree"] >= TARGET_FLAGS,
+        }
     return {
         "com_err_50": s["com_err_50"] <= TARGET_COM,
         "spearman_rho": s["spearman_rho"] >= TARGET_RHO,
@@ -227,9 +253,27 @@ def verdicts(s: dict) -> dict:
     }
 
 
-def table_rows(s: dict, steps: int) -> list[tuple[str, str, str, str]]:
-    v = verdicts(s)
+def table_rows(s: dict, steps: int, controller: str = "fixed") -> list[tuple[str, str, str, str]]:
+    v = verdicts(s, controller)
     pf = lambda k: "PASS" if v[k] else "FAIL"  # noqa: E731
+    if controller == "modular":
+        return [
+            (f"max COM error, first {min(COM_WINDOW, steps)} steps", f"{s['com_err_50']:.3e}",
+             f"<= {TARGET_COM:g}", pf("com_err_50")),
+            ("median abs(delta fitness)", f"{s['median_abs_dfit']:.3e}", f"<= {TARGET_DFIT:g}",
+             pf("median_abs_dfit")),
+            ("Spearman rho of fitness", f"{s['spearman_rho']:.4f}", "(report)", "-"),
+            ("unstable flag agreement", f"{s['unstable_agree']:.1f} % ({s['n_unstable_evo']} in EvoGym)",
+             f">= {TARGET_FLAGS:g} %", pf("unstable_agree")),
+            ("goal flag agreement", f"{s['goal_agree']:.1f} % ({s['n_goal_evo']} in EvoGym)",
+             f">= {TARGET_FLAGS:g} %", pf("goal_agree")),
+            (f"max |d obs|, decision 0 / first {s['n_dec']} ({s['obs_rows']} rows)",
+             f"{s['obs_err_d0']:.3e} / {s['obs_err']:.3e}",
+             "(diagnostic)", "-"),
+            (f"max |d multiplier|, first {s['n_dec']} decisions", f"{s['act_err']:.3e}", "(diagnostic)", "-"),
+            ("EvoGym multipliers: min / max / std", f"{s['act_min']:.4f} / {s['act_max']:.4f} / {s['act_std']:.4f}",
+             "(report)", "-"),
+        ]
     return [
         (f"max COM error, first {min(COM_WINDOW, steps)} steps", f"{s['com_err_50']:.3e}",
          f"<= {TARGET_COM:g}", pf("com_err_50")),
@@ -242,20 +286,20 @@ def table_rows(s: dict, steps: int) -> list[tuple[str, str, str, str]]:
     ]
 
 
-def markdown(summaries: list[dict], steps: int, meta: str) -> str:
-    lines = [f"# taichi_vox vs EvoGym {EVOGYM_VERSION} parity (fixed controller, {steps} env steps)", "",
-             meta, ""]
+def markdown(summaries: list[dict], steps: int, meta: str, controller: str = "fixed") -> str:
+    lines = [f"# taichi_vox vs EvoGym {EVOGYM_VERSION} parity ({controller} controller, {steps} env steps)",
+             "", meta, ""]
     for s in summaries:
         lines += [f"## {s['world']} ({s['n_bodies']} bodies)", "",
                   "| metric | value | target | result |", "|---|---|---|---|"]
-        lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in table_rows(s, steps)]
+        lines += [f"| {a} | {b} | {c} | {d} |" for a, b, c, d in table_rows(s, steps, controller)]
         lines.append("")
     return "\n".join(lines)
 
 
-def print_table(s: dict, steps: int) -> None:
-    print(f"\n== {s['world']}: {s['n_bodies']} bodies, fixed controller, {steps} env steps ==")
-    rows = table_rows(s, steps)
+def print_table(s: dict, steps: int, controller: str = "fixed") -> None:
+    print(f"\n== {s['world']}: {s['n_bodies']} bodies, {controller} controller, {steps} env steps ==")
+    rows = table_rows(s, steps, controller)
     w = [max(len(r[j]) for r in rows) for j in range(4)]
     for r in rows:
         print("  " + "  ".join(r[j].ljust(w[j]) for j in range(4)))
@@ -274,6 +318,88 @@ def report_divergence(rows: list[dict]) -> None:
               f"{r['first_step_over_1e9']:3d}  {r['err_at_first']:.2e}  (first-{COM_WINDOW} max "
               f"{r['com_err_50']:.2e}; fitness evo {r['evo_fitness']:+.4f} tv {r['tv_fitness']:+.4f}; "
               f"steps {r['evo_steps']}/{r['tv_steps']}; unstable {r['evo_unstable']}/{r['tv_unstable']})")
+
+
+# ----------------------------------------------------------------------------- modular
+FEATURE_NAMES = ("empty", "rigid", "soft", "H", "V", "volume", "vx", "vy")
+
+
+def nan_absdiff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a - b| elementwise; 0 where both are NaN (padding), inf where exactly one is."""
+    na, nb = np.isnan(a), np.isnan(b)
+    d = np.abs(np.where(na | nb, 0.0, a - b))
+    d[na != nb] = np.inf
+    return d
+
+
+def _feature_name(k: int) -> str:
+    if k == 72:
+        return "time signal"
+    block, f = divmod(k, 8)
+    dr, dc = divmod(block, 3)
+    return f"neighbour ({dr - 1:+d},{dc - 1:+d}) {FEATURE_NAMES[f]}"
+
+
+def compare_decisions(evo: dict, tvd, rows: list[dict], tol: float = DIVERGENCE_TOL) -> dict:
+    """Compare the network inputs and multipliers of the first decisions; annotates ``rows``."""
+    eo, ea = evo["decision_obs"], evo["decision_actions"]
+    to, ta = np.asarray(tvd.observations, dtype=np.float64), np.asarray(tvd.actions, dtype=np.float64)
+    K = min(eo.shape[1], to.shape[1])
+    A = min(eo.shape[2], to.shape[2])
+    for name, a, b in (("oracle", eo, to), ("taichi_vox", to, eo)):
+        if a.shape[2] > A and not np.isnan(a[:, :K, A:]).all():
+            raise RuntimeError(f"{name} records more actuator rows than the other side")
+    if eo.shape[3] != to.shape[3]:
+        raise RuntimeError(f"observation widths differ: oracle {eo.shape[3]}, taichi_vox {to.shape[3]}")
+    d_obs = nan_absdiff(eo[:, :K, :A], to[:, :K, :A])  # (N, K, A, 73)
+    d_act = nan_absdiff(ea[:, :K, :A], ta[:, :K, :A])  # (N, K, A)
+    per_dec_obs = d_obs.max(axis=(2, 3)) if d_obs.size else np.zeros((len(rows), K))
+    per_dec_act = d_act.max(axis=2) if d_act.size else np.zeros((len(rows), K))
+    for i, r in enumerate(rows):
+        over = np.nonzero(per_dec_obs[i] > tol)[0]
+        r["obs_err_d0"] = float(per_dec_obs[i, 0]) if K else 0.0
+        r["obs_err"] = float(per_dec_obs[i].max()) if K else 0.0
+        r["act_err"] = float(per_dec_act[i].max()) if K else 0.0
+        r["first_decision_obs_over_1e9"] = int(over[0]) if len(over) else ""
+        if len(over):
+            k = int(over[0])
+            a, f = np.unravel_index(int(np.argmax(d_obs[i, k])), d_obs[i, k].shape)
+            r["obs_worst"] = (f"decision {k} actuator {a} {_feature_name(int(f))}: "
+                              f"evo {eo[i, k, a, f]:.6g} tv {to[i, k, a, f]:.6g}")
+        else:
+            r["obs_worst"] = ""
+    both = ~np.isnan(eo[:, :K, :A, 0]) & ~np.isnan(to[:, :K, :A, 0])
+    if K and both[:, 0].sum() != int(evo["n_actuators"].sum()):
+        raise RuntimeError(f"decision 0 compares {int(both[:, 0].sum())} actuator rows, "
+                           f"expected {int(evo['n_actuators'].sum())}")
+    return dict(n_dec=K, obs_rows=int(both.sum()), act_min=float(np.nanmin(ea)), act_max=float(np.nanmax(ea)),
+                act_std=float(np.nanstd(ea)), obs_err_d0=float(per_dec_obs[:, 0].max()) if K else 0.0,
+                obs_err=float(per_dec_obs.max()) if K else 0.0,
+                act_err=float(per_dec_act.max()) if K else 0.0)
+
+
+def report_decisions(rows: list[dict]) -> None:
+    """Per diverging body: is the first difference in the inputs or in the physics?"""
+    for r in rows:
+        k = r["first_decision_obs_over_1e9"]
+        step = r["first_step_over_1e9"]
+        if k == "" and step == "":
+            continue
+        obs_step = DECISION_PERIOD * k if k != "" else None  # env step whose state feeds decision k
+        if step != "" and (obs_step is None or step <= obs_step):
+            verdict = (f"physics first: COM differs after step {step}, inputs agree"
+                       + (f" until decision {k}" if k != "" else f" over the first {N_RECORD_DECISIONS} decisions"))
+        else:
+            verdict = f"inputs first: decision {k} (state after step {obs_step}) -- {r['obs_worst']}"
+        print(f"    body {r['index']:2d}: {verdict}")
+
+
+def modular_weights(n: int, world_index: int):
+    import torch
+    from taichi_vox.controllers import get_controller
+
+    spec = get_controller("modular")
+    return spec.init_weights(n, torch.Generator().manual_seed(MODULAR_SEED + world_index))
 
 
 # ----------------------------------------------------------------------------- traces
@@ -296,12 +422,77 @@ def record_traces(py: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- main
+def run_controller(controller: str, tv, py: Path, n: int, steps: int, workers: int, venv: str) -> bool:
+    summaries, all_rows = [], []
+    for wi, world in enumerate(("walker", "bridge")):
+        bodies, labels = make_bodies(n, SEED + wi)
+        print(f"\n[parity] {world}: {n} bodies, {steps} steps, {controller} controller; EvoGym with "
+              f"{workers} worker(s) ...", flush=True)
+        if controller == "fixed":
+            evo = run_oracle(py, bodies, world, steps, workers=workers)
+            t0 = time.perf_counter()
+            tvr = tv.evaluate(bodies, env=world, controller="fixed", steps=steps, arch="cpu", precision="f64",
+                              record_com=True)
+            print(f"[parity] taichi_vox: {n} bodies in {time.perf_counter() - t0:.1f} s (compile included)",
+                  flush=True)
+            s, rows = compare_world(world, bodies, labels, evo, tvr)
+        else:
+            W = modular_weights(n, wi)
+            evo = run_oracle(py, bodies, world, steps, workers=workers, weights=W.numpy(),
+                             record_decisions=N_RECORD_DECISIONS)
+            t0 = time.perf_counter()
+            tvr = tv.evaluate(bodies, env=world, controller="modular", weights=W, steps=steps, arch="cpu",
+                              precision="f64", record_com=True)
+            print(f"[parity] taichi_vox: {n} bodies in {time.perf_counter() - t0:.1f} s (compile included)",
+                  flush=True)
+            rec_steps = min(steps, COM_WINDOW)
+            tvd = tv.evaluate(bodies, env=world, controller="modular", weights=W, steps=rec_steps, arch="cpu",
+                              precision="f64", record_com=True, record_decisions=True)
+            s, rows = compare_world(world, bodies, labels, evo, tvr)
+            s.update(compare_decisions(evo, tvd, rows))
+            rerun = float(np.nanmax(np.abs(tvd.com - tvr.com[:, :rec_steps + 1])))
+            if rerun != 0.0:
+                print(f"[parity] WARNING: taichi_vox record_decisions run differs from the plain run "
+                      f"by {rerun:.3e} in COM over the first {rec_steps} steps")
+        summaries.append(s)
+        all_rows += rows
+        print_table(s, steps, controller)
+        report_divergence(rows)
+        if controller == "modular":
+            report_decisions(rows)
+
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    stem = "parity_evogym" if controller == "fixed" else f"parity_evogym_{controller}"
+    meta = (f"bodies per world: {n} (seed {SEED}+world; example body + 5x5/7x7 sparse/dense), "
+            f"taichi_vox arch=cpu f64; EvoGym {EVOGYM_VERSION} via {Path(venv)}")
+    if controller == "modular":
+        meta += (f"; modular weights: get_controller('modular').init_weights(n, "
+                 f"torch.Generator().manual_seed({MODULAR_SEED}+world)), float64")
+    with open(OUT_DIR / f"{stem}.csv", "w", newline="") as f:
+        wr = csv.writer(f)
+        wr.writerow(["world", "metric", "value", "target", "result"])
+        for s in summaries:
+            for r in table_rows(s, steps, controller):
+                wr.writerow([s["world"], *r])
+    (OUT_DIR / f"{stem}.md").write_text(markdown(summaries, steps, meta, controller) + "\n")
+    with open(OUT_DIR / f"{stem}_bodies.csv", "w", newline="") as f:
+        wr = csv.DictWriter(f, fieldnames=list(all_rows[0]))
+        wr.writeheader()
+        wr.writerows(all_rows)
+    print(f"\n[parity] wrote {(OUT_DIR / f'{stem}.md').relative_to(ROOT)}, {stem}.csv, {stem}_bodies.csv")
+    ok = all(all(verdicts(s, controller).values()) for s in summaries)
+    print(f"[parity] {controller} controller:", "PASS" if ok else "FAIL")
+    return ok
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--venv", default=os.environ.get("TVOX_EVOGYM_VENV", str(HERE / "_venv_evogym")),
                     help="venv with evogym==2.0.0 (created when missing)")
     ap.add_argument("--bodies-per-world", type=int, default=None, help="bodies per world (default 32)")
     ap.add_argument("--steps", type=int, default=None, help="env steps per episode (default 500)")
+    ap.add_argument("--controller", choices=("fixed", "modular", "both"), default="fixed",
+                    help="controller to check (default fixed; modular: random research MLP weights)")
     ap.add_argument("--record-traces", action="store_true",
                     help="also write tests/data/evogym_trace_{walker,bridge}.npz")
     ap.add_argument("--quick", action="store_true", help="8 bodies per world, 100 steps (smoke run)")
@@ -318,39 +509,9 @@ def main(argv=None) -> int:
         record_traces(py)
 
     workers = os.cpu_count() or 1
-    summaries, all_rows = [], []
-    for wi, world in enumerate(("walker", "bridge")):
-        bodies, labels = make_bodies(n, SEED + wi)
-        print(f"\n[parity] {world}: {n} bodies, {steps} steps; EvoGym with {workers} worker(s) ...", flush=True)
-        evo = run_oracle(py, bodies, world, steps, workers=workers)
-        t0 = time.perf_counter()
-        tvr = tv.evaluate(bodies, env=world, controller="fixed", steps=steps, arch="cpu", precision="f64",
-                          record_com=True)
-        print(f"[parity] taichi_vox: {n} bodies in {time.perf_counter() - t0:.1f} s (compile included)",
-              flush=True)
-        s, rows = compare_world(world, bodies, labels, evo, tvr)
-        summaries.append(s)
-        all_rows += rows
-        print_table(s, steps)
-        report_divergence(rows)
-
-    OUT_DIR.mkdir(parents=True, exist_ok=True)
-    meta = (f"bodies per world: {n} (seed {SEED}+world; example body + 5x5/7x7 sparse/dense), "
-            f"taichi_vox arch=cpu f64; EvoGym {EVOGYM_VERSION} via {Path(args.venv)}")
-    with open(OUT_DIR / "parity_evogym.csv", "w", newline="") as f:
-        wr = csv.writer(f)
-        wr.writerow(["world", "metric", "value", "target", "result"])
-        for s in summaries:
-            for r in table_rows(s, steps):
-                wr.writerow([s["world"], *r])
-    (OUT_DIR / "parity_evogym.md").write_text(markdown(summaries, steps, meta) + "\n")
-    with open(OUT_DIR / "parity_evogym_bodies.csv", "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=list(all_rows[0]))
-        wr.writeheader()
-        wr.writerows(all_rows)
-    print(f"\n[parity] wrote {(OUT_DIR / 'parity_evogym.md').relative_to(ROOT)}, parity_evogym.csv, "
-          f"parity_evogym_bodies.csv")
-    ok = all(all(verdicts(s).values()) for s in summaries)
+    controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+    results = [run_controller(c, tv, py, n, steps, workers, args.venv) for c in controllers]
+    ok = all(results)
     print("[parity] overall:", "PASS" if ok else "FAIL")
     return 0 if ok else 1
 

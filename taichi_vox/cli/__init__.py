@@ -264,3 +264,66 @@ def render(rundir, frames, gif, out, arch, steps):
         path = out / "episode.gif"
         rd.animate_gif(seq, robot, world.terrain, path)
         click.echo(f"wrote {path}")
+
+
+def _grid_report(out: Path) -> None:
+    from ..analysis import make_all_figures
+    from ..analysis.report import write_report
+
+    make_all_figures([out / "coopt", out / "retrain"] if (out / "retrain").exists() else [out / "coopt"],
+                     out / "figures")
+    write_report(out, out / "figures")
+
+
+@main.command()
+@click.option("--settings", default="W5,W7,B5,B7", show_default=True, help="Comma-separated settings (W=walker, B=bridge, then size).")
+@click.option("--controllers", default="fixed,modular", show_default=True, help="Comma-separated co-optimised controllers.")
+@click.option("--seeds", default="1-10", show_default=True, help="Seeds per setting x controller, e.g. 1-10.")
+@click.option("--generations", type=click.IntRange(1), default=10000, show_default=True, help="Co-optimisation generations.")
+@click.option("--retrain-generations", type=click.IntRange(1), default=5000, show_default=True, help="Retraining generations.")
+@click.option("--out", type=click.Path(file_okay=False), default="grid", show_default=True, help="Grid directory (grid.json, stages, report.md).")
+@click.option("--ray-address", default=None, help="Run each setting x controller group as a Ray task on this cluster ('auto', an address, or 'local' for a local Ray).")
+@click.option("--max-parallel", type=click.IntRange(1), default=None, help="At most this many groups at once on Ray.")
+@click.option("--population", type=click.IntRange(1), default=16, show_default=True, help="AFPO population.")
+@click.option("--steps", type=click.IntRange(1), default=500, show_default=True, help="Episode length in env steps.")
+@click.option("--arch", type=ARCH_CHOICE, default="auto", show_default=True, help="Taichi backend.")
+@click.option("--precision", type=PRECISION_CHOICE, default="f64", show_default=True, help="Float precision.")
+@click.option("--checkpoint-every", type=click.IntRange(1), default=50, show_default=True, help="Checkpoint interval.")
+@click.option("--gpu-per-task/--no-gpu-per-task", default=False, show_default=True, help="On Ray, give each group one GPU instead of one CPU.")
+def grid(settings, controllers, seeds, generations, retrain_generations, out, ray_address, max_parallel,
+         population, steps, arch, precision, checkpoint_every, gpu_per_task):
+    """The whole paper: co-optimisation, retraining, fixed-on-modular, figures and report.md.
+
+    Rerunning the same command skips finished stages and resumes the rest from checkpoints.
+    """
+    from tqdm import tqdm
+
+    from ..evo.grid import GridPlan, run_grid
+
+    try:
+        plan = GridPlan(settings=tuple(s for s in settings.split(",") if s.strip()),
+                        controllers=tuple(c.strip() for c in controllers.split(",") if c.strip()),
+                        seeds=parse_seeds(seeds), generations=generations, retrain_generations=retrain_generations,
+                        population=population, steps=steps, arch=arch, precision=precision,
+                        checkpoint_every=checkpoint_every)
+    except ValueError as exc:
+        _fail(exc)
+    bar = tqdm(desc="grid", unit="task", file=sys.stderr, dynamic_ncols=True)
+
+    def progress(state):
+        counts = state.counts()
+        bar.total = sum(n for _, n in counts.values())
+        bar.n = sum(d for d, _ in counts.values())
+        bar.set_postfix_str(" ".join(f"{k} {d}/{n}" for k, (d, n) in counts.items()))
+        bar.refresh()
+
+    try:
+        state = run_grid(plan, out, ray_address=ray_address, max_parallel=max_parallel, report=_grid_report,
+                         progress=progress, use_gpu=gpu_per_task)
+    except ValueError as exc:
+        bar.close()
+        _fail(exc)
+    bar.close()
+    for stage, (done, total) in state.counts().items():
+        click.echo(f"{stage}: {done}/{total} done")
+    click.echo(f"report: {Path(out) / 'report.md'}")

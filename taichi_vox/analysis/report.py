@@ -1,0 +1,134 @@
+"""`report.md`: the headline table of a grid and the paper's claims, marked reproduced or not."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import stats as S
+from .runs import as_run_data, order_settings
+
+PAPER_FIXED_ON_MODULAR = {"W5": 4.88, "W7": 6.31, "B5": 2.64, "B7": 2.47}
+RETRAIN_ON_FIXED = "modular retrained on fixed bodies"
+RETRAIN_ON_MODULAR = "modular retrained on modular bodies"
+
+
+def _fmt(x, digits=3) -> str:
+    return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{digits}f}"
+
+
+def _p(p) -> str:
+    if p is None or not np.isfinite(p):
+        return "–"
+    return f"{p:.2g}" if p >= 1e-3 else f"{p:.1e}"
+
+
+def headline(data, fixed_on_modular: pd.DataFrame | None = None, seed: int = 0) -> tuple[pd.DataFrame, list[dict]]:
+    """Per-setting numbers and the claims checked on them.
+
+    Returns (table, claims): table has one row per setting; claims one dict per claim and
+    setting with keys claim, setting, holds (True/False/None when data is missing), detail.
+    """
+    data = as_run_data(data)
+    runs = data.runs
+    g85 = S.generations_to_85(data.history)
+    points, dists = S.tsne_bodies(runs, groups=["fixed", "modular"], seed=seed) if len(runs) else (None, None)
+    rows, claims = [], []
+    for setting in order_settings(runs["setting"].unique()):
+        r = runs[runs["setting"] == setting]
+
+        def final(group):
+            return r.loc[r["group"] == group, "final_fitness"].to_numpy(dtype=float)
+
+        fixed, modular = final("fixed"), final("modular")
+        on_fixed, on_modular = final(RETRAIN_ON_FIXED), final(RETRAIN_ON_MODULAR)
+        row = {"setting": setting, "n_fixed": len(fixed), "n_modular": len(modular),
+               "fixed_mean": np.mean(fixed) if len(fixed) else np.nan,
+               "modular_mean": np.mean(modular) if len(modular) else np.nan,
+               "retrain_on_fixed_mean": np.mean(on_fixed) if len(on_fixed) else np.nan,
+               "retrain_on_modular_mean": np.mean(on_modular) if len(on_modular) else np.nan}
+        p_final = S.ranksum_test(fixed, modular)[1] if len(fixed) and len(modular) else np.nan
+        g = g85[g85["setting"] == setting]
+        gf = g.loc[g["group"] == "fixed", "generation_to_85"].dropna().to_numpy(float)
+        gm = g.loc[g["group"] == "modular", "generation_to_85"].dropna().to_numpy(float)
+        p_g85 = S.ranksum_test(gf, gm)[1] if len(gf) and len(gm) else np.nan
+        p_rf = S.ranksum_test(on_fixed, modular)[1] if len(on_fixed) and len(modular) else np.nan
+        p_rm = S.ranksum_test(on_modular, modular)[1] if len(on_modular) and len(modular) else np.nan
+        row.update(p_fixed_vs_modular=p_final, fixed_g85_median=np.median(gf) if len(gf) else np.nan,
+                   modular_g85_median=np.median(gm) if len(gm) else np.nan, p_g85=p_g85,
+                   p_retrain_on_fixed_vs_modular=p_rf, p_retrain_on_modular_vs_modular=p_rm)
+        if dists is not None and len(dists):
+            d = dists[dists["setting"] == setting].set_index("group")["intra_distance"]
+            row["tsne_intra_fixed"] = float(d.get("fixed", np.nan))
+            row["tsne_intra_modular"] = float(d.get("modular", np.nan))
+        if fixed_on_modular is not None and len(fixed_on_modular):
+            f = fixed_on_modular[fixed_on_modular["setting"] == setting]["fitness"]
+            row["fixed_on_modular_mean"] = float(f.mean()) if len(f) else np.nan
+        row["paper_fixed_on_modular_mean"] = PAPER_FIXED_ON_MODULAR.get(setting, np.nan)
+        rows.append(row)
+
+        def claim(name, holds, detail):
+            claims.append({"claim": name, "setting": setting, "holds": holds, "detail": detail})
+
+        have = len(fixed) and len(modular)
+        claim("fixed > modular in final fitness (P < 0.005)",
+              bool(have and row["fixed_mean"] > row["modular_mean"] and p_final < 0.005) if have else None,
+              f"means {_fmt(row['fixed_mean'])} vs {_fmt(row['modular_mean'])}, P = {_p(p_final)}")
+        have = len(gf) and len(gm)
+        claim("fixed reaches 85% of its final fitness sooner (P < 0.05)",
+              bool(have and np.median(gf) < np.median(gm) and p_g85 < 0.05) if have else None,
+              f"median generations {_fmt(row['fixed_g85_median'], 0)} vs {_fmt(row['modular_g85_median'], 0)}, "
+              f"P = {_p(p_g85)}")
+        have = len(on_fixed) and len(modular)
+        claim("modular retrained on fixed-champion bodies > modular co-optimisation (P < 0.05)",
+              bool(have and np.mean(on_fixed) > np.mean(modular) and p_rf < 0.05) if have else None,
+              f"means {_fmt(row['retrain_on_fixed_mean'])} vs {_fmt(row['modular_mean'])}, P = {_p(p_rf)}")
+        have = len(on_modular) and len(modular)
+        claim("modular retrained on its own bodies ≈ modular co-optimisation (P ≥ 0.05)",
+              bool(have and p_rm >= 0.05) if have else None,
+              f"means {_fmt(row['retrain_on_modular_mean'])} vs {_fmt(row['modular_mean'])}, P = {_p(p_rm)}")
+        tf, tm = row.get("tsne_intra_fixed", np.nan), row.get("tsne_intra_modular", np.nan)
+        claim("fixed champions cluster more tightly in t-SNE",
+              bool(tf < tm) if np.isfinite(tf) and np.isfinite(tm) else None,
+              f"mean intra-cluster distance {_fmt(tf, 2)} (fixed) vs {_fmt(tm, 2)} (modular)")
+    return pd.DataFrame(rows), claims
+
+
+def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid report") -> Path:
+    """Write GRID_DIR/report.md from the runs below it (and evaluate/*.csv when present)."""
+    grid_dir = Path(grid_dir)
+    figures_dir = Path(figures_dir) if figures_dir else grid_dir / "figures"
+    data = as_run_data([grid_dir])
+    fom_path = grid_dir / "evaluate" / "fixed-on-modular.csv"
+    fom = pd.read_csv(fom_path) if fom_path.exists() else None
+    table, claims = headline(data, fom)
+    lines = [f"# {title}", "", f"Runs loaded: {len(data.runs)} (from `{grid_dir}`).", "",
+             "## Headline table", "",
+             "Final fitness is each run's best fitness (the paper's shifted fitness, Δx + goal − 0.01/step + 5),",
+             "averaged over seeds; P-values are two-sided Wilcoxon rank-sum tests.", "",
+             "| setting | fixed | modular | P | retrained on fixed | P vs modular | retrained on modular | P vs modular "
+             "| gen. to 85 % fixed / modular | P | fixed on modular champions (paper) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        lines.append(
+            f"| {r['setting']} | {_fmt(r['fixed_mean'])} | {_fmt(r['modular_mean'])} | {_p(r['p_fixed_vs_modular'])} "
+            f"| {_fmt(r['retrain_on_fixed_mean'])} | {_p(r['p_retrain_on_fixed_vs_modular'])} "
+            f"| {_fmt(r['retrain_on_modular_mean'])} | {_p(r['p_retrain_on_modular_vs_modular'])} "
+            f"| {_fmt(r['fixed_g85_median'], 0)} / {_fmt(r['modular_g85_median'], 0)} | {_p(r['p_g85'])} "
+            f"| {_fmt(r.get('fixed_on_modular_mean', np.nan))} ({_fmt(r['paper_fixed_on_modular_mean'], 2)}) |")
+    lines += ["", "## The paper's claims", "", "| claim | setting | reproduced | numbers |", "|---|---|---|---|"]
+    for c in claims:
+        mark = {True: "yes", False: "**no**", None: "no data"}[c["holds"]]
+        lines.append(f"| {c['claim']} | {c['setting']} | {mark} | {c['detail']} |")
+    figs = sorted(p.name for p in figures_dir.glob("*.png")) if figures_dir.exists() else []
+    if figs:
+        lines += ["", "## Figures", ""]
+        rel = figures_dir.relative_to(grid_dir) if figures_dir.is_relative_to(grid_dir) else figures_dir
+        lines += [f"![{f}]({rel}/{f})" for f in figs]
+    out = grid_dir / "report.md"
+    tmp = out.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(out)
+    table.to_csv(grid_dir / "report_table.csv", index=False)
+    return out
