@@ -68,10 +68,11 @@ class GridPlan:
             raise ValueError("generations and retrain generations must be >= 1")
 
     def comparable(self) -> dict:
+        """The plan as stored in grid.json (JSON types), less what does not change results."""
         d = asdict(self)
         d.pop("checkpoint_every")
         d.pop("arch")  # where it runs does not change what is run
-        return d
+        return json.loads(json.dumps(d))
 
     def coopt_configs(self) -> list[EvolutionConfig]:
         out = []
