@@ -59,7 +59,7 @@ run_stage() {
 
 # ---------------------------------------------------------------- 0. environment
 say "environment"
-{ nvidia-smi || echo "nvidia-smi not available"; } > "$OUTDIR/nvidia_smi.txt" 2>&1
+if command -v nvidia-smi > /dev/null; then nvidia-smi > "$OUTDIR/nvidia_smi.txt" 2>&1; else echo "nvidia-smi not available" > "$OUTDIR/nvidia_smi.txt"; fi
 head -15 "$OUTDIR/nvidia_smi.txt" | tee -a "$LOG"
 if ! "$PY" -c "import taichi_vox" > /dev/null 2>&1; then
   "$PY" -m pip install --no-deps --no-build-isolation -q -e . >> "$LOG" 2>&1 \
