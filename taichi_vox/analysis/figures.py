@@ -242,10 +242,16 @@ def fig_final_fitness(data, out_dir, *, groups: Sequence[str] | None = None, n_b
     if not len(data):
         raise FigureSkipped("no co-optimisation runs")
     per = _per_setting_samples(data.runs, "final_fitness")
-    fig, axes = _panels(len(per), panel_size=(3.4, 3.6))
+    return _final_fitness_panels(per, out_dir, name, None, (3.4, 3.6), 4, show_ns, n_boot, seed)
+
+
+def _final_fitness_panels(per: dict, out_dir, name: str, pairs, panel_size, max_cols: int, show_ns: bool,
+                          n_boot: int, seed: int) -> list[dict]:
+    """One box/strip panel of final fitness per setting, with rank-sum brackets; returns summary rows."""
+    fig, axes = _panels(len(per), panel_size=panel_size, max_cols=max_cols)
     rows = []
     for ax, (setting, samples) in zip(axes, per.items()):
-        tests = S.pairwise_ranksums(samples)
+        tests = S.pairwise_ranksums(samples, pairs=pairs)
         _box_strip(ax, samples, tests, "final best fitness", show_ns=show_ns, seed=seed)
         ax.set_title(_title(setting), fontsize=10)
         rows += _sample_rows(name, setting, samples, tests, "final_fitness", n_boot, seed)
@@ -386,17 +392,8 @@ def fig_retrain(data, out_dir, *, learnable: str = "modular", baseline: str = "f
     per = _per_setting_samples(runs, "final_fitness", groups_order=order)
     pairs = [(cols[0], cols[1]), (cols[0], cols[2]), (cols[2], cols[3]), (cols[0], cols[3]),
              (extra, cols[0]), (extra, cols[3])]
-    fig, axes = _panels(len(per), panel_size=(0.95 * max(len(s) for s in per.values()) + 0.8, 4.0), max_cols=2)
-    rows = []
-    for ax, (setting, samples) in zip(axes, per.items()):
-        tests = S.pairwise_ranksums(samples, pairs=pairs)
-        _box_strip(ax, samples, tests, "final best fitness", show_ns=show_ns, seed=seed)
-        ax.set_title(_title(setting), fontsize=10)
-        rows += _sample_rows(name, setting, samples, tests, "final_fitness", n_boot, seed)
-    axes[0].legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    _save(fig, out_dir, name)
-    return rows
+    width = 0.95 * max(len(s) for s in per.values()) + 0.8
+    return _final_fitness_panels(per, out_dir, name, pairs, (width, 4.0), 2, show_ns, n_boot, seed)
 
 
 # ---------------------------------------------------------------- everything
