@@ -114,3 +114,26 @@ def test_help_lists_every_command():
     res = CliRunner().invoke(cli.main, ["--help"])
     for name in ("evolve", "retrain", "evaluate", "figures", "render", "simulate"):
         assert name in res.output
+
+
+def test_figures_and_render_from_the_runs(evolved, tmp_path):
+    retrained = tmp_path / "re"
+    assert invoke(["retrain", "--from-champions", str(evolved), "--generations", "1",
+                   "--out", str(retrained), *TINY]).exit_code == 0
+    figs = tmp_path / "figs"
+    res = invoke(["figures", str(evolved), str(retrained), "--out", str(figs)])
+    assert res.exit_code == 0, res.output
+    for name in ("fitness_over_time", "final_fitness", "generations_to_85", "tsne", "champion_bodies", "retrain"):
+        for ext in ("png", "pdf"):
+            assert (figs / f"{name}.{ext}").stat().st_size > 0
+    summary = pd.read_csv(figs / "summary.csv")
+    assert {"figure", "setting", "group", "p_value", "mark"} <= set(summary.columns) and len(summary)
+    out = tmp_path / "render"
+    res = invoke(["render", str(evolved / "walker4-modular" / "seed1"), "--frames", "5", "--gif",
+                  "--out", str(out), *TINY])
+    assert res.exit_code == 0, res.output
+    assert (out / "timelapse.png").stat().st_size > 0 and (out / "episode.gif").stat().st_size > 0
+    res = CliRunner().invoke(cli.main, ["figures", str(tmp_path / "render")])
+    assert res.exit_code != 0 and "Traceback" not in res.output
+    res = CliRunner().invoke(cli.main, ["render", str(tmp_path / "render")])
+    assert res.exit_code != 0 and "cannot read the champion" in res.output
