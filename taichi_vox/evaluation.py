@@ -213,7 +213,7 @@ class BatchSimulation:
         self.pstate = ti.ndarray(dtype=vec2, shape=(N, P.N_PSLOTS, n_points))
         self.estate = ti.ndarray(dtype=real, shape=(N, 2, n_edges))
         self.boxes = ti.ndarray(dtype=real, shape=(N, n_cells, 4))
-        scratch = ti.ndarray(dtype=real, shape=(N, 3 * CR + P.N_HIDDEN + A))
+        scratch = ti.ndarray(dtype=real, shape=(N, 3 * CR + P.N_HIDDEN + A + max(1, plan.n_inputs)))
         self.istate = np.zeros((N, 4), dtype=np.int32)
         self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
         cand = ti.ndarray(dtype=ti.i32, shape=(N, 3, max(CR, len(t.cell))))

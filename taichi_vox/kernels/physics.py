@@ -44,7 +44,8 @@ DECISION_PERIOD = 5
 N_HIDDEN = 32
 N_FEATURES = 8
 # --- layout of the per-instance float scratch  scratch[b, :] -------------------------------
-# [0, 3*CR): per robot cell volume, vx, vy; then N_HIDDEN hidden units; then A multipliers
+# [0, 3*CR): per robot cell volume, vx, vy; then N_HIDDEN hidden units; then A multipliers;
+# then the current network input vector
 
 DT = 1e-4
 SUBSTEPS = 30
@@ -314,30 +315,6 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return v
 
     @ti.func
-    def modular_input(r_ctrl: ti.template(), r_cell: ti.template(), scratch: ti.template(),
-                      b, A, W, H, row, col, i, s_time):
-        """Input i of the 73-vector seen by the actuator at (row, col)."""
-        x = s_time
-        if i < 9 * N_FEATURES:
-            m = i // N_FEATURES
-            f = i % N_FEATURES
-            c = grid_cell(r_ctrl, b, A, W, H, row + m // 3 - 1, col + m % 3 - 1)
-            x = feature(r_cell, scratch, b, c, f)
-        return x
-
-    @ti.func
-    def global_input(r_ctrl: ti.template(), r_cell: ti.template(), scratch: ti.template(),
-                     b, A, W, H, Hg, Wg, i, s_time):
-        """Input i of the global observation (body at the bottom-left of the Hg x Wg grid)."""
-        x = s_time
-        if i < N_FEATURES * Hg * Wg:
-            g = i // N_FEATURES
-            f = i % N_FEATURES
-            c = grid_cell(r_ctrl, b, A, W, H, g // Wg - (Hg - H), g % Wg)
-            x = feature(r_cell, scratch, b, c, f)
-        return x
-
-    @ti.func
     def sigmoid(x):
         return real(1.0) / (real(1.0) + ti.exp(-x))
 
@@ -433,35 +410,32 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         W = r_count[b, RC_W]
                         n_in = n_inputs
                         cell_features(pstate, r_cell, scratch, b, r_count[b, RC_CELLS])
-                        if record != 0:
-                            if controller == CTRL_MODULAR:
-                                for a in range(n_act):
-                                    c = r_ctrl[b, a]
-                                    for i in range(n_in):
-                                        rec_obs[b, k, a, i] = modular_input(
-                                            r_ctrl, r_cell, scratch, b, A, W, H,
-                                            r_cell[b, c, C_ROW], r_cell[b, c, C_COL], i, s_time)
-                            else:
-                                for i in range(n_in):
-                                    rec_obs[b, k, 0, i] = global_input(
-                                        r_ctrl, r_cell, scratch, b, A, W, H, Hg, Wg, i, s_time)
                         n_units = n_act
                         if controller == CTRL_GLOBAL:
                             n_units = 1  # one hidden layer for the whole body
+                        IN_OFF = A_OFF + A
                         for a in range(n_units):
                             c = r_ctrl[b, a]
                             row = r_cell[b, c, C_ROW]
                             col = r_cell[b, c, C_COL]
+                            for i in range(n_in):  # the observation, once per unit
+                                x = s_time
+                                if controller == CTRL_MODULAR and i < 9 * N_FEATURES:
+                                    m = i // N_FEATURES
+                                    x = feature(r_cell, scratch, b, grid_cell(
+                                        r_ctrl, b, A, W, H, row + m // 3 - 1, col + m % 3 - 1), i % N_FEATURES)
+                                elif controller == CTRL_GLOBAL and i < N_FEATURES * Hg * Wg:
+                                    g = i // N_FEATURES
+                                    x = feature(r_cell, scratch, b, grid_cell(
+                                        r_ctrl, b, A, W, H, g // Wg - (Hg - H), g % Wg), i % N_FEATURES)
+                                scratch[b, IN_OFF + i] = x
+                                if record != 0:
+                                    rec_obs[b, k, a, i] = x
                             for j in range(N_HIDDEN):
                                 h = weights[b, n_in * N_HIDDEN + j]
                                 acc = real(0.0)
                                 for i in range(n_in):
-                                    x = real(0.0)
-                                    if controller == CTRL_MODULAR:
-                                        x = modular_input(r_ctrl, r_cell, scratch, b, A, W, H, row, col, i, s_time)
-                                    else:
-                                        x = global_input(r_ctrl, r_cell, scratch, b, A, W, H, Hg, Wg, i, s_time)
-                                    acc += weights[b, j * n_in + i] * x
+                                    acc += weights[b, j * n_in + i] * scratch[b, IN_OFF + i]
                                 scratch[b, 3 * CR + j] = ti.max(h + acc, real(0.0))
                             if controller == CTRL_MODULAR:
                                 w2 = n_in * N_HIDDEN + N_HIDDEN
