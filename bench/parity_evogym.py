@@ -145,10 +145,11 @@ def random_body(rng: np.random.Generator, side: int, dense: bool) -> np.ndarray:
 
 
 def make_bodies(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
-    """n bodies spread evenly over {5x5, 7x7} x {sparse, dense}; body 0 is the spec's example."""
+    """n bodies: the spec's example, a tall column of vertical actuators (it goes unstable on
+    Walker, so the flag comparison tests something), then random {5x5, 7x7} x {sparse, dense}."""
     rng = np.random.default_rng(seed)
     kinds = [(5, False), (5, True), (7, False), (7, True)]
-    bodies, labels = [EXAMPLE_BODY.copy()], ["example5"]
+    bodies, labels = [EXAMPLE_BODY.copy(), np.full((7, 2), 4, dtype=np.int64)], ["example5", "vcolumn7x2"]
     k = 0
     while len(bodies) < n:
         side, dense = kinds[k % 4]
