@@ -563,14 +563,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                             m = c2
                                             r = c1
                                         test_cells(pstate, r_cell, t_cell, boxes, b, CR, m, r, factor)
-                    # ---- 2. rest lengths re-based on current lengths
-                    for k in range(n_edg):
-                        ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
-                        e = edge_slot(k, ner, ER)
-                        L = (pstate[b, POS, ia] - pstate[b, POS, ib]).norm()
-                        estate[b, LEQ, e] = L + real(REBASE) * (estate[b, GOAL, e] - L)
-                    # ---- 3. RK4 with frozen FC and rest lengths. The stage state lives in
-                    # POS/VEL; FRC accumulates spring forces and is zeroed as it is consumed.
+                    # ---- 2.+3. RK4 with frozen FC and rest lengths. The rest lengths are re-based
+                    # on the current lengths during the first stage (whose state is the current
+                    # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
+                    # zeroed as it is consumed.
                     for stage in range(4):
                         weight = real(2.0)
                         step_frac = real(0.5)
@@ -584,7 +580,13 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             e = edge_slot(k, ner, ER)
                             d = pstate[b, POS, ia] - pstate[b, POS, ib]
                             L = d.norm()
-                            sd = (kk * (L - estate[b, LEQ, e]) / L) * d
+                            leq = real(0.0)
+                            if stage == 0:
+                                leq = L + real(REBASE) * (estate[b, GOAL, e] - L)
+                                estate[b, LEQ, e] = leq
+                            else:
+                                leq = estate[b, LEQ, e]
+                            sd = (kk * (L - leq) / L) * d
                             pstate[b, FRC, ia] = pstate[b, FRC, ia] - sd
                             pstate[b, FRC, ib] = pstate[b, FRC, ib] + sd
                         for k in range(n_pts):
@@ -624,14 +626,19 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
                         L0, kk = edge_params(r_edgef, t_edgef, b, k, ner)
                         d = pstate[b, POS, ia] - pstate[b, POS, ib]
-                        L = d.norm()
-                        rho = L / L0
+                        L2 = d.dot(d)
                         lim = real(0.0)
-                        if rho > real(1.25):
-                            lim = real(1.25)
-                        elif rho < real(0.75):
-                            lim = real(0.75)
+                        # clearly inside the band (squared lengths, with margin): no correction,
+                        # so the square root is only taken near or outside the band
+                        if not (L2 > real(0.5625 * (1 + 1e-9)) * L0 * L0
+                                and L2 < real(1.5625 * (1 - 1e-9)) * L0 * L0):
+                            rho = d.norm() / L0
+                            if rho > real(1.25):
+                                lim = real(1.25)
+                            elif rho < real(0.75):
+                                lim = real(0.75)
                         if lim != 0:
+                            L = d.norm()
                             c = d * (L - lim * L0) / (real(2.0) * L)
                             if not is_fixed(t_fixed, ia, PR):
                                 pstate[b, FRC, ia] = pstate[b, FRC, ia] - (real(0.8) * c)
