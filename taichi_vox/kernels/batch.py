@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
-from ..envs.voxel_object import FIXED, VoxelObject
+from ..envs.voxel_object import VoxelObject
 from ..envs.worlds import World
 from . import physics as P
 
