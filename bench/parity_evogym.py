@@ -145,11 +145,17 @@ def random_body(rng: np.random.Generator, side: int, dense: bool) -> np.ndarray:
 
 
 def make_bodies(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
-    """n bodies: the spec's example, a tall column of vertical actuators (it goes unstable on
-    Walker, so the flag comparison tests something), then random {5x5, 7x7} x {sparse, dense}."""
+    """n bodies: the spec's example, three asymmetric columns that go unstable on Walker (so the
+    flag comparison tests something), then random {5x5, 7x7} x {sparse, dense}.
+
+    A symmetric column (all-V 7x2) is left out on purpose: its middle corner stays within an ulp
+    of a ground-cell corner, and which cell contains it flips with the last bit, so EvoGym
+    disagrees with itself under a 1e-15 perturbation from step 7 (spec section 9)."""
     rng = np.random.default_rng(seed)
     kinds = [(5, False), (5, True), (7, False), (7, True)]
-    bodies, labels = [EXAMPLE_BODY.copy(), np.full((7, 2), 4, dtype=np.int64)], ["example5", "vcolumn7x2"]
+    unstable = [np.array([[4, 4]] * 6 + [[1, 4]]), np.array([[2, 4]] * 7), np.array([[4, 4, 0]] * 6 + [[4, 4, 4]])]
+    bodies = [EXAMPLE_BODY.copy()] + [u.astype(np.int64) for u in unstable]
+    labels = ["example5", "column7x2a", "column7x2b", "column7x3"]
     k = 0
     while len(bodies) < n:
         side, dense = kinds[k % 4]
