@@ -47,6 +47,7 @@ N_FEATURES = 8
 # [0, 3*CR): per robot cell volume, vx, vy; then N_HIDDEN hidden units; then A multipliers;
 # then the current network input vector
 
+CPU_SPREAD = 512  # Taichi's minimal CPU block range (make_cpu_multithreaded_range_for)
 DT = 1e-4
 SUBSTEPS = 30
 GRAVITY = 110.0
@@ -63,7 +64,11 @@ FIXED_CELL = 5
 def episode_kernels(precision: str, arch: str = "cpu"):
     """Compile-once kernels for one float precision ('f64' or 'f32') and arch."""
     real = ti.f64 if precision == "f64" else ti.f32
-    # one instance per thread: on CPU hand instances out one at a time for load balance
+    # One instance per thread. Taichi's CPU backend splits a parallel range into one contiguous
+    # block per thread but never smaller than 512 iterations, so a batch below 513 robots would
+    # run on one thread: on CPU the parallel range is spread by CPU_SPREAD and only every
+    # CPU_SPREAD-th iteration does work (the idle ones cost nanoseconds).
+    spread = CPU_SPREAD if arch == "cpu" else 1
     block_dim = 1 if arch == "cpu" else 64
     vec2 = ti.types.vector(2, real)
     nd_v = ti.types.ndarray(dtype=vec2)
@@ -378,7 +383,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         T = com_trace.shape[1] - 1
         dt = real(DT)
         ti.loop_config(block_dim=block_dim)
-        for b in range(N):
+        for slot in range(N * spread):
+            if slot % spread != 0:
+                continue
+            b = slot // spread
             nr = r_count[b, RC_POINTS]
             ner = r_count[b, RC_EDGES]
             n_surf = r_count[b, RC_SURF]
