@@ -82,17 +82,10 @@ def simulate(bodies, env="walker", controller="fixed", steps=EPISODE_STEPS, arch
 
     `robot_origin` overrides the world's start cell (e.g. to drop a robot from a height).
     """
-    _check_options(env, steps, precision)
-    bodies = validate_bodies(bodies)
-    world = get_world(env)
-    origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
-    robots = [build_voxel_object(b, origin) for b in bodies]
-    batch = pack_robots(robots)
-    plan = _controller_plan(controller, weights, batch, steps, record_decisions)
-    resolved = ensure_runtime(arch)
-    sim = BatchSimulation(batch, world, precision, resolved)
+    sim, plan = _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights,
+                         record_decisions)
     sim.run(steps, plan)
-    return sim.result(steps, True), sim
+    return sim.result(), sim
 
 
 def record_trajectory(body, env="walker", controller="fixed", weights=None, steps=EPISODE_STEPS,
@@ -101,30 +94,34 @@ def record_trajectory(body, env="walker", controller="fixed", weights=None, step
 
     Runs one kernel call per env step: meant for rendering a single champion, not for speed.
     """
-    _check_options(env, steps, precision)
-    body = validate_bodies([body])[0]
-    world = get_world(env)
-    robot = build_voxel_object(body, world.robot_origin)
-    batch = pack_robots([robot])
     if weights is not None and not isinstance(controller, str):
         raise ValueError("weights go with a named controller")
     w = None if weights is None else torch.as_tensor(weights).reshape(1, -1)
-    plan = _controller_plan(controller, w, batch, steps, False)
-    sim = BatchSimulation(batch, world, precision, ensure_runtime(arch))
-    PR = batch.pos0.shape[1]
-    n_t = world.terrain.n_points
-    frames = []
+    sim, plan = _prepare([body], env, controller, steps, arch, precision, None, w, False)
+    n_r = sim.batch.count[0, P.RC_POINTS]
+    PR = sim.batch.pos0.shape[1]
+    n_t = sim.world.terrain.n_points
+    frames = [(sim.batch.pos0[0, :n_r].copy(), sim.world.terrain.positions.copy())]
 
     def grab(s, _done):
         pos = s.positions()[0]
-        frames.append((pos[:robot.n_points].copy(), pos[PR:PR + n_t].copy()))
+        frames.append((pos[:n_r].copy(), pos[PR:PR + n_t].copy()))
 
-    frames.append((robot.positions.copy(), world.terrain.positions.copy()))
     sim.run(steps, plan, chunk=1, on_chunk=grab)
-    res = sim.result(steps, True)
     robot_frames = np.stack([f[0] for f in frames])
     terrain_frames = np.stack([f[1] for f in frames])
-    return robot_frames, terrain_frames, res
+    return robot_frames, terrain_frames, sim.result()
+
+
+def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights, record):
+    """Check everything, build and pack the bodies, plan the controller: nothing simulated yet."""
+    _check_options(env, steps, precision)
+    bodies = validate_bodies(bodies)
+    world = get_world(env)
+    origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
+    batch = pack_robots([build_voxel_object(b, origin) for b in bodies])
+    plan = _controller_plan(controller, weights, batch, steps, record)
+    return BatchSimulation(batch, world, precision, ensure_runtime(arch)), plan
 
 
 @dataclass
@@ -192,14 +189,11 @@ class BatchSimulation:
     def _f(self, a):
         return np.ascontiguousarray(a, dtype=self.real_np)
 
-    def run(self, steps: int, plan: ControllerPlan | int, actions: np.ndarray | None = None,
-            chunk: int | None = None, on_chunk=None):
+    def run(self, steps: int, plan: ControllerPlan, chunk: int | None = None, on_chunk=None):
         """Reset, then advance `steps` env steps in kernel calls of `chunk` steps each.
 
         `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames).
         """
-        if not isinstance(plan, ControllerPlan):  # (kind, actions) shorthand used by tests
-            plan = ControllerPlan(plan, actions if actions is not None else np.zeros((1, 1, 1)), np.zeros((1, 1)))
         b, t = self.batch, self.terrain
         N = b.size
         real = ti.f64 if self.precision == "f64" else ti.f32
@@ -232,17 +226,14 @@ class BatchSimulation:
             weights = weights.to(device=device, dtype=self.real_torch).contiguous()
         else:
             weights = self._f(weights)
+        r_edgef, t_edgef, t_pos0 = self._f(b.edgef), self._f(t.edgef), self._f(t.pos0)
         self.reset_kernel(
             self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand, b.lists, t.lists,
-            b.count, self._f(b.edgef), b.cell, self._f(b.pos0),
-            t.count, self._f(t.edgef), t.cell, self._f(t.pos0),
+            b.count, r_edgef, b.cell, self._f(b.pos0), t.count, t_edgef, t.cell, t_pos0,
         )
         actions = self._f(plan.actions)
-        static = (
-            b.count, b.edge, self._f(b.edgef), b.cell, b.lists,
-            t.count, t.edge, self._f(t.edgef), t.cell, t.lists, t.fixed, self._f(t.pos0),
-            t.dynamic,
-        )
+        static = (b.count, b.edge, r_edgef, b.cell, b.lists,
+                  t.count, t.edge, t_edgef, t.cell, t.lists, t.fixed, t_pos0, t.dynamic)
         chunk = chunk or steps
         done_steps = 0
         while done_steps < steps:
@@ -263,7 +254,8 @@ class BatchSimulation:
         """Current point positions (N, PR + PT, 2): robot points first, then the terrain's."""
         return self.pstate.to_numpy()[:, P.POS].astype(np.float64)
 
-    def result(self, steps: int, record_com: bool) -> EvaluationResult:
+    def result(self) -> EvaluationResult:
+        """Scores of the episodes run so far, with the COM trace (and decisions if recorded)."""
         ist = self.istate
         simulated = ist[:, P.I_T].astype(np.int64)
         goal = ist[:, P.I_GOAL] != 0
@@ -278,7 +270,7 @@ class BatchSimulation:
             com[i, n + 1:] = np.nan
         res = EvaluationResult(
             fitness=fitness, dx=dx, steps=simulated, reached_goal=goal, unstable=unstable,
-            com=com if record_com else None,
+            com=com,
         )
         if self.record:
             obs = self.rec_obs.astype(np.float64)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import taichi_vox as tv
+from taichi_vox.evaluation import record_trajectory
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 WORLDS = ("walker", "bridge")
@@ -57,43 +58,12 @@ def test_com_matches_evogym(world):
     np.testing.assert_allclose(res.dx[0], ref["com"][-1, 0] - ref["com"][0, 0], rtol=0, atol=COM_TOL)
 
 
-def _point_trace(body, world, actions, steps):
-    """Robot point positions at reset and after every env step, via the batch internals."""
-    from taichi_vox.envs.bodies import validate_bodies
-    from taichi_vox.envs.voxel_object import build_voxel_object
-    from taichi_vox.envs.worlds import get_world
-    from taichi_vox.evaluation import MAX_ACTION, MIN_ACTION, BatchSimulation
-    from taichi_vox.kernels import physics as P
-    from taichi_vox.kernels.batch import pack_robots
-
-    w = get_world(world)
-    robot = build_voxel_object(validate_bodies([body])[0], w.robot_origin)
-    sim = BatchSimulation(pack_robots([robot]), w, "f64")
-    snaps = []
-    advance = sim.advance_kernel
-
-    def snap():
-        snaps.append(sim.pstate.to_numpy()[0, P.POS, :robot.n_points].T.copy())
-
-    def advance_and_snap(*args):
-        if not snaps:
-            snap()  # state right after reset
-        advance(*args)
-        snap()
-
-    sim.advance_kernel = advance_and_snap
-    sim.run(steps, P.CTRL_OPEN_LOOP, np.clip(actions[None], MIN_ACTION, MAX_ACTION), chunk=1)
-    return np.stack(snaps)  # (steps + 1, 2, n_points)
-
-
 @pytest.mark.parametrize("world", WORLDS)
 def test_points_match_evogym(world):
     ref = load_trace(world)
     steps = int(ref["steps"])
-    try:
-        pts = _point_trace(ref["body"], world, ref["actions"], steps)
-    except (ImportError, AttributeError, TypeError) as exc:  # internals moved: COM test still covers it
-        pytest.skip(f"batch internals changed, point trace unavailable: {exc!r}")
+    robot_frames, _, _ = record_trajectory(ref["body"], world, ref["actions"][None], steps=steps, arch="cpu")
+    pts = robot_frames.transpose(0, 2, 1)  # (steps + 1, 2, n_points) as recorded
     assert pts.shape == ref["points"].shape, "point count/order differs from EvoGym"
     err = np.abs(pts - ref["points"]).max(axis=(1, 2))
     bad = np.nonzero(err > POINT_TOL)[0]
