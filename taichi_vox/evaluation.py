@@ -1,7 +1,8 @@
 """`evaluate`: score many bodies in one batched simulation, controllers run in-kernel."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 import taichi as ti
@@ -10,7 +11,7 @@ import torch
 from .controllers import get_controller
 from .envs.bodies import validate_bodies
 from .envs.voxel_object import build_voxel_object
-from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, get_world
+from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, get_world
 from .kernels import physics as P
 from .kernels.batch import RobotBatch, pack_robots, pack_terrain
 from .kernels.runtime import PRECISIONS, ensure_runtime
@@ -97,7 +98,8 @@ def record_trajectory(body, env="walker", controller="fixed", weights=None, step
     if weights is not None and not isinstance(controller, str):
         raise ValueError("weights go with a named controller")
     w = None if weights is None else torch.as_tensor(weights).reshape(1, -1)
-    sim, plan = _prepare([body], env, controller, steps, arch, precision, None, w, False)
+    sim, plan = _prepare([body], env, controller, steps, arch, precision, None, w, False,
+                         lazy_deck=False)  # frames show the whole deck as it moves
     n_r = sim.batch.count[0, P.RC_POINTS]
     PR = sim.batch.pos0.shape[1]
     n_t = sim.world.terrain.n_points
@@ -113,7 +115,8 @@ def record_trajectory(body, env="walker", controller="fixed", weights=None, step
     return robot_frames, terrain_frames, sim.result()
 
 
-def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights, record):
+def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights, record,
+             lazy_deck=True):
     """Check everything, build and pack the bodies, plan the controller: nothing simulated yet."""
     _check_options(env, steps, precision)
     bodies = validate_bodies(bodies)
@@ -121,7 +124,7 @@ def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weig
     origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
     batch = pack_robots([build_voxel_object(b, origin) for b in bodies])
     plan = _controller_plan(controller, weights, batch, steps, record)
-    return BatchSimulation(batch, world, precision, ensure_runtime(arch)), plan
+    return BatchSimulation(batch, world, precision, ensure_runtime(arch), lazy_deck), plan
 
 
 @dataclass
@@ -134,6 +137,14 @@ class ControllerPlan:
     n_inputs: int = 0
     grid: tuple[int, int] = (1, 1)
     record: bool = False
+
+    def subset(self, idx: np.ndarray) -> "ControllerPlan":
+        """The plan of the robots `idx` of the batch."""
+        actions = self.actions if self.kind != P.CTRL_OPEN_LOOP else self.actions[idx]
+        weights = self.weights
+        if self.kind in (P.CTRL_MODULAR, P.CTRL_GLOBAL):
+            weights = weights[torch.as_tensor(idx)] if isinstance(weights, torch.Tensor) else weights[idx]
+        return replace(self, actions=np.ascontiguousarray(actions), weights=weights)
 
 
 def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record: bool) -> ControllerPlan:
@@ -173,29 +184,103 @@ def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record:
     return ControllerPlan(P.CTRL_OPEN_LOOP, actions, dummy_w)
 
 
-class BatchSimulation:
-    """Device state of one batch of episodes; the kernels advance it in chunks of env steps."""
+@dataclass(frozen=True)
+class SharedDeck:
+    """The deck's trajectory when no robot is near it, shared by every instance of a batch.
 
-    def __init__(self, batch: RobotBatch, world, precision: str, arch: str = "cpu"):
+    ``state`` (T+1, 3, D): position, velocity and finite-difference velocity of every dynamic
+    terrain point after each env step; ``boxes`` (T, G, 8): per group and env step, the union
+    of its surface cells' boxes over the step's substeps, then that box grown by the static
+    cells touching the group's points (the box a robot must stay away from).
+    """
+
+    state: np.ndarray
+    boxes: np.ndarray
+
+    @property
+    def steps(self) -> int:
+        return self.boxes.shape[0]
+
+
+def _probe_robot(world: World):
+    """One rigid voxel far to the right of the terrain: it never touches it."""
+    x_cells = int(np.ceil(world.terrain.positions[:, 0].max() / 0.1)) + 20
+    return pack_robots([build_voxel_object(np.array([[1]]), (x_cells, 1))])
+
+
+@lru_cache(maxsize=8)
+def shared_deck(env: str, precision: str, arch: str, steps: int) -> SharedDeck | None:
+    """Record the untouched deck of world `env` for `steps` env steps (None when the world has
+    no deformable terrain, or when a contact couples two groups: then every instance simulates
+    the whole deck)."""
+    world = get_world(env)
+    arch = ensure_runtime(arch)
+    probe = BatchSimulation(_probe_robot(world), world, precision, arch, lazy_deck=False)
+    t = probe.terrain
+    if not world.soft_terrain or t.n_groups == 0 or t.n_groups > P.MAX_GROUPS:
+        return None
+    real = ti.f64 if precision == "f64" else ti.f32
+    nt = int(t.count[P.TC_DYN_POINTS])
+    state = ti.ndarray(dtype=ti.types.vector(2, real), shape=(steps + 1, 3, nt))
+    boxes = np.tile(np.array([np.inf, -np.inf, np.inf, -np.inf] * 2, dtype=probe.real_np),
+                    (steps, t.n_groups, 1))
+    probe.run(steps, ControllerPlan(P.CTRL_FIXED, np.zeros((1, 1, 1)), np.zeros((1, 1))),
+              deck_mode=P.DECK_RECORD, trace=(state, boxes), goal_x=np.inf)
+    if probe.istate[0, P.I_VIOL] != 0:
+        return None
+    infl = t.influence_box
+    boxes[:, :, 4] = np.minimum(boxes[:, :, 0], infl[:, 0])
+    boxes[:, :, 5] = np.maximum(boxes[:, :, 1], infl[:, 1])
+    boxes[:, :, 6] = np.minimum(boxes[:, :, 2], infl[:, 2])
+    boxes[:, :, 7] = np.maximum(boxes[:, :, 3], infl[:, 3])
+    return SharedDeck(state.to_numpy(), boxes)
+
+
+class BatchSimulation:
+    """Device state of one batch of episodes; the kernels advance it in chunks of env steps.
+
+    With `lazy_deck` (the default) a world's deformable terrain is split into groups (the
+    bridge's spans between pillars) and an instance simulates a group only from the env step a
+    robot comes near it; until then the group follows the shared untouched trajectory, bit for
+    bit. An instance whose robot reaches a group faster than foreseen is flagged by the kernel
+    and re-run with every group simulated, so results never depend on the option.
+    """
+
+    def __init__(self, batch: RobotBatch, world, precision: str, arch: str = "cpu",
+                 lazy_deck: bool = True):
         self.batch = batch
         self.world = world
         self.precision = precision
         self.arch = arch
+        self.lazy_deck = lazy_deck
         self.real_np = np.float64 if precision == "f64" else np.float32
         self.real_torch = torch.float64 if precision == "f64" else torch.float32
         self.terrain = pack_terrain(world, batch.pos0.shape[1])
         self.reset_kernel, self.advance_kernel = P.episode_kernels(precision, arch)
+        self.deck: SharedDeck | None = None
+        self.deck_mode = P.DECK_EAGER
+        self.eager_reruns = 0  # instances re-run with the whole deck (lazy assumption failed)
 
     def _f(self, a):
         return np.ascontiguousarray(a, dtype=self.real_np)
 
-    def run(self, steps: int, plan: ControllerPlan, chunk: int | None = None, on_chunk=None):
+    def run(self, steps: int, plan: ControllerPlan, chunk: int | None = None, on_chunk=None,
+            deck_mode: int | None = None, trace=None, goal_x: float | None = None):
         """Reset, then advance `steps` env steps in kernel calls of `chunk` steps each.
 
-        `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames).
+        `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames);
+        it needs ``lazy_deck=False`` to see the deck's true state between calls.
         """
         b, t = self.batch, self.terrain
         N = b.size
+        if deck_mode is None:
+            deck_mode = P.DECK_EAGER
+            if self.lazy_deck and self.world.soft_terrain and on_chunk is None:
+                self.deck = shared_deck(self.world.name, self.precision, self.arch,
+                                        max(steps, EPISODE_STEPS))
+                if self.deck is not None:
+                    deck_mode = P.DECK_LAZY
+        self.deck_mode = deck_mode
         real = ti.f64 if self.precision == "f64" else ti.f32
         PT = len(t.pos0)
         CR = b.cell.shape[1]
@@ -206,11 +291,20 @@ class BatchSimulation:
         vec2 = ti.types.vector(2, real)
         self.pstate = ti.ndarray(dtype=vec2, shape=(N, P.N_PSLOTS, n_points))
         self.estate = ti.ndarray(dtype=real, shape=(N, 2, n_edges))
-        self.boxes = ti.ndarray(dtype=real, shape=(N, n_cells, 4))
+        self.boxes = ti.ndarray(dtype=real, shape=(N, n_cells + t.n_groups, 4))
         scratch = ti.ndarray(dtype=real, shape=(N, 3 * CR + P.N_HIDDEN + A + max(1, plan.n_inputs)))
-        self.istate = np.zeros((N, 4), dtype=np.int32)
+        self.istate = np.zeros((N, P.N_ISTATE), dtype=np.int32)
         self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
         cand = ti.ndarray(dtype=ti.i32, shape=(N, 3, max(CR, len(t.cell))))
+        n_act = int(t.count[P.TC_DYN_POINTS] + t.count[P.TC_DYN_EDGES])
+        act = ti.ndarray(dtype=ti.i32, shape=(N, max(1, n_act)))
+        if deck_mode == P.DECK_LAZY:
+            trace_state, trace_box = self.deck.state.astype(self.real_np), self.deck.boxes.astype(self.real_np)
+        elif deck_mode == P.DECK_RECORD:
+            trace_state, trace_box = trace
+        else:
+            trace_state = np.zeros((1, 3, 1, 2), dtype=self.real_np)
+            trace_box = np.zeros((1, 1, 8), dtype=self.real_np)
         D = -(-steps // DECISION_PERIOD)
         if plan.record:
             rows = A if plan.kind == P.CTRL_MODULAR else 1
@@ -228,18 +322,21 @@ class BatchSimulation:
             weights = self._f(weights)
         r_edgef, t_edgef, t_pos0 = self._f(b.edgef), self._f(t.edgef), self._f(t.pos0)
         self.reset_kernel(
-            self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand, b.lists, t.lists,
-            b.count, r_edgef, b.cell, self._f(b.pos0), t.count, t_edgef, t.cell, t_pos0,
+            deck_mode, self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand, act,
+            b.lists, b.count, r_edgef, b.cell, self._f(b.pos0), t.count, t_edgef, t.cell, t_pos0,
+            t.groups, t.dynamic,
         )
         actions = self._f(plan.actions)
         static = (b.count, b.edge, r_edgef, b.cell, b.lists,
-                  t.count, t.edge, t_edgef, t.cell, t.lists, t.fixed, t_pos0, t.dynamic)
+                  t.count, t.edge, t_edgef, t.cell, t.lists, t.fixed, t_pos0, t.dynamic,
+                  deck_mode, act, t.groups, t.point_group, trace_state, trace_box, t.static_width)
+        goal = self.world.goal_x if goal_x is None else goal_x
         chunk = chunk or steps
         done_steps = 0
         while done_steps < steps:
             n = min(chunk, steps - done_steps)
             self.advance_kernel(
-                n, plan.kind, self.world.goal_x, plan.n_inputs, plan.grid[0], plan.grid[1],
+                n, plan.kind, goal, plan.n_inputs, plan.grid[0], plan.grid[1],
                 b.max_shape[0], b.max_shape[1], int(plan.record),
                 self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand,
                 scratch, actions, weights, b.ctrl, self.rec_obs, self.rec_act, *static,
@@ -249,10 +346,36 @@ class BatchSimulation:
                 on_chunk(self, done_steps)
             if self.istate[:, P.I_DONE].all():
                 break
+        if deck_mode == P.DECK_LAZY:
+            self._rerun_flagged(steps, plan)
+
+    def _rerun_flagged(self, steps: int, plan: ControllerPlan):
+        """Re-run, with the whole deck simulated, the instances the kernel flagged."""
+        idx = np.flatnonzero(self.istate[:, P.I_VIOL])
+        if len(idx) == 0:
+            return
+        self.eager_reruns = len(idx)
+        sub = BatchSimulation(self.batch.subset(idx), self.world, self.precision, self.arch, lazy_deck=False)
+        sub.run(steps, plan.subset(idx))
+        self.istate[idx] = sub.istate
+        self.com_trace[idx] = sub.com_trace
+        if self.record:
+            self.rec_obs[idx] = sub.rec_obs
+            self.rec_act[idx] = sub.rec_act
+        pstate = self.pstate.to_numpy()
+        pstate[idx] = sub.pstate.to_numpy()
+        self.pstate.from_numpy(pstate)
 
     def positions(self) -> np.ndarray:
-        """Current point positions (N, PR + PT, 2): robot points first, then the terrain's."""
-        return self.pstate.to_numpy()[:, P.POS].astype(np.float64)
+        """Current point positions (N, PR + PT, 2): robot points first, then the terrain's
+        (groups an instance left on the shared trajectory are read from it)."""
+        pos = self.pstate.to_numpy()[:, P.POS].astype(np.float64)
+        if self.deck_mode == P.DECK_LAZY:
+            dyn = self.terrain.dynamic
+            for k, (ordinals, _, _) in enumerate(self.terrain.group_slices()):
+                for i in np.flatnonzero(((self.istate[:, P.I_ACTIVE] >> k) & 1) == 0):
+                    pos[i, dyn[ordinals]] = self.deck.state[self.istate[i, P.I_T], 0, ordinals]
+        return pos
 
     def result(self) -> EvaluationResult:
         """Scores of the episodes run so far, with the COM trace (and decisions if recorded)."""

@@ -29,17 +29,54 @@ class RobotBatch:
     def size(self) -> int:
         return len(self.count)
 
+    def subset(self, idx: np.ndarray) -> "RobotBatch":
+        """Robots `idx`, with this batch's padding (their state rows stay interchangeable)."""
+        return RobotBatch(self.count[idx], self.edge[idx], self.edgef[idx], self.cell[idx],
+                          self.lists[idx], self.pos0[idx], self.n_actuators[idx], self.ctrl[idx],
+                          self.max_shape)
+
 
 @dataclass(frozen=True)
 class TerrainArrays:
-    count: np.ndarray  # (5,)
-    edge: np.ndarray  # (ET, 2) unified point indices (offset by PR)
+    count: np.ndarray  # (6,)
+    edge: np.ndarray  # (ET, 2) unified point indices (offset by PR); dynamic edges first, by group
     edgef: np.ndarray  # (ET, 2)
-    cell: np.ndarray  # (CT, N_CELL_COLS) unified point indices
+    cell: np.ndarray  # (CT, N_CELL_COLS) unified point indices; C_GROUP = deck group or -1
     lists: np.ndarray  # (1, CT) surface cells
     fixed: np.ndarray  # (PT,)
     pos0: np.ndarray  # (PT, 2)
-    dynamic: np.ndarray  # (max(1, D),) unified indices of the terrain points to integrate
+    dynamic: np.ndarray  # (max(1, D),) unified indices of the terrain points to integrate, by group
+    point_group: np.ndarray  # (PT,) deck group of a dynamic point, -1 for the others
+    groups: np.ndarray  # packed group table, see physics.TG_* (always at least the header)
+    n_groups: int
+    influence_box: np.ndarray  # (G, 4) x0 x1 y0 y1 of the static cells touching a group's points
+    static_width: float  # widest static surface cell's box (bound for the binary searches)
+
+    def group_slices(self):
+        """(dynamic-point ordinals, dynamic-edge indices, surface cells) of every group."""
+        G, g = self.n_groups, self.groups
+        gp, ge, gc, cl = P.tg_offsets(G)
+        return [(np.arange(g[gp + k], g[gp + k + 1]), np.arange(g[ge + k], g[ge + k + 1]),
+                 g[cl + g[gc + k]: cl + g[gc + k + 1]]) for k in range(G)]
+
+
+def _components(n_points: int, edges: np.ndarray) -> np.ndarray:
+    """Connected-component label of every point under `edges` (labels in order of first point)."""
+    parent = np.arange(n_points)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in edges:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([find(i) for i in range(n_points)])
+    _, label = np.unique(roots, return_inverse=True)
+    return label
 
 
 def _cell_table(obj: VoxelObject, point_offset: int, edge_offset: int) -> np.ndarray:
@@ -92,18 +129,70 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
 
 
 def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
+    """Terrain topology, with the deformable part split into independent groups.
+
+    Fixed points only matter through springs to movable points: the movable points and their
+    fixed neighbours are integrated, and only edges with a movable end are sprung (others are
+    exact no-ops for every movable point; fixed points' own increments are discarded anyway).
+    Those points and edges fall into groups -- connected components through the sprung edges,
+    e.g. the bridge's spans between two pillars -- that interact only by contact. The kernel
+    can then leave a group that no robot is near on a shared trajectory (see ``physics``).
+    Dynamic points and edges are ordered by group, keeping their order within a group.
+    """
     t = world.terrain
     surf = t.surface_cells
-    # Fixed points only matter through springs to movable points: integrate the movable points
-    # and their fixed neighbours, spring only edges with a movable end (others are exact no-ops
-    # for every movable point; fixed points' own increments are discarded anyway).
     movable = ~t.fixed
     edge_live = movable[t.edges].any(axis=1)
-    order = np.concatenate([np.flatnonzero(edge_live), np.flatnonzero(~edge_live)])
+    live_edges = t.edges[edge_live]
     dyn = np.zeros(t.n_points, dtype=bool)
-    dyn[t.edges[edge_live].ravel()] = True
+    dyn[live_edges.ravel()] = True
     dyn |= movable
-    dynamic = np.flatnonzero(dyn).astype(np.int32) + point_offset
+    point_group = np.full(t.n_points, -1, dtype=np.int32)
+    if dyn.any():
+        label = _components(t.n_points, live_edges)
+        dyn_label = label[dyn]
+        _, first = np.unique(dyn_label, return_index=True)
+        renumber = {int(dyn_label[i]): k for k, i in enumerate(np.sort(first))}
+        point_group[dyn] = [renumber[int(x)] for x in dyn_label]
+    G = int(point_group.max()) + 1
+    dyn_idx = np.flatnonzero(dyn)
+    dyn_idx = dyn_idx[np.argsort(point_group[dyn_idx], kind="stable")]
+    live_idx = np.flatnonzero(edge_live)
+    live_group = point_group[t.edges[live_idx]].max(axis=1)
+    live_idx = live_idx[np.argsort(live_group, kind="stable")]
+    order = np.concatenate([live_idx, np.flatnonzero(~edge_live)])
+
+    cell = _cell_table(t, point_offset, 0)
+    corner_group = point_group[t.cell_corners]  # (CT, 4)
+    movable_corner_group = np.where(movable[t.cell_corners], corner_group, -1)
+    cell_group = movable_corner_group.max(axis=1).astype(np.int32)
+    cell[:, P.C_GROUP] = cell_group
+    surf_group = cell_group[surf]
+    group_cells = [surf[surf_group == k] for k in range(G)]
+    static_cells = surf[surf_group < 0]
+    # static cells in the order of their box's left edge (ties by index): the kernel finds the
+    # ones near a box by binary search
+    corners_x = t.positions[t.cell_corners][:, :, 0]  # (CT, 4)
+    static_x0 = corners_x[static_cells].min(axis=1)
+    static_cells = static_cells[np.lexsort((static_cells, static_x0))]
+    width = (corners_x[static_cells].max(axis=1) - corners_x[static_cells].min(axis=1))
+    static_width = float(width.max()) * (1 + 1e-6) + 1e-9 if len(static_cells) else 0.0
+    gp_start = np.concatenate([[0], np.cumsum(np.bincount(point_group[dyn_idx], minlength=G))]) if G else [0]
+    ge_start = np.concatenate([[0], np.cumsum(np.bincount(live_group, minlength=G))]) if G else [0]
+    gc_start = np.concatenate([[0], np.cumsum([len(c) for c in group_cells])]) if G else [0]
+    header = [G, len(static_cells)]
+    groups = np.concatenate([header, gp_start, ge_start, gc_start,
+                             *group_cells, static_cells]).astype(np.int32)
+    # static cells that share a corner with a group: contact with them pushes the group's points
+    influence = np.tile(np.array([np.inf, -np.inf, np.inf, -np.inf]), (G, 1))
+    corners_xy = t.positions[t.cell_corners]  # (CT, 4, 2)
+    for c in np.flatnonzero(cell_group < 0):
+        for k in set(int(x) for x in corner_group[c] if x >= 0):
+            xy = corners_xy[c]
+            influence[k] = [min(influence[k, 0], xy[:, 0].min()), max(influence[k, 1], xy[:, 0].max()),
+                            min(influence[k, 2], xy[:, 1].min()), max(influence[k, 3], xy[:, 1].max())]
+
+    dynamic = dyn_idx.astype(np.int32) + point_offset
     count = np.zeros(6, dtype=np.int32)
     count[:4] = (t.n_points, t.n_edges, t.n_cells, len(surf))
     count[P.TC_DYN_POINTS] = len(dynamic)
@@ -113,9 +202,14 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
         count=count,
         edge=(t.edges[order] + point_offset).astype(np.int32),
         edgef=np.ascontiguousarray(edgef),
-        cell=_cell_table(t, point_offset, 0),
+        cell=cell,
         lists=surf.astype(np.int32).reshape(1, -1),
         fixed=t.fixed.astype(np.int32),
         pos0=np.ascontiguousarray(t.positions),
         dynamic=dynamic if len(dynamic) else np.zeros(1, dtype=np.int32),
+        point_group=point_group,
+        groups=groups,
+        n_groups=G,
+        influence_box=influence,
+        static_width=static_width,
     )

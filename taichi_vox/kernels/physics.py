@@ -27,7 +27,8 @@ C_SIDE_END = 4  # 8 point indices: (a, b) of top, right, bottom, left in stored 
 C_SURF = 12  # bit s set when side s is a surface side
 C_ROW, C_COL, C_TYPE = 13, 14, 15
 C_SIDE_EDGE = 16  # 4 edge indices top, right, bottom, left
-N_CELL_COLS = 20
+C_GROUP = 20  # terrain: deck group of the cell's movable corners, -1 for a static cell
+N_CELL_COLS = 21
 # --- columns of r_edge[b, e, :] ----------------------------------------------------------
 E_A, E_B, E_DRV0, E_DRV1 = 0, 1, 2, 3
 # --- r_count[b, :] -----------------------------------------------------------------------
@@ -37,7 +38,16 @@ RC_POINTS, RC_EDGES, RC_CELLS, RC_SURF, RC_RIGID, RC_ACT, RC_H, RC_W = range(8)
 # ones sharing an edge with a movable one); TC_DYN_EDGES: edges with a movable end.
 TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_DYN_POINTS, TC_DYN_EDGES = range(6)
 # --- istate[b, :] (episode bookkeeping) --------------------------------------------------
-I_T, I_DONE, I_GOAL, I_UNSTABLE = range(4)
+# I_ACTIVE: bit mask of the deck groups simulated by this instance; I_VIOL: a lazy-deck
+# assumption failed (the instance is re-run eagerly); I_NTP / I_NTE / I_NTS: lengths of the
+# instance's active terrain point, edge and surface-cell lists.
+I_T, I_DONE, I_GOAL, I_UNSTABLE, I_ACTIVE, I_VIOL, I_NTP, I_NTE, I_NTS = range(9)
+N_ISTATE = 9
+# --- deck modes (runtime): every group simulated per instance; untouched groups read from a
+# shared trajectory; or record that trajectory (and flag contacts coupling two groups)
+DECK_EAGER, DECK_LAZY, DECK_RECORD = 0, 1, 2
+LAZY_MARGIN = 0.05  # a group is taken over when a robot's box comes this close to its box
+MAX_GROUPS = 30  # groups per terrain in the I_ACTIVE bit mask
 # --- controller kinds (compile-time) -----------------------------------------------------
 CTRL_OPEN_LOOP, CTRL_FIXED, CTRL_MODULAR, CTRL_GLOBAL = 0, 1, 2, 3
 DECISION_PERIOD = 5
@@ -46,6 +56,18 @@ N_FEATURES = 8
 # --- layout of the per-instance float scratch  scratch[b, :] -------------------------------
 # [0, 3*CR): per robot cell volume, vx, vy; then N_HIDDEN hidden units; then A multipliers;
 # then the current network input vector
+
+
+
+def tg_offsets(n_groups: int):
+    """Offsets in the packed group table: [G, n_static, point starts (G+1), edge starts (G+1),
+    cell starts (G+1), group surface cells..., static surface cells...]."""
+    gp = 2
+    ge = gp + n_groups + 1
+    gc = ge + n_groups + 1
+    cl = gc + n_groups + 1
+    return gp, ge, gc, cl
+
 
 CPU_SPREAD = 512  # Taichi's minimal CPU block range (make_cpu_multithreaded_range_for)
 DT = 1e-4
@@ -57,7 +79,6 @@ GROUND_K = 1.4e7
 CONTACT_K = 2.1e6
 CONTACT_OFFSET = 0.005
 BOX_SLACK = 1e-9  # widening of a cell's box before the exact point-in-quad test
-FIXED_CELL = 5
 
 
 @lru_cache(maxsize=None)
@@ -126,8 +147,62 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return (gamma * alpha >= 0 and gamma * beta >= 0) or (gamma * delta >= 0 and gamma * eps >= 0)
 
     @ti.func
+    def is_fixed(t_fixed: ti.template(), i, PR):
+        f = False
+        if i >= PR:
+            f = t_fixed[i - PR] != 0
+        return f
+
+    @ti.func
+    def point_group(t_group: ti.template(), i, PR):
+        g = -1
+        if i >= PR:
+            g = t_group[i - PR]
+        return g
+
+    @ti.func
+    def check_contact(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
+                      istate: ti.template(), t_group: ti.template(), t_fixed: ti.template(),
+                      deck_mode, b, CR, PR, m, r, p, pa, pb):
+        """Lazy deck: a contact pushing a point of a group left on the shared trajectory breaks
+        that trajectory. Recording: a contact whose points span two groups couples them."""
+        if deck_mode == DECK_LAZY:
+            active = istate[b, I_ACTIVE]
+            for x in ti.static(range(3)):
+                i = p
+                if x == 1:
+                    i = pa
+                elif x == 2:
+                    i = pb
+                g = point_group(t_group, i, PR)
+                if g >= 0 and ((active >> g) & 1) == 0:
+                    istate[b, I_VIOL] = 1
+        elif deck_mode == DECK_RECORD:
+            g0 = -1
+            for x in ti.static(range(11)):
+                i = p
+                if ti.static(x == 1):
+                    i = pa
+                elif ti.static(x == 2):
+                    i = pb
+                elif ti.static(x >= 3 and x < 7):
+                    i = cell_col(r_cell, t_cell, b, m, C_CORNER + x - 3, CR)
+                elif ti.static(x >= 7):
+                    i = cell_col(r_cell, t_cell, b, r, C_CORNER + x - 7, CR)
+                g = point_group(t_group, i, PR)
+                if ti.static(x >= 3):  # cell corners count when they move
+                    if is_fixed(t_fixed, i, PR):
+                        g = -1
+                if g >= 0:
+                    if g0 < 0:
+                        g0 = g
+                    elif g != g0:
+                        istate[b, I_VIOL] = 1
+
+    @ti.func
     def resolve_point(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
-                      b, CR, m, k, p, r, factor):
+                      istate: ti.template(), t_group: ti.template(), t_fixed: ti.template(),
+                      deck_mode, b, CR, PR, m, k, p, r, factor):
         """Contact force of corner slot k (point p) of cell m inside cell r, added to FC."""
         pp = pstate[b, POS, p]
         # the two sides of m meeting at corner k: TL->(top,left) TR->(top,right)
@@ -166,6 +241,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         best_a = ia
                         best_b = ib
         if best_a >= 0:
+            if deck_mode != DECK_EAGER:
+                check_contact(pstate, r_cell, t_cell, istate, t_group, t_fixed, deck_mode,
+                              b, CR, PR, m, r, p, best_a, best_b)
             base = pstate[b, POS, best_b] - pstate[b, POS, best_a]
             n = ti.Vector([-base[1], base[0]], dt=real)
             n = n / n.norm()
@@ -192,7 +270,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.func
     def test_cells(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
-                   boxes: ti.template(), b, CR, m, r, factor):
+                   boxes: ti.template(), istate: ti.template(), t_group: ti.template(),
+                   t_fixed: ti.template(), deck_mode, b, CR, PR, m, r, factor):
         """EvoGym's test(M->R): each corner of m inside r (and not shared with r) is resolved.
 
         A corner outside r's box (widened by BOX_SLACK) cannot be inside r, so the quad test is
@@ -213,7 +292,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             if (pp[0] >= x0 and pp[0] <= x1 and pp[1] >= y0 and pp[1] <= y1
                     and p != q_tl and p != q_tr and p != q_br and p != q_bl):
                 if point_in_cell(pstate, b, p, q_tl, q_tr, q_br, q_bl):
-                    resolve_point(pstate, r_cell, t_cell, b, CR, m, k, p, r, factor)
+                    resolve_point(pstate, r_cell, t_cell, istate, t_group, t_fixed, deck_mode,
+                                  b, CR, PR, m, k, p, r, factor)
 
     @ti.func
     def cell_box(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
@@ -231,12 +311,74 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         boxes[b, c, 3] = hi[1]
 
     @ti.func
-    def point_index(t_dyn: ti.template(), k, nr):
+    def point_index(act: ti.template(), b, k, nr):
         """Map a loop counter over simulated points to the unified point index."""
         i = k
         if k >= nr:
-            i = t_dyn[k - nr]
+            i = act[b, k - nr]
         return i
+
+    @ti.func
+    def edge_index(act: ti.template(), b, k, ner, nt):
+        """Map a loop counter over simulated edges: robot edges, then active terrain edges."""
+        e = k
+        if k >= ner:
+            e = ner + act[b, nt + k - ner]
+        return e
+
+    @ti.func
+    def first_static(boxes: ti.template(), t_groups: ti.template(), b, SL, n_static, CR, xmin):
+        """First position in the x-sorted static surface cells whose box starts at >= xmin."""
+        lo_q = 0
+        hi_q = n_static
+        while lo_q < hi_q:
+            mid = (lo_q + hi_q) // 2
+            if boxes[b, CR + t_groups[SL + mid], 0] < xmin:
+                lo_q = mid + 1
+            else:
+                hi_q = mid
+        return lo_q
+
+    @ti.func
+    def activate(pstate: ti.template(), istate: ti.template(), act: ti.template(), cand: ti.template(),
+                 boxes: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
+                 t_groups: ti.template(), t_dyn: ti.template(), trace_state: ti.template(),
+                 b, g, t, CR, nt, copy: ti.template()):
+        """Start simulating deck group g in instance b: append its points, edges and surface
+        cells to the instance's active lists; with `copy`, take its state at env step t from
+        the shared trajectory (which it has followed exactly so far)."""
+        G = t_groups[0]
+        GP = 2
+        GE = GP + G + 1
+        GC = GE + G + 1
+        CL = GC + G + 1
+        n_p = istate[b, I_NTP]
+        for j in range(t_groups[GP + g], t_groups[GP + g + 1]):
+            i = t_dyn[j]
+            if ti.static(copy):
+                z = ti.Vector([0.0, 0.0], dt=real)
+                pstate[b, POS, i] = trace_state[t, 0, j]
+                pstate[b, VEL, i] = trace_state[t, 1, j]
+                pstate[b, VTRUE, i] = trace_state[t, 2, j]
+                pstate[b, PLAST, i] = trace_state[t, 0, j]
+                pstate[b, FC, i] = z
+                pstate[b, FRC, i] = z
+            act[b, n_p] = i
+            n_p += 1
+        istate[b, I_NTP] = n_p
+        n_e = istate[b, I_NTE]
+        for e in range(t_groups[GE + g], t_groups[GE + g + 1]):
+            act[b, nt + n_e] = e
+            n_e += 1
+        istate[b, I_NTE] = n_e
+        n_s = istate[b, I_NTS]
+        for q in range(t_groups[GC + g], t_groups[GC + g + 1]):
+            c = CR + t_groups[CL + q]
+            cand[b, 2, n_s] = c
+            cell_box(pstate, r_cell, t_cell, boxes, b, c, CR)
+            n_s += 1
+        istate[b, I_NTS] = n_s
+        istate[b, I_ACTIVE] = istate[b, I_ACTIVE] | (1 << g)
 
     @ti.func
     def edge_ends(r_edge: ti.template(), t_edge: ti.template(), b, k, ner):
@@ -268,13 +410,6 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         if k >= ner:
             e = ER + (k - ner)
         return e
-
-    @ti.func
-    def is_fixed(t_fixed: ti.template(), i, PR):
-        f = False
-        if i >= PR:
-            f = t_fixed[i - PR] != 0
-        return f
 
     @ti.func
     def cell_features(pstate: ti.template(), r_cell: ti.template(), scratch: ti.template(), b, nc):
@@ -325,10 +460,11 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.kernel
     def reset(
+        deck_mode: ti.i32,
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
-        r_list: nd_i, t_list: nd_i,
+        act: nd_i, r_list: nd_i,
         r_count: nd_i, r_edgef: nd_f, r_cell: nd_i, r_pos0: nd_v,
-        t_count: nd_i, t_edgef: nd_f, t_cell: nd_i, t_pos0: nd_v,
+        t_count: nd_i, t_edgef: nd_f, t_cell: nd_i, t_pos0: nd_v, t_groups: nd_i, t_dyn: nd_i,
     ):
         N = pstate.shape[0]
         PR = r_pos0.shape[1]
@@ -357,14 +493,18 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 cell_box(pstate, r_cell, t_cell, boxes, b, CR + c, CR)
             for q in range(r_count[b, RC_SURF]):
                 cand[b, 1, q] = r_list[b, 0, q]
-            for q in range(t_count[TC_SURF]):
-                cand[b, 2, q] = CR + t_list[0, q]
+            for k in ti.static(range(N_ISTATE)):
+                istate[b, k] = 0
+            # deformable terrain surface cells to test: those of the active groups
+            G = t_groups[0]
+            if deck_mode != DECK_LAZY:
+                for g in range(G):
+                    activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups, t_dyn,
+                             pstate, b, g, 0, CR, t_count[TC_DYN_POINTS], False)
             s = ti.Vector([0.0, 0.0], dt=real)
             for i in range(nr):
                 s += pstate[b, POS, i]
             com_trace[b, 0] = s / nr
-            for k in ti.static(range(4)):
-                istate[b, k] = 0
 
     @ti.kernel
     def advance(
@@ -375,8 +515,18 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         r_count: nd_i, r_edge: nd_i, r_edgef: nd_f, r_cell: nd_i, r_list: nd_i,
         t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_list: nd_i, t_fixed: nd_i,
         t_pos0: nd_v, t_dyn: nd_i,
+        deck_mode: ti.i32, act: nd_i, t_groups: nd_i, t_group: nd_i, trace_state: nd_v, trace_box: nd_f,
+        static_w: real,
     ):
         N = pstate.shape[0]
+        GB = r_cell.shape[1] + t_cell.shape[0]  # rows of `boxes` past the cells: group boxes
+        G = t_groups[0]
+        GP = 2
+        GC = GP + 2 * (G + 1)
+        CL = GC + G + 1
+        n_static = t_groups[1]
+        SL = CL + t_groups[CL - 1]
+        margin = real(LAZY_MARGIN)
         PR = pstate.shape[2] - t_pos0.shape[0]
         ER = r_edgef.shape[1]
         CR = r_cell.shape[1]
@@ -394,12 +544,48 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             nt = t_count[TC_DYN_POINTS]
             net = t_count[TC_DYN_EDGES]
             soft_terrain = nt > 0
-            n_pts = nr + nt
-            n_edg = ner + net
             for _ in range(n_steps):
                 if istate[b, I_DONE] != 0:
                     break
                 t = istate[b, I_T]
+                if deck_mode == DECK_LAZY:
+                    # take over every group the robot may reach this step (its box over the
+                    # step's substeps in the shared run, grown by the static cells touching its
+                    # points, is near the robot), or whose cells an active group's cells near
+                    lo = pstate[b, POS, 0]
+                    hi = lo
+                    for i in range(1, nr):
+                        lo = ti.min(lo, pstate[b, POS, i])
+                        hi = ti.max(hi, pstate[b, POS, i])
+                    mask = istate[b, I_ACTIVE]
+                    for g in range(G):
+                        if ((mask >> g) & 1) == 0:
+                            ax0 = trace_box[t, g, 4] - margin
+                            ax1 = trace_box[t, g, 5] + margin
+                            ay0 = trace_box[t, g, 6] - margin
+                            ay1 = trace_box[t, g, 7] + margin
+                            near = lo[0] <= ax1 and ax0 <= hi[0] and lo[1] <= ay1 and ay0 <= hi[1]
+                            sx0 = trace_box[t, g, 0] - margin
+                            sx1 = trace_box[t, g, 1] + margin
+                            sy0 = trace_box[t, g, 2] - margin
+                            sy1 = trace_box[t, g, 3] + margin
+                            for h in range(G):
+                                if ((mask >> h) & 1) != 0:
+                                    near = near or (
+                                        boxes[b, GB + h, 0] <= sx1 and sx0 <= boxes[b, GB + h, 1]
+                                        and boxes[b, GB + h, 2] <= sy1 and sy0 <= boxes[b, GB + h, 3])
+                            if near:
+                                activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups,
+                                         t_dyn, trace_state, b, g, t, CR, nt, True)
+                elif deck_mode == DECK_RECORD and t == 0:
+                    for j in range(nt):
+                        i = t_dyn[j]
+                        trace_state[0, 0, j] = pstate[b, POS, i]
+                        trace_state[0, 1, j] = pstate[b, VEL, i]
+                        trace_state[0, 2, j] = pstate[b, VTRUE, i]
+                n_pts = nr + istate[b, I_NTP]
+                n_edg = ner + istate[b, I_NTE]
+                n_tsurf = istate[b, I_NTS]
                 # ---- controller: target length multipliers (held for a decision period)
                 n_act = r_count[b, RC_ACT]
                 A_OFF = 3 * CR + N_HIDDEN
@@ -492,44 +678,97 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         hi[0] = ti.max(hi[0], boxes[b, c, 1])
                         lo[1] = ti.min(lo[1], boxes[b, c, 2])
                         hi[1] = ti.max(hi[1], boxes[b, c, 3])
-                    n_tsurf = t_count[TC_SURF]
-                    if soft_terrain:
-                        for q in range(n_tsurf):
-                            cell_box(pstate, r_cell, t_cell, boxes, b, CR + t_list[0, q], CR)
-                    # robot vs terrain candidates: terrain cells pre-filtered by the robot's box
+                    if soft_terrain:  # boxes of the active groups' cells (static ones never change)
+                        mask = istate[b, I_ACTIVE]
+                        for g in range(G):
+                            if ((mask >> g) & 1) != 0:
+                                glo = ti.Vector([1e30, 1e30], dt=real)
+                                ghi = ti.Vector([-1e30, -1e30], dt=real)
+                                for q in range(t_groups[GC + g], t_groups[GC + g + 1]):
+                                    c = CR + t_groups[CL + q]
+                                    cell_box(pstate, r_cell, t_cell, boxes, b, c, CR)
+                                    glo[0] = ti.min(glo[0], boxes[b, c, 0])
+                                    ghi[0] = ti.max(ghi[0], boxes[b, c, 1])
+                                    glo[1] = ti.min(glo[1], boxes[b, c, 2])
+                                    ghi[1] = ti.max(ghi[1], boxes[b, c, 3])
+                                if deck_mode == DECK_RECORD:
+                                    trace_box[t, g, 0] = ti.min(trace_box[t, g, 0], glo[0])
+                                    trace_box[t, g, 1] = ti.max(trace_box[t, g, 1], ghi[0])
+                                    trace_box[t, g, 2] = ti.min(trace_box[t, g, 2], glo[1])
+                                    trace_box[t, g, 3] = ti.max(trace_box[t, g, 3], ghi[1])
+                                else:
+                                    boxes[b, GB + g, 0] = glo[0]
+                                    boxes[b, GB + g, 1] = ghi[0]
+                                    boxes[b, GB + g, 2] = glo[1]
+                                    boxes[b, GB + g, 3] = ghi[1]
+                        if deck_mode == DECK_LAZY:
+                            # nothing may reach a group left on the shared trajectory: its cells
+                            # are not in this instance's lists
+                            for g in range(G):
+                                if ((mask >> g) & 1) == 0:
+                                    ax0 = trace_box[t, g, 0]
+                                    ax1 = trace_box[t, g, 1]
+                                    ay0 = trace_box[t, g, 2]
+                                    ay1 = trace_box[t, g, 3]
+                                    if lo[0] <= ax1 and ax0 <= hi[0] and lo[1] <= ay1 and ay0 <= hi[1]:
+                                        istate[b, I_VIOL] = 1
+                                    for h in range(G):
+                                        if ((mask >> h) & 1) != 0:
+                                            if (boxes[b, GB + h, 0] <= ax1 and ax0 <= boxes[b, GB + h, 1]
+                                                    and boxes[b, GB + h, 2] <= ay1
+                                                    and ay0 <= boxes[b, GB + h, 3]):
+                                                istate[b, I_VIOL] = 1
+                    # robot vs terrain candidates: the static cells whose box can overlap the
+                    # robot's (binary search in their x order), then the active group cells
                     n_cand = 0
+                    q0 = first_static(boxes, t_groups, b, SL, n_static, CR, lo[0] - static_w)
+                    for q in range(q0, n_static):
+                        c = CR + t_groups[SL + q]
+                        if boxes[b, c, 0] > hi[0]:
+                            break
+                        if lo[0] <= boxes[b, c, 1] and boxes[b, c, 2] <= hi[1] and lo[1] <= boxes[b, c, 3]:
+                            cand[b, 0, n_cand] = c
+                            n_cand += 1
                     for q in range(n_tsurf):
-                        c = CR + t_list[0, q]
+                        c = cand[b, 2, q]
                         if (boxes[b, c, 0] <= hi[0] and lo[0] <= boxes[b, c, 1]
                                 and boxes[b, c, 2] <= hi[1] and lo[1] <= boxes[b, c, 3]):
                             cand[b, 0, n_cand] = c
                             n_cand += 1
                     # sweep orders: surface cells sorted by their box's left edge (insertion sort,
-                    # nearly sorted from the previous substep)
+                    # nearly sorted from the previous substep). Terrain ties go by cell index, so
+                    # the order of any subset of terrain cells is a function of their boxes alone
+                    # (the lazy deck's active lists then see the eager run's order).
                     for side in range(2):
                         n_sort = n_surf
                         if side == 1:
-                            n_sort = n_tsurf if soft_terrain else 0
+                            n_sort = n_tsurf
                         for q in range(1, n_sort):
                             key = cand[b, 1 + side, q]
                             x = boxes[b, key, 0]
                             j = q - 1
-                            while j >= 0 and boxes[b, cand[b, 1 + side, j], 0] > x:
-                                cand[b, 1 + side, j + 1] = cand[b, 1 + side, j]
+                            while j >= 0:
+                                prev = cand[b, 1 + side, j]
+                                xp = boxes[b, prev, 0]
+                                if not (xp > x or (side == 1 and xp == x and prev > key)):
+                                    break
+                                cand[b, 1 + side, j + 1] = prev
                                 j -= 1
                             cand[b, 1 + side, j + 1] = key
-                    # Cell pairs, in three phases: 0 robot self-contact (sweep; doubled, and
+                    # Cell pairs, in four phases: 0 robot self-contact (sweep; doubled, and
                     # counted for the instability rule), 1 robot vs terrain candidates (both
-                    # directions), 2 deformable terrain self-contact (sweep; doubled; pairs of
-                    # two fixed cells skipped: they only push fixed points, which never move).
+                    # directions), 2 deformable terrain self-contact between group cells (sweep;
+                    # doubled), 3 group cells vs static terrain cells (doubled, as terrain
+                    # self-contact). Pairs of two static cells are skipped: they only push fixed
+                    # points, which never move.
                     close_pairs = 0
-                    for phase in range(3):
+                    for phase in range(4):
                         n_outer = n_surf
                         factor = real(2.0)
                         if phase == 1:
                             factor = real(1.0)
-                        elif phase == 2:
-                            n_outer = n_tsurf if soft_terrain else 0
+                        elif phase >= 2:
+                            n_outer = n_tsurf
                         for q1 in range(n_outer):
                             c1 = 0
                             lo2 = q1 + 1
@@ -543,6 +782,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             else:
                                 c1 = cand[b, 2, q1]
                                 hi2 = n_tsurf
+                                if phase == 3:
+                                    lo2 = first_static(boxes, t_groups, b, SL, n_static, CR,
+                                                       boxes[b, c1, 0] - static_w)
+                                    hi2 = n_static
                             x_end = boxes[b, c1, 1]
                             for q2 in range(lo2, hi2):
                                 c2 = 0
@@ -550,15 +793,13 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                     c2 = cand[b, 1, q2]
                                 elif phase == 1:
                                     c2 = cand[b, 0, q2]
-                                else:
+                                elif phase == 2:
                                     c2 = cand[b, 2, q2]
+                                else:
+                                    c2 = CR + t_groups[SL + q2]
                                 if phase != 1 and boxes[b, c2, 0] > x_end:
                                     break  # sorted by left edge: no later cell overlaps c1 in x
-                                skip = False
-                                if phase == 2:
-                                    skip = (t_cell[c1 - CR, C_TYPE] == FIXED_CELL
-                                            and t_cell[c2 - CR, C_TYPE] == FIXED_CELL)
-                                if not skip and overlap(boxes, b, c1, c2):
+                                if overlap(boxes, b, c1, c2):
                                     if phase == 0:
                                         dr = ti.abs(r_cell[b, c1, C_ROW] - r_cell[b, c2, C_ROW])
                                         dc = ti.abs(r_cell[b, c1, C_COL] - r_cell[b, c2, C_COL])
@@ -570,7 +811,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                         if direction == 1:
                                             m = c2
                                             r = c1
-                                        test_cells(pstate, r_cell, t_cell, boxes, b, CR, m, r, factor)
+                                        test_cells(pstate, r_cell, t_cell, boxes, istate, t_group,
+                                                   t_fixed, deck_mode, b, CR, PR, m, r, factor)
                     # ---- 2.+3. RK4 with frozen FC and rest lengths. The rest lengths are re-based
                     # on the current lengths during the first stage (whose state is the current
                     # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
@@ -583,9 +825,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         if stage == 2:
                             step_frac = real(1.0)
                         for k in range(n_edg):
-                            ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
-                            L0, kk = edge_params(r_edgef, t_edgef, b, k, ner)
-                            e = edge_slot(k, ner, ER)
+                            ke = edge_index(act, b, k, ner, nt)
+                            ia, ib = edge_ends(r_edge, t_edge, b, ke, ner)
+                            L0, kk = edge_params(r_edgef, t_edgef, b, ke, ner)
+                            e = edge_slot(ke, ner, ER)
                             d = pstate[b, POS, ia] - pstate[b, POS, ib]
                             L = d.norm()
                             leq = real(0.0)
@@ -598,7 +841,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             pstate[b, FRC, ia] = pstate[b, FRC, ia] - sd
                             pstate[b, FRC, ib] = pstate[b, FRC, ib] + sd
                         for k in range(n_pts):
-                            i = point_index(t_dyn, k, nr)
+                            i = point_index(act, b, k, nr)
                             ps = pstate[b, POS, i]
                             vs = pstate[b, VEL, i]
                             if stage == 0:
@@ -631,8 +874,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 pstate[b, VEL, i] = pstate[b, V0, i] + (pstate[b, DV, i] + kv) / real(6.0)
                     # ---- 4. edge-length projection: Jacobi pass on all edges (into FRC) ...
                     for k in range(n_edg):
-                        ia, ib = edge_ends(r_edge, t_edge, b, k, ner)
-                        L0, kk = edge_params(r_edgef, t_edgef, b, k, ner)
+                        ke = edge_index(act, b, k, ner, nt)
+                        ia, ib = edge_ends(r_edge, t_edge, b, ke, ner)
+                        L0, kk = edge_params(r_edgef, t_edgef, b, ke, ner)
                         d = pstate[b, POS, ia] - pstate[b, POS, ib]
                         L2 = d.dot(d)
                         lim = real(0.0)
@@ -653,7 +897,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             if not is_fixed(t_fixed, ib, PR):
                                 pstate[b, FRC, ib] = pstate[b, FRC, ib] + (real(0.8) * c)
                     for k in range(n_pts):
-                        i = point_index(t_dyn, k, nr)
+                        i = point_index(act, b, k, nr)
                         pstate[b, POS, i] = pstate[b, POS, i] + pstate[b, FRC, i]
                         pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
                     # ... then Gauss-Seidel on rigid robot cells' sides
@@ -677,7 +921,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 pstate[b, POS, ib] = pstate[b, POS, ib] + (c2 / real(2.0))
                     # ---- 5. finite-difference velocity for the next contacts
                     for k in range(n_pts):
-                        i = point_index(t_dyn, k, nr)
+                        i = point_index(act, b, k, nr)
                         pstate[b, VTRUE, i] = (pstate[b, POS, i] - pstate[b, PLAST, i]) / dt
                         pstate[b, PLAST, i] = pstate[b, POS, i]
                         pstate[b, FC, i] = ti.Vector([0.0, 0.0], dt=real)
@@ -685,6 +929,17 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     if 2 * close_pairs > n_surf:
                         unstable = True
                         break
+                    if deck_mode == DECK_LAZY and istate[b, I_VIOL] != 0:
+                        break
+                if deck_mode == DECK_LAZY and istate[b, I_VIOL] != 0:
+                    istate[b, I_DONE] = 1  # this instance is re-run with every group simulated
+                    break
+                if deck_mode == DECK_RECORD:
+                    for j in range(nt):
+                        i = t_dyn[j]
+                        trace_state[t + 1, 0, j] = pstate[b, POS, i]
+                        trace_state[t + 1, 1, j] = pstate[b, VEL, i]
+                        trace_state[t + 1, 2, j] = pstate[b, VTRUE, i]
                 if unstable:
                     istate[b, I_UNSTABLE] = 1
                     istate[b, I_DONE] = 1
