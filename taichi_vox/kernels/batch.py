@@ -121,6 +121,7 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
         edgef[b, :r.n_edges, 0] = r.rest_length
         edgef[b, :r.n_edges, 1] = r.stiffness
         cell[b, :r.n_cells] = _cell_table(r, 0, 0)
+        cell[b, :, P.C_GROUP] = -1  # robot cells belong to no deck group
         lists[b, 0, :len(surf)] = surf
         lists[b, 1, :len(rigid)] = rigid
         pos0[b, :r.n_points] = r.positions

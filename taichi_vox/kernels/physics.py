@@ -179,20 +179,18 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     istate[b, I_VIOL] = 1
         elif deck_mode == DECK_RECORD:
             g0 = -1
-            for x in ti.static(range(11)):
-                i = p
-                if ti.static(x == 1):
-                    i = pa
+            for x in ti.static(range(5)):
+                g = -1
+                if ti.static(x == 0):
+                    g = point_group(t_group, p, PR)
+                elif ti.static(x == 1):
+                    g = point_group(t_group, pa, PR)
                 elif ti.static(x == 2):
-                    i = pb
-                elif ti.static(x >= 3 and x < 7):
-                    i = cell_col(r_cell, t_cell, b, m, C_CORNER + x - 3, CR)
-                elif ti.static(x >= 7):
-                    i = cell_col(r_cell, t_cell, b, r, C_CORNER + x - 7, CR)
-                g = point_group(t_group, i, PR)
-                if ti.static(x >= 3):  # cell corners count when they move
-                    if is_fixed(t_fixed, i, PR):
-                        g = -1
+                    g = point_group(t_group, pb, PR)
+                elif ti.static(x == 3):
+                    g = cell_col(r_cell, t_cell, b, m, C_GROUP, CR)
+                else:
+                    g = cell_col(r_cell, t_cell, b, r, C_GROUP, CR)
                 if g >= 0:
                     if g0 < 0:
                         g0 = g
@@ -542,7 +540,6 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             n_surf = r_count[b, RC_SURF]
             n_rigid = r_count[b, RC_RIGID]
             nt = t_count[TC_DYN_POINTS]
-            net = t_count[TC_DYN_EDGES]
             soft_terrain = nt > 0
             for _ in range(n_steps):
                 if istate[b, I_DONE] != 0:

@@ -64,6 +64,10 @@ def ensure_runtime(arch: str = "auto") -> str:
             default_fp=ti.f64,
             default_ip=ti.i32,
             offline_cache=True,
+            # Taichi's CFG passes (store forwarding, dead stores) grow superlinearly with the
+            # episode kernel's size -- 23 s of a 26 s cold compile -- and LLVM does the same job
+            # afterwards: without them the kernel compiles in ~3 s and runs as fast.
+            cfg_optimization=False,
             log_level=ti.WARN,
             **kwargs,
         )
