@@ -314,7 +314,7 @@ def resolve_venv_python(arg: str | None) -> Path | None:
 
 
 def measure_evogym(py: Path, bodies, world, steps, workers) -> dict:
-    n = max(len(bodies), 2 * workers)
+    n = max(len(bodies), 4 * workers)
     bs = cycled(bodies, n)
     arr = np.empty(n, dtype=object)
     for i, b in enumerate(bs):
@@ -405,6 +405,10 @@ def parse_args(argv=None):
     ap.add_argument("--venv", default=None, help="EvoGym venv (dir or python); default $TVOX_EVOGYM_VENV "
                                                  f"or {DEFAULT_VENV}")
     ap.add_argument("--evogym-workers", type=int, default=None, help="default os.cpu_count()")
+    ap.add_argument("--evogym-once", action="store_true",
+                    help="measure EvoGym once per world at the start (default: also between every two "
+                         "throughput rows of a world, each row's ratio against the mean of the EvoGym runs "
+                         "just before and just after it -- machine speed drifts)")
     ap.add_argument("--out-dir", default=str(REPO / "bench" / "out"))
     ap.add_argument("--_child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--world", default="walker", help=argparse.SUPPRESS)
@@ -475,6 +479,7 @@ def main(argv=None) -> int:
     compile_res: dict = {}
     evo: dict = {}
     thr: dict = {}
+    ratios: dict = {}
     notes: list[str] = []
     bodies = make_bodies(args.size, args.n_random)
     notes.append(f"bodies: {len(bodies)} distinct {args.size}x{args.size} (example + {args.n_random} random, "
@@ -493,16 +498,17 @@ def main(argv=None) -> int:
 
         if arch == "cpu":
             for world in worlds:
-                big = {b: v for (w, c, p, b), v in thr.items() if w == world and c == "fixed" and p == "f64" and b >= 256}
+                big = {b: v for (w, c, p, b), v in ratios.items()
+                       if w == world and c == "fixed" and p == "f64" and b >= 256}
                 if world not in evo:
                     targets.append(f"CPU f64 fixed batch>=256 >= {CPU_RATIO_TARGET:g}x EvoGym [{world}]: n/a (no EvoGym baseline)")
                 elif not big:
                     targets.append(f"CPU f64 fixed batch>=256 >= {CPU_RATIO_TARGET:g}x EvoGym [{world}]: n/a (no batch >= 256 measured)")
                 else:
                     worst_b = min(big, key=big.get)
-                    r = big[worst_b] / evo[world]
+                    r = big[worst_b]
                     targets.append(f"CPU f64 fixed batch>=256 >= {CPU_RATIO_TARGET:g}x EvoGym [{world}]: {verdict(r >= CPU_RATIO_TARGET)}"
-                                   f" (worst {r:.2f}x at batch {worst_b}; best {max(big.values()) / evo[world]:.2f}x)")
+                                   f" (worst {r:.2f}x at batch {worst_b}; best {max(big.values()):.2f}x)")
         else:
             for prec in precisions:
                 big = {b: v for (w, c, p, b), v in thr.items()
@@ -531,7 +537,10 @@ def main(argv=None) -> int:
         all_notes = notes + [
             "env-steps/s = sum(res.steps) / wall of one end-to-end evaluate() of the batch; warm-up excluded",
             "ratio = taichi_vox env-steps/s / EvoGym env-steps/s of the same world (EvoGym at "
-            f"{args.steps} steps, {workers} worker processes = os.cpu_count(); modular uses the fixed EvoGym speed)",
+            f"{args.steps} steps, {workers} worker processes = os.cpu_count(); modular uses the fixed EvoGym speed)"
+            + ("" if args.evogym_once else "; EvoGym is re-measured between every two rows of a world and a row's "
+               "ratio uses the mean of the EvoGym runs just before and after it (the 'evogym' rows are the "
+               "first of these)"),
             "compile = first tiny evaluate (1 robot, 1 step, incl. ti.init) - its run time, fresh process, "
             "TI_OFFLINE_CACHE_FILE_PATH = new temp dir (cold), same dir again (warm)",
             f"memory = (VmHWM after - statm RSS before) / batch in a fresh process after a 1-robot warm-up "
@@ -592,6 +601,7 @@ def main(argv=None) -> int:
                 shutil.rmtree(cache, ignore_errors=True)
 
     # --- EvoGym baseline
+    py = None
     if "evogym" not in skip:
         py = resolve_venv_python(args.venv)
         if py is None:
@@ -614,7 +624,7 @@ def main(argv=None) -> int:
 
     # --- throughput
     if "throughput" not in skip:
-        import taichi_vox  # noqa: F401  (import before timing)
+        import taichi_vox  # noqa: F401 -- imported before timing
 
         for world in worlds:
             wb = batches + (large_extra if world == "walker" else [])
@@ -630,8 +640,22 @@ def main(argv=None) -> int:
                                             "env-steps/s", note=f"failed: {str(exc)[:120]}"))
                             continue
                         thr[(world, controller, prec, batch)] = sps
-                        ratio = sps / evo[world] if world in evo else None
-                        note = f"{reps} rep(s), {wall:.1f} s; mean {mean_steps:.0f} steps/robot"
+                        ratio = None
+                        base_note = ""
+                        if world in evo:
+                            before = evo[world]
+                            base = before
+                            if not args.evogym_once and py is not None:
+                                try:
+                                    after = measure_evogym(py, bodies, world, args.steps, workers)["steps_per_s"]
+                                    evo[world] = after  # the next row's "before"
+                                    base = (before + after) / 2
+                                    base_note = f"; EvoGym {before:.0f} before, {after:.0f} after"
+                                except Exception as exc:
+                                    base_note = f"; EvoGym re-measure failed ({str(exc)[:60]})"
+                            ratio = sps / base
+                            ratios[(world, controller, prec, batch)] = ratio
+                        note = f"{reps} rep(s), {wall:.1f} s; mean {mean_steps:.0f} steps/robot{base_note}"
                         if steps != args.steps:
                             note += f"; reduced to {steps}-step episodes"
                         if controller == "modular" and ratio is not None:

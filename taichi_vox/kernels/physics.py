@@ -814,13 +814,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     # on the current lengths during the first stage (whose state is the current
                     # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
                     # zeroed as it is consumed.
-                    for stage in range(4):
-                        weight = real(2.0)
-                        step_frac = real(0.5)
-                        if stage == 0 or stage == 3:
-                            weight = real(1.0)
-                        if stage == 2:
-                            step_frac = real(1.0)
+                    for stage in ti.static(range(4)):  # unrolled: each stage's branches fold
+                        weight = real(1.0 if stage == 0 or stage == 3 else 2.0)
+                        step_frac = real(1.0 if stage == 2 else 0.5)
                         for k in range(n_edg):
                             ke = edge_index(act, b, k, ner, nt)
                             ia, ib = edge_ends(r_edge, t_edge, b, ke, ner)
@@ -829,7 +825,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             d = pstate[b, POS, ia] - pstate[b, POS, ib]
                             L = d.norm()
                             leq = real(0.0)
-                            if stage == 0:
+                            if ti.static(stage == 0):
                                 leq = L + real(REBASE) * (estate[b, GOAL, e] - L)
                                 estate[b, LEQ, e] = leq
                             else:
@@ -841,7 +837,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             i = point_index(act, b, k, nr)
                             ps = pstate[b, POS, i]
                             vs = pstate[b, VEL, i]
-                            if stage == 0:
+                            if ti.static(stage == 0):
                                 pstate[b, P0, i] = ps
                                 pstate[b, V0, i] = vs
                             f = pstate[b, FRC, i] - real(DRAG) * vs
@@ -854,13 +850,13 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 f[0] += -real(2.0) * nf * ti.cast(ti.tanh(real(0.2) * nf * vs[0]), real)
                             kp = dt * vs
                             kv = dt * f
-                            if stage == 0:
+                            if ti.static(stage == 0):
                                 pstate[b, DP, i] = kp
                                 pstate[b, DV, i] = kv
-                            elif stage < 3:
+                            elif ti.static(stage < 3):
                                 pstate[b, DP, i] = pstate[b, DP, i] + weight * kp
                                 pstate[b, DV, i] = pstate[b, DV, i] + weight * kv
-                            if stage < 3:
+                            if ti.static(stage < 3):
                                 pstate[b, POS, i] = pstate[b, P0, i] + kp * step_frac
                                 pstate[b, VEL, i] = pstate[b, V0, i] + kv * step_frac
                             elif is_fixed(t_fixed, i, PR):  # fixed points drop their increment
@@ -870,6 +866,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 pstate[b, POS, i] = pstate[b, P0, i] + (pstate[b, DP, i] + kp) / real(6.0)
                                 pstate[b, VEL, i] = pstate[b, V0, i] + (pstate[b, DV, i] + kv) / real(6.0)
                     # ---- 4. edge-length projection: Jacobi pass on all edges (into FRC) ...
+                    n_corr = 0
                     for k in range(n_edg):
                         ke = edge_index(act, b, k, ner, nt)
                         ia, ib = edge_ends(r_edge, t_edge, b, ke, ner)
@@ -887,16 +884,18 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             elif rho < real(0.75):
                                 lim = real(0.75)
                         if lim != 0:
+                            n_corr += 1
                             L = d.norm()
                             c = d * (L - lim * L0) / (real(2.0) * L)
                             if not is_fixed(t_fixed, ia, PR):
                                 pstate[b, FRC, ia] = pstate[b, FRC, ia] - (real(0.8) * c)
                             if not is_fixed(t_fixed, ib, PR):
                                 pstate[b, FRC, ib] = pstate[b, FRC, ib] + (real(0.8) * c)
-                    for k in range(n_pts):
-                        i = point_index(act, b, k, nr)
-                        pstate[b, POS, i] = pstate[b, POS, i] + pstate[b, FRC, i]
-                        pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
+                    if n_corr > 0:  # (FRC is zero everywhere otherwise)
+                        for k in range(n_pts):
+                            i = point_index(act, b, k, nr)
+                            pstate[b, POS, i] = pstate[b, POS, i] + pstate[b, FRC, i]
+                            pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
                     # ... then Gauss-Seidel on rigid robot cells' sides
                     for q in range(n_rigid):
                         c = r_list[b, 1, q]
