@@ -286,12 +286,12 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         y1 = boxes[b, r, 3] + real(BOX_SLACK)
         for k in range(4):
             p = cell_col(r_cell, t_cell, b, m, C_CORNER + k, CR)
-            pp = pstate[b, POS, p]
-            if (pp[0] >= x0 and pp[0] <= x1 and pp[1] >= y0 and pp[1] <= y1
-                    and p != q_tl and p != q_tr and p != q_br and p != q_bl):
-                if point_in_cell(pstate, b, p, q_tl, q_tr, q_br, q_bl):
-                    resolve_point(pstate, r_cell, t_cell, istate, t_group, t_fixed, deck_mode,
-                                  b, CR, PR, m, k, p, r, factor)
+            if p != q_tl and p != q_tr and p != q_br and p != q_bl:  # a shared corner is no contact
+                pp = pstate[b, POS, p]
+                if pp[0] >= x0 and pp[0] <= x1 and pp[1] >= y0 and pp[1] <= y1:
+                    if point_in_cell(pstate, b, p, q_tl, q_tr, q_br, q_bl):
+                        resolve_point(pstate, r_cell, t_cell, istate, t_group, t_fixed, deck_mode,
+                                      b, CR, PR, m, k, p, r, factor)
 
     @ti.func
     def cell_box(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
