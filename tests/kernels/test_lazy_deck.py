@@ -84,15 +84,24 @@ def test_lazy_deck_with_modular_controller_and_recorded_decisions():
     np.testing.assert_array_equal(lazy[1].actions, eager[1].actions)
 
 
-def test_robot_falling_faster_than_foreseen_is_rerun_with_the_whole_deck():
+@pytest.mark.parametrize("controller", ["fixed", "open-loop"])
+def test_robot_falling_faster_than_foreseen_is_rerun_with_the_whole_deck(controller):
     # dropped from 4 units above a far span, the robot moves more than the activation margin
-    # in one env step and meets the span's cells before the span was taken over
+    # in one env step and meets the span's cells before the span was taken over (two robots:
+    # the re-run takes a sub-batch, with its controller's rows)
     body = np.array([[1, 3, 1], [1, 1, 1]])
-    lazy = run([body], True, 200, origin=(34, 42))
-    eager = run([body], False, 200, origin=(34, 42))
-    assert lazy[0].eager_reruns == 1
-    assert_same(lazy, eager)
-    assert lazy[1].com[0, -1, 1] < 1.0  # it did land on the bridge
+    ctrl = controller
+    if controller == "open-loop":
+        ctrl = np.linspace(0.7, 1.5, 2 * 200).reshape(2, 200, 1)
+    results = []
+    for lazy in (True, False):
+        sim, plan = _prepare([body, body], "bridge", ctrl, 200, "cpu", "f64", (34, 42), None, False,
+                             lazy_deck=lazy)
+        sim.run(200, plan)
+        results.append((sim, sim.result()))
+    assert results[0][0].eager_reruns == 2  # both fell from the height
+    assert_same(*results)
+    assert results[0][1].com[0, -1, 1] < 1.0  # it did land on the bridge
 
 
 @pytest.mark.parametrize("origin", [(34, 30), (2, 5)])
