@@ -328,7 +328,7 @@ class BatchSimulation:
         )
         actions = self._f(plan.actions)
         static = (b.count, b.edge, r_edgef, b.cell, b.lists,
-                  t.count, t.edge, t_edgef, t.cell, t.lists, t.fixed, t_pos0, t.dynamic,
+                  t.count, t.edge, t_edgef, t.cell, t.fixed, t_pos0, t.dynamic,
                   deck_mode, act, t.groups, t.point_group, trace_state, trace_box, t.static_width)
         goal = self.world.goal_x if goal_x is None else goal_x
         chunk = chunk or steps

@@ -42,7 +42,6 @@ class TerrainArrays:
     edge: np.ndarray  # (ET, 2) unified point indices (offset by PR); dynamic edges first, by group
     edgef: np.ndarray  # (ET, 2)
     cell: np.ndarray  # (CT, N_CELL_COLS) unified point indices; C_GROUP = deck group or -1
-    lists: np.ndarray  # (1, CT) surface cells
     fixed: np.ndarray  # (PT,)
     pos0: np.ndarray  # (PT, 2)
     dynamic: np.ndarray  # (max(1, D),) unified indices of the terrain points to integrate, by group
@@ -204,7 +203,6 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
         edge=(t.edges[order] + point_offset).astype(np.int32),
         edgef=np.ascontiguousarray(edgef),
         cell=cell,
-        lists=surf.astype(np.int32).reshape(1, -1),
         fixed=t.fixed.astype(np.int32),
         pos0=np.ascontiguousarray(t.positions),
         dynamic=dynamic if len(dynamic) else np.zeros(1, dtype=np.int32),

@@ -161,9 +161,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return g
 
     @ti.func
-    def check_contact(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
-                      istate: ti.template(), t_group: ti.template(), t_fixed: ti.template(),
-                      deck_mode, b, CR, PR, m, r, p, pa, pb):
+    def check_contact(r_cell: ti.template(), t_cell: ti.template(), istate: ti.template(),
+                      t_group: ti.template(), deck_mode, b, CR, PR, m, r, p, pa, pb):
         """Lazy deck: a contact pushing a point of a group left on the shared trajectory breaks
         that trajectory. Recording: a contact whose points span two groups couples them."""
         if deck_mode == DECK_LAZY:
@@ -199,7 +198,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.func
     def resolve_point(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
-                      istate: ti.template(), t_group: ti.template(), t_fixed: ti.template(),
+                      istate: ti.template(), t_group: ti.template(),
                       deck_mode, b, CR, PR, m, k, p, r, factor):
         """Contact force of corner slot k (point p) of cell m inside cell r, added to FC."""
         pp = pstate[b, POS, p]
@@ -240,8 +239,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         best_b = ib
         if best_a >= 0:
             if deck_mode != DECK_EAGER:
-                check_contact(pstate, r_cell, t_cell, istate, t_group, t_fixed, deck_mode,
-                              b, CR, PR, m, r, p, best_a, best_b)
+                check_contact(r_cell, t_cell, istate, t_group, deck_mode, b, CR, PR, m, r, p, best_a, best_b)
             base = pstate[b, POS, best_b] - pstate[b, POS, best_a]
             n = ti.Vector([-base[1], base[0]], dt=real)
             n = n / n.norm()
@@ -269,7 +267,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     @ti.func
     def test_cells(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
                    boxes: ti.template(), istate: ti.template(), t_group: ti.template(),
-                   t_fixed: ti.template(), deck_mode, b, CR, PR, m, r, factor):
+                   deck_mode, b, CR, PR, m, r, factor):
         """EvoGym's test(M->R): each corner of m inside r (and not shared with r) is resolved.
 
         A corner outside r's box (widened by BOX_SLACK) cannot be inside r, so the quad test is
@@ -290,7 +288,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 pp = pstate[b, POS, p]
                 if pp[0] >= x0 and pp[0] <= x1 and pp[1] >= y0 and pp[1] <= y1:
                     if point_in_cell(pstate, b, p, q_tl, q_tr, q_br, q_bl):
-                        resolve_point(pstate, r_cell, t_cell, istate, t_group, t_fixed, deck_mode,
+                        resolve_point(pstate, r_cell, t_cell, istate, t_group, deck_mode,
                                       b, CR, PR, m, k, p, r, factor)
 
     @ti.func
@@ -511,7 +509,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
         scratch: nd_f, actions: nd_f, weights: nd_f, r_ctrl: nd_i, rec_obs: nd_f, rec_act: nd_f,
         r_count: nd_i, r_edge: nd_i, r_edgef: nd_f, r_cell: nd_i, r_list: nd_i,
-        t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_list: nd_i, t_fixed: nd_i,
+        t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_fixed: nd_i,
         t_pos0: nd_v, t_dyn: nd_i,
         deck_mode: ti.i32, act: nd_i, t_groups: nd_i, t_group: nd_i, trace_state: nd_v, trace_box: nd_f,
         static_w: real,
@@ -809,7 +807,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                             m = c2
                                             r = c1
                                         test_cells(pstate, r_cell, t_cell, boxes, istate, t_group,
-                                                   t_fixed, deck_mode, b, CR, PR, m, r, factor)
+                                                   deck_mode, b, CR, PR, m, r, factor)
                     # ---- 2.+3. RK4 with frozen FC and rest lengths. The rest lengths are re-based
                     # on the current lengths during the first stage (whose state is the current
                     # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
