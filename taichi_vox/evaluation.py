@@ -197,10 +197,6 @@ class SharedDeck:
     state: np.ndarray
     boxes: np.ndarray
 
-    @property
-    def steps(self) -> int:
-        return self.boxes.shape[0]
-
 
 def _probe_robot(world: World):
     """One rigid voxel far to the right of the terrain: it never touches it."""
