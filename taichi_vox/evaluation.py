@@ -10,7 +10,7 @@ import torch
 
 from .controllers import get_controller
 from .envs.bodies import validate_bodies
-from .envs.voxel_object import build_voxel_object
+from .envs.voxel_object import VOXEL, build_voxel_object
 from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, get_world
 from .kernels import physics as P
 from .kernels.batch import RobotBatch, pack_robots, pack_terrain
@@ -200,7 +200,7 @@ class SharedDeck:
 
 def _probe_robot(world: World):
     """One rigid voxel far to the right of the terrain: it never touches it."""
-    x_cells = int(np.ceil(world.terrain.positions[:, 0].max() / 0.1)) + 20
+    x_cells = int(np.ceil(world.terrain.positions[:, 0].max() / VOXEL)) + 20
     return pack_robots([build_voxel_object(np.array([[1]]), (x_cells, 1))])
 
 
@@ -295,7 +295,7 @@ class BatchSimulation:
         n_act = int(t.count[P.TC_DYN_POINTS] + t.count[P.TC_DYN_EDGES])
         act = ti.ndarray(dtype=ti.i32, shape=(N, max(1, n_act)))
         if deck_mode == P.DECK_LAZY:
-            trace_state, trace_box = self.deck.state.astype(self.real_np), self.deck.boxes.astype(self.real_np)
+            trace_state, trace_box = self.deck.state, self.deck.boxes  # recorded in this precision
         elif deck_mode == P.DECK_RECORD:
             trace_state, trace_box = trace
         else:

@@ -177,9 +177,9 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     static_cells = static_cells[np.lexsort((static_cells, static_x0))]
     width = (corners_x[static_cells].max(axis=1) - corners_x[static_cells].min(axis=1))
     static_width = float(width.max()) * (1 + 1e-6) + 1e-9 if len(static_cells) else 0.0
-    gp_start = np.concatenate([[0], np.cumsum(np.bincount(point_group[dyn_idx], minlength=G))]) if G else [0]
-    ge_start = np.concatenate([[0], np.cumsum(np.bincount(live_group, minlength=G))]) if G else [0]
-    gc_start = np.concatenate([[0], np.cumsum([len(c) for c in group_cells])]) if G else [0]
+    gp_start = np.concatenate([[0], np.cumsum(np.bincount(point_group[dyn_idx], minlength=G))])
+    ge_start = np.concatenate([[0], np.cumsum(np.bincount(live_group, minlength=G))])
+    gc_start = np.concatenate([[0], np.cumsum([len(c) for c in group_cells], dtype=np.int64)])
     header = [G, len(static_cells)]
     groups = np.concatenate([header, gp_start, ge_start, gc_start,
                              *group_cells, static_cells]).astype(np.int32)

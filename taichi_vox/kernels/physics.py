@@ -96,6 +96,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     nd_f = ti.types.ndarray(dtype=real)
     nd_i = ti.types.ndarray(dtype=ti.i32)
 
+    group_offsets = ti.func(tg_offsets)  # the same table layout, in Taichi scope
+
     @ti.func
     def cross(u, w):
         return u[0] * w[1] - u[1] * w[0]
@@ -323,6 +325,27 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return e
 
     @ti.func
+    def box_overlap(lo, hi, x0, x1, y0, y1):
+        return lo[0] <= x1 and x0 <= hi[0] and lo[1] <= y1 and y0 <= hi[1]
+
+    @ti.func
+    def group_reached(boxes: ti.template(), trace_box: ti.template(), b, t, g, mask, GB, G,
+                      lo, hi, robot_col, grow):
+        """Whether the robot's box [lo, hi] meets group g's recorded box for step t (columns
+        robot_col..+3 of trace_box), or an active group's cells' box meets g's cells' box
+        (columns 0..3), both recorded boxes grown by `grow`."""
+        reached = box_overlap(lo, hi, trace_box[t, g, robot_col] - grow, trace_box[t, g, robot_col + 1] + grow,
+                              trace_box[t, g, robot_col + 2] - grow, trace_box[t, g, robot_col + 3] + grow)
+        for h in range(G):
+            if ((mask >> h) & 1) != 0:
+                glo = ti.Vector([boxes[b, GB + h, 0], boxes[b, GB + h, 2]], dt=real)
+                ghi = ti.Vector([boxes[b, GB + h, 1], boxes[b, GB + h, 3]], dt=real)
+                reached = reached or box_overlap(
+                    glo, ghi, trace_box[t, g, 0] - grow, trace_box[t, g, 1] + grow,
+                    trace_box[t, g, 2] - grow, trace_box[t, g, 3] + grow)
+        return reached
+
+    @ti.func
     def first_static(boxes: ti.template(), t_groups: ti.template(), b, SL, n_static, CR, xmin):
         """First position in the x-sorted static surface cells whose box starts at >= xmin."""
         lo_q = 0
@@ -343,11 +366,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         """Start simulating deck group g in instance b: append its points, edges and surface
         cells to the instance's active lists; with `copy`, take its state at env step t from
         the shared trajectory (which it has followed exactly so far)."""
-        G = t_groups[0]
-        GP = 2
-        GE = GP + G + 1
-        GC = GE + G + 1
-        CL = GC + G + 1
+        GP, GE, GC, CL = group_offsets(t_groups[0])
         n_p = istate[b, I_NTP]
         for j in range(t_groups[GP + g], t_groups[GP + g + 1]):
             i = t_dyn[j]
@@ -517,9 +536,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         N = pstate.shape[0]
         GB = r_cell.shape[1] + t_cell.shape[0]  # rows of `boxes` past the cells: group boxes
         G = t_groups[0]
-        GP = 2
-        GC = GP + 2 * (G + 1)
-        CL = GC + G + 1
+        GP, GE, GC, CL = group_offsets(G)
         n_static = t_groups[1]
         SL = CL + t_groups[CL - 1]
         margin = real(LAZY_MARGIN)
@@ -555,21 +572,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     mask = istate[b, I_ACTIVE]
                     for g in range(G):
                         if ((mask >> g) & 1) == 0:
-                            ax0 = trace_box[t, g, 4] - margin
-                            ax1 = trace_box[t, g, 5] + margin
-                            ay0 = trace_box[t, g, 6] - margin
-                            ay1 = trace_box[t, g, 7] + margin
-                            near = lo[0] <= ax1 and ax0 <= hi[0] and lo[1] <= ay1 and ay0 <= hi[1]
-                            sx0 = trace_box[t, g, 0] - margin
-                            sx1 = trace_box[t, g, 1] + margin
-                            sy0 = trace_box[t, g, 2] - margin
-                            sy1 = trace_box[t, g, 3] + margin
-                            for h in range(G):
-                                if ((mask >> h) & 1) != 0:
-                                    near = near or (
-                                        boxes[b, GB + h, 0] <= sx1 and sx0 <= boxes[b, GB + h, 1]
-                                        and boxes[b, GB + h, 2] <= sy1 and sy0 <= boxes[b, GB + h, 3])
-                            if near:
+                            if group_reached(boxes, trace_box, b, t, g, mask, GB, G, lo, hi, 4, margin):
                                 activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups,
                                          t_dyn, trace_state, b, g, t, CR, nt, True)
                 elif deck_mode == DECK_RECORD and t == 0:
@@ -701,18 +704,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             # are not in this instance's lists
                             for g in range(G):
                                 if ((mask >> g) & 1) == 0:
-                                    ax0 = trace_box[t, g, 0]
-                                    ax1 = trace_box[t, g, 1]
-                                    ay0 = trace_box[t, g, 2]
-                                    ay1 = trace_box[t, g, 3]
-                                    if lo[0] <= ax1 and ax0 <= hi[0] and lo[1] <= ay1 and ay0 <= hi[1]:
+                                    if group_reached(boxes, trace_box, b, t, g, mask, GB, G, lo, hi, 0,
+                                                     real(0.0)):
                                         istate[b, I_VIOL] = 1
-                                    for h in range(G):
-                                        if ((mask >> h) & 1) != 0:
-                                            if (boxes[b, GB + h, 0] <= ax1 and ax0 <= boxes[b, GB + h, 1]
-                                                    and boxes[b, GB + h, 2] <= ay1
-                                                    and ay0 <= boxes[b, GB + h, 3]):
-                                                istate[b, I_VIOL] = 1
                     # robot vs terrain candidates: the static cells whose box can overlap the
                     # robot's (binary search in their x order), then the active group cells
                     n_cand = 0
