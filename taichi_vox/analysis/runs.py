@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..evo.storage import run_dirs_below
+
 log = logging.getLogger(__name__)
 
 ENV_LETTER = {"walker": "W", "bridge": "B"}
@@ -125,10 +127,8 @@ def discover_runs(paths) -> list[Path]:
             if root.name not in ("config.json", "history.parquet"):
                 continue
             root = root.parent
-        for cfg in sorted(root.rglob("config.json")):
-            d = cfg.parent
-            if cfg.is_file() and (d / "history.parquet").is_file():
-                found[d.resolve()] = None
+        for d in run_dirs_below(root, "history.parquet"):
+            found[d.resolve()] = None
     if not found:
         raise ValueError(
             "no run directories (a directory holding config.json and history.parquet) found under "

@@ -11,6 +11,7 @@ import pandas as pd
 import torch
 
 from .config import EvolutionConfig
+from .storage import run_dirs_below
 
 
 @dataclass(frozen=True)
@@ -46,10 +47,7 @@ def find_run_dirs(paths: Sequence) -> list[Path]:
         p = Path(p)
         if not p.exists():
             raise FileNotFoundError(f"no such directory: {p}")
-        for cfg in sorted(p.rglob("config.json")) if p.is_dir() else []:
-            d = cfg.parent
-            if (d / "champion.json").exists() and d not in found:
-                found.append(d)
+        found += [d for d in run_dirs_below(p, "champion.json") if d not in found]
     return found
 
 

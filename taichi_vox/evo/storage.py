@@ -84,6 +84,15 @@ class RunState:
 
 # ---------------------------------------------------------------- atomic file writes
 
+def run_dirs_below(root, marker: str) -> list[Path]:
+    """Run directories at or below `root` (a directory holding config.json and `marker`), sorted."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return [cfg.parent for cfg in sorted(root.rglob("config.json"))
+            if cfg.is_file() and (cfg.parent / marker).is_file()]
+
+
 def _fsync_dir(path: Path) -> None:
     try:
         fd = os.open(path, os.O_RDONLY)
