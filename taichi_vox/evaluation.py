@@ -232,6 +232,11 @@ def shared_deck(env: str, precision: str, arch: str, steps: int) -> SharedDeck |
     return SharedDeck(state.to_numpy(), boxes)
 
 
+def _flat(a) -> np.ndarray:
+    """A contiguous one-dimensional view (or copy) of a kernel input table."""
+    return np.ascontiguousarray(a).reshape(-1)
+
+
 class BatchSimulation:
     """Device state of one batch of episodes; the kernels advance it in chunks of env steps.
 
@@ -285,15 +290,20 @@ class BatchSimulation:
         n_edges = b.edge.shape[1] + len(t.edge)
         n_cells = CR + len(t.cell)
         vec2 = ti.types.vector(2, real)
-        self.pstate = ti.ndarray(dtype=vec2, shape=(N, P.N_PSLOTS, n_points))
-        self.estate = ti.ndarray(dtype=real, shape=(N, 2, n_edges))
-        self.boxes = ti.ndarray(dtype=real, shape=(N, n_cells + t.n_groups, 4))
-        scratch = ti.ndarray(dtype=real, shape=(N, 3 * CR + P.N_HIDDEN + A + max(1, plan.n_inputs)))
+        # the kernels index every per-instance array flattened (see kernels.physics)
+        self.pstate_shape = (N, P.N_PSLOTS, n_points)
+        self.pstate = ti.ndarray(dtype=vec2, shape=(int(np.prod(self.pstate_shape)),))
+        self.estate = ti.ndarray(dtype=real, shape=(N * 2 * n_edges,))
+        n_box_rows = n_cells + t.n_groups
+        self.boxes = ti.ndarray(dtype=real, shape=(N * n_box_rows * 4,))
+        scratch_width = 3 * CR + P.N_HIDDEN + A + max(1, plan.n_inputs)
+        scratch = ti.ndarray(dtype=real, shape=(N * scratch_width,))
         self.istate = np.zeros((N, P.N_ISTATE), dtype=np.int32)
         self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
-        cand = ti.ndarray(dtype=ti.i32, shape=(N, 3, max(CR, len(t.cell))))
-        n_act = int(t.count[P.TC_DYN_POINTS] + t.count[P.TC_DYN_EDGES])
-        act = ti.ndarray(dtype=ti.i32, shape=(N, max(1, n_act)))
+        cand_width = max(CR, len(t.cell))
+        cand = ti.ndarray(dtype=ti.i32, shape=(N * 3 * cand_width,))
+        act_width = max(1, int(t.count[P.TC_DYN_POINTS] + t.count[P.TC_DYN_EDGES]))
+        act = ti.ndarray(dtype=ti.i32, shape=(N * act_width,))
         if deck_mode == P.DECK_LAZY:
             trace_state, trace_box = self.deck.state, self.deck.boxes  # recorded in this precision
         elif deck_mode == P.DECK_RECORD:
@@ -316,15 +326,25 @@ class BatchSimulation:
             weights = weights.to(device=device, dtype=self.real_torch).contiguous()
         else:
             weights = self._f(weights)
-        r_edgef, t_edgef, t_pos0 = self._f(b.edgef), self._f(t.edgef), self._f(t.pos0)
+        dims = P.kernel_dims(
+            N, n_points, n_edges, n_box_rows, CR, b.pos0.shape[1], b.edge.shape[1], cand_width,
+            act_width, b.lists.shape[2], scratch_width, weights.shape[1], b.ctrl.shape[1],
+            trace_box.shape[1], steps)
+        weights = weights.reshape(-1)
+        r_count, r_edge, r_cell, r_list = (_flat(x) for x in (b.count, b.edge, b.cell, b.lists))
+        r_edgef, t_edgef, t_pos0 = _flat(self._f(b.edgef)), _flat(self._f(t.edgef)), self._f(t.pos0)
+        t_edge, t_cell = _flat(t.edge), _flat(t.cell)
+        istate = self.istate.reshape(-1)  # views: the kernels write through them
+        trace_box = trace_box.reshape(-1)
         self.reset_kernel(
-            deck_mode, self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand, act,
-            b.lists, b.count, r_edgef, b.cell, self._f(b.pos0), t.count, t_edgef, t.cell, t_pos0,
+            deck_mode, dims, self.pstate, self.estate, self.boxes, istate, self.com_trace, cand, act,
+            r_list, r_count, r_edgef, r_cell, self._f(b.pos0), t.count, t_edgef, t_cell, t_pos0,
             t.groups, t.dynamic,
         )
         actions = self._f(plan.actions)
-        static = (b.count, b.edge, r_edgef, b.cell, b.lists,
-                  t.count, t.edge, t_edgef, t.cell, t.fixed, t_pos0, t.dynamic,
+        ctrl = _flat(b.ctrl)
+        static = (r_count, r_edge, r_edgef, r_cell, r_list,
+                  t.count, t_edge, t_edgef, t_cell, t.fixed, t_pos0, t.dynamic,
                   deck_mode, act, t.groups, t.point_group, trace_state, trace_box, t.static_width)
         goal = self.world.goal_x if goal_x is None else goal_x
         chunk = chunk or steps
@@ -332,10 +352,10 @@ class BatchSimulation:
         while done_steps < steps:
             n = min(chunk, steps - done_steps)
             self.advance_kernel(
-                n, plan.kind, goal, plan.n_inputs, plan.grid[0], plan.grid[1],
+                n, plan.kind, goal, dims, plan.n_inputs, plan.grid[0], plan.grid[1],
                 b.max_shape[0], b.max_shape[1], int(plan.record),
-                self.pstate, self.estate, self.boxes, self.istate, self.com_trace, cand,
-                scratch, actions, weights, b.ctrl, self.rec_obs, self.rec_act, *static,
+                self.pstate, self.estate, self.boxes, istate, self.com_trace, cand,
+                scratch, actions, weights, ctrl, self.rec_obs, self.rec_act, *static,
             )
             done_steps += n
             if on_chunk is not None:
@@ -358,14 +378,18 @@ class BatchSimulation:
         if self.record:
             self.rec_obs[idx] = sub.rec_obs
             self.rec_act[idx] = sub.rec_act
-        pstate = self.pstate.to_numpy()
-        pstate[idx] = sub.pstate.to_numpy()
-        self.pstate.from_numpy(pstate)
+        pstate = self.pstate_array()
+        pstate[idx] = sub.pstate_array()
+        self.pstate.from_numpy(pstate.reshape(-1, 2))
+
+    def pstate_array(self) -> np.ndarray:
+        """The per-point state as (N, N_PSLOTS, points, 2)."""
+        return self.pstate.to_numpy().reshape(*self.pstate_shape, 2)
 
     def positions(self) -> np.ndarray:
         """Current point positions (N, PR + PT, 2): robot points first, then the terrain's
         (groups an instance left on the shared trajectory are read from it)."""
-        pos = self.pstate.to_numpy()[:, P.POS].astype(np.float64)
+        pos = self.pstate_array()[:, P.POS].astype(np.float64)
         if self.deck_mode == P.DECK_LAZY:
             dyn = self.terrain.dynamic
             for k, (ordinals, _, _) in enumerate(self.terrain.group_slices()):

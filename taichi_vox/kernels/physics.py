@@ -1,6 +1,10 @@
 """Batched EvoGym physics in Taichi.
 
-Layout: every array is indexed by robot instance first. Points of one instance form one
+Layout: every array is indexed by robot instance first. The kernels take every per-instance
+array flattened to one dimension and index it through the helpers below with the extents
+held in registers (``Dims``): a multi-dimensional ndarray's extents are reloaded from the
+argument block after every store (LLVM cannot rule out aliasing), which made the spring loop
+about 1.5x slower. Points of one instance form one
 index space -- the robot's points ``[0, PR)`` (padded to the batch's largest body) followed
 by the terrain's points ``[PR, PR + PT)``; edges and cells likewise (robot first, terrain
 after). Static terrain topology is shared by all instances; terrain *state* is per instance
@@ -14,12 +18,13 @@ controller evaluated in-kernel at every decision.
 
 from functools import lru_cache
 
+import numpy as np
 import taichi as ti
 
-# --- slots of the per-point state array  pstate[b, slot, point] -----------------------
+# --- slots of the per-point state array  pstate[b, slot, point] -------------------------
 POS, VEL, VTRUE, PLAST, FC, P0, V0, DP, DV, FRC = range(10)
 N_PSLOTS = 10
-# --- slots of the per-edge state array   estate[b, slot, edge] ------------------------
+# --- slots of the per-edge state array   estate[b, slot, edge] --------------------------
 LEQ, GOAL = 0, 1
 # --- columns of the cell tables r_cell[b, c, :] and t_cell[c, :] ------------------------
 C_CORNER = 0  # 4 point indices TL, TR, BR, BL
@@ -33,6 +38,7 @@ N_CELL_COLS = 21
 E_A, E_B, E_DRV0, E_DRV1 = 0, 1, 2, 3
 # --- r_count[b, :] -----------------------------------------------------------------------
 RC_POINTS, RC_EDGES, RC_CELLS, RC_SURF, RC_RIGID, RC_ACT, RC_H, RC_W = range(8)
+N_RCOUNT = 8
 # --- t_count[:] ----------------------------------------------------------------------------
 # TC_DYN_POINTS: terrain points that can influence a movable point (movable ones and fixed
 # ones sharing an edge with a movable one); TC_DYN_EDGES: edges with a movable end.
@@ -56,7 +62,14 @@ N_FEATURES = 8
 # --- layout of the per-instance float scratch  scratch[b, :] -------------------------------
 # [0, 3*CR): per robot cell volume, vx, vy; then N_HIDDEN hidden units; then A multipliers;
 # then the current network input vector
-
+# --- extents of the flattened arrays, in the kernels' `dims` argument ----------------------
+# D_N instances; D_P points, D_E edges, D_NB box rows per instance; D_CR, D_PR, D_ER robot
+# cells, points, edges (padded); D_K candidate-list width; D_NA active-terrain-list width;
+# D_RL robot-list width; D_NS scratch width; D_NW weights per instance; D_NC controller-table
+# width; D_TG groups in the recorded box trace; D_T episode length (com_trace rows - 1)
+(D_N, D_P, D_E, D_NB, D_CR, D_PR, D_ER, D_K, D_NA, D_RL, D_NS, D_NW, D_NC, D_TG,
+ D_T) = range(15)
+N_DIMS = 15
 
 
 def tg_offsets(n_groups: int):
@@ -67,6 +80,20 @@ def tg_offsets(n_groups: int):
     gc = ge + n_groups + 1
     cl = gc + n_groups + 1
     return gp, ge, gc, cl
+
+
+
+
+def kernel_dims(n, n_points, n_edges, n_box_rows, robot_cells, robot_points, robot_edges,
+                cand_width, act_width, list_width, scratch_width, weights_width, ctrl_width,
+                trace_groups, episode_steps):
+    """The `dims` argument of the kernels (the extents of their flattened arrays)."""
+    v = [0] * N_DIMS
+    v[D_N], v[D_P], v[D_E], v[D_NB] = n, n_points, n_edges, n_box_rows
+    v[D_CR], v[D_PR], v[D_ER] = robot_cells, robot_points, robot_edges
+    v[D_K], v[D_NA], v[D_RL], v[D_NS] = cand_width, act_width, list_width, scratch_width
+    v[D_NW], v[D_NC], v[D_TG], v[D_T] = weights_width, ctrl_width, trace_groups, episode_steps
+    return np.asarray(v, dtype=np.int32)
 
 
 CPU_SPREAD = 512  # Taichi's minimal CPU block range (make_cpu_multithreaded_range_for)
@@ -97,27 +124,58 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     nd_i = ti.types.ndarray(dtype=ti.i32)
 
     group_offsets = ti.func(tg_offsets)  # the same table layout, in Taichi scope
+    Dims = ti.types.struct(P=ti.i32, E=ti.i32, NB=ti.i32, CR=ti.i32, PR=ti.i32, ER=ti.i32,
+                           K=ti.i32, NA=ti.i32, RL=ti.i32, NS=ti.i32, NW=ti.i32, NC=ti.i32,
+                           TG=ti.i32, T=ti.i32)
+
+    @ti.func
+    def load_dims(dims: ti.template()):
+        """The extents as locals (registers), read once per instance."""
+        return Dims(P=dims[D_P], E=dims[D_E], NB=dims[D_NB], CR=dims[D_CR], PR=dims[D_PR],
+                    ER=dims[D_ER], K=dims[D_K], NA=dims[D_NA], RL=dims[D_RL], NS=dims[D_NS],
+                    NW=dims[D_NW], NC=dims[D_NC], TG=dims[D_TG], T=dims[D_T])
+
+    @ti.func
+    def ip(d, b, slot, i):  # pstate[b, slot, i]
+        return (b * N_PSLOTS + slot) * d.P + i
+
+    @ti.func
+    def ie(d, b, slot, e):  # estate[b, slot, e]
+        return (b * 2 + slot) * d.E + e
+
+    @ti.func
+    def ibx(d, b, c, k):  # boxes[b, c, k]
+        return (b * d.NB + c) * 4 + k
+
+    @ti.func
+    def irc(d, b, c, col):  # r_cell[b, c, col]
+        return (b * d.CR + c) * N_CELL_COLS + col
+
+    @ti.func
+    def length(v):
+        """|v| in the kernel's precision (Vector.norm() adds a default-precision epsilon)."""
+        return ti.sqrt(v.dot(v))
 
     @ti.func
     def cross(u, w):
         return u[0] * w[1] - u[1] * w[0]
 
     @ti.func
-    def cell_col(r_cell: ti.template(), t_cell: ti.template(), b, c, col, CR):
+    def cell_col(r_cell: ti.template(), t_cell: ti.template(), d, b, c, col, CR):
         v = 0
         if c < CR:
-            v = r_cell[b, c, col]
+            v = r_cell[irc(d, b, c, col)]
         else:
-            v = t_cell[c - CR, col]
+            v = t_cell[(c - CR) * N_CELL_COLS + col]
         return v
 
     @ti.func
-    def overlap(boxes: ti.template(), b, i, j):
+    def overlap(boxes: ti.template(), d, b, i, j):
         return (
-            boxes[b, i, 0] <= boxes[b, j, 1]
-            and boxes[b, j, 0] <= boxes[b, i, 1]
-            and boxes[b, i, 2] <= boxes[b, j, 3]
-            and boxes[b, j, 2] <= boxes[b, i, 3]
+            boxes[ibx(d, b, i, 0)] <= boxes[ibx(d, b, j, 1)]
+            and boxes[ibx(d, b, j, 0)] <= boxes[ibx(d, b, i, 1)]
+            and boxes[ibx(d, b, i, 2)] <= boxes[ibx(d, b, j, 3)]
+            and boxes[ibx(d, b, j, 2)] <= boxes[ibx(d, b, i, 3)]
         )
 
     @ti.func
@@ -135,12 +193,12 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return hit
 
     @ti.func
-    def point_in_cell(pstate: ti.template(), b, p, q_tl, q_tr, q_br, q_bl):
-        pp = pstate[b, POS, p]
-        u_tl = pstate[b, POS, q_tl] - pp
-        u_tr = pstate[b, POS, q_tr] - pp
-        u_br = pstate[b, POS, q_br] - pp
-        u_bl = pstate[b, POS, q_bl] - pp
+    def point_in_cell(pstate: ti.template(), d, b, p, q_tl, q_tr, q_br, q_bl):
+        pp = pstate[ip(d, b, POS, p)]
+        u_tl = pstate[ip(d, b, POS, q_tl)] - pp
+        u_tr = pstate[ip(d, b, POS, q_tr)] - pp
+        u_br = pstate[ip(d, b, POS, q_br)] - pp
+        u_bl = pstate[ip(d, b, POS, q_bl)] - pp
         alpha = cross(u_tl, u_tr)
         beta = cross(u_tr, u_br)
         gamma = cross(u_br, u_tl)
@@ -164,11 +222,11 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.func
     def check_contact(r_cell: ti.template(), t_cell: ti.template(), istate: ti.template(),
-                      t_group: ti.template(), deck_mode, b, CR, PR, m, r, p, pa, pb):
+                      t_group: ti.template(), deck_mode, d, b, CR, PR, m, r, p, pa, pb):
         """Lazy deck: a contact pushing a point of a group left on the shared trajectory breaks
         that trajectory. Recording: a contact whose points span two groups couples them."""
         if deck_mode == DECK_LAZY:
-            active = istate[b, I_ACTIVE]
+            active = istate[b * N_ISTATE + I_ACTIVE]
             for x in ti.static(range(3)):
                 i = p
                 if x == 1:
@@ -177,7 +235,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     i = pb
                 g = point_group(t_group, i, PR)
                 if g >= 0 and ((active >> g) & 1) == 0:
-                    istate[b, I_VIOL] = 1
+                    istate[b * N_ISTATE + I_VIOL] = 1
         elif deck_mode == DECK_RECORD:
             g0 = -1
             for x in ti.static(range(5)):
@@ -189,21 +247,21 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 elif ti.static(x == 2):
                     g = point_group(t_group, pb, PR)
                 elif ti.static(x == 3):
-                    g = cell_col(r_cell, t_cell, b, m, C_GROUP, CR)
+                    g = cell_col(r_cell, t_cell, d, b, m, C_GROUP, CR)
                 else:
-                    g = cell_col(r_cell, t_cell, b, r, C_GROUP, CR)
+                    g = cell_col(r_cell, t_cell, d, b, r, C_GROUP, CR)
                 if g >= 0:
                     if g0 < 0:
                         g0 = g
                     elif g != g0:
-                        istate[b, I_VIOL] = 1
+                        istate[b * N_ISTATE + I_VIOL] = 1
 
     @ti.func
     def resolve_point(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
                       istate: ti.template(), t_group: ti.template(),
-                      deck_mode, b, CR, PR, m, k, p, r, factor):
+                      deck_mode, d, b, CR, PR, m, k, p, r, factor):
         """Contact force of corner slot k (point p) of cell m inside cell r, added to FC."""
-        pp = pstate[b, POS, p]
+        pp = pstate[ip(d, b, POS, p)]
         # the two sides of m meeting at corner k: TL->(top,left) TR->(top,right)
         # BR->(bottom,right) BL->(bottom,left)
         s0 = 0
@@ -215,23 +273,23 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             s1 = 1
         elif k == 3:
             s0 = 2
-        e0a = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s0, CR)]
-        e0b = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s0 + 1, CR)]
-        e1a = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s1, CR)]
-        e1b = pstate[b, POS, cell_col(r_cell, t_cell, b, m, C_SIDE_END + 2 * s1 + 1, CR)]
-        surf = cell_col(r_cell, t_cell, b, r, C_SURF, CR)
+        e0a = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, m, C_SIDE_END + 2 * s0, CR))]
+        e0b = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, m, C_SIDE_END + 2 * s0 + 1, CR))]
+        e1a = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, m, C_SIDE_END + 2 * s1, CR))]
+        e1b = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, m, C_SIDE_END + 2 * s1 + 1, CR))]
+        surf = cell_col(r_cell, t_cell, d, b, r, C_SURF, CR)
         best = real(0.0)
         best_a = -1
         best_b = -1
         for s in range(4):
             if (surf >> s) & 1:
-                ia = cell_col(r_cell, t_cell, b, r, C_SIDE_END + 2 * s, CR)
-                ib = cell_col(r_cell, t_cell, b, r, C_SIDE_END + 2 * s + 1, CR)
-                qa = pstate[b, POS, ia]
-                qb = pstate[b, POS, ib]
+                ia = cell_col(r_cell, t_cell, d, b, r, C_SIDE_END + 2 * s, CR)
+                ib = cell_col(r_cell, t_cell, d, b, r, C_SIDE_END + 2 * s + 1, CR)
+                qa = pstate[ip(d, b, POS, ia)]
+                qb = pstate[ip(d, b, POS, ib)]
                 if segments_intersect(e0a, e0b, qa, qb) or segments_intersect(e1a, e1b, qa, qb):
                     base = qb - qa
-                    blen = base.norm()
+                    blen = length(base)
                     score = real(1000.0)
                     if blen >= real(1e-6):
                         score = ti.abs(cross(base, pp - qa)) / blen
@@ -241,14 +299,14 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         best_b = ib
         if best_a >= 0:
             if deck_mode != DECK_EAGER:
-                check_contact(r_cell, t_cell, istate, t_group, deck_mode, b, CR, PR, m, r, p, best_a, best_b)
-            base = pstate[b, POS, best_b] - pstate[b, POS, best_a]
+                check_contact(r_cell, t_cell, istate, t_group, deck_mode, d, b, CR, PR, m, r, p, best_a, best_b)
+            base = pstate[ip(d, b, POS, best_b)] - pstate[ip(d, b, POS, best_a)]
             n = ti.Vector([-base[1], base[0]], dt=real)
-            n = n / n.norm()
+            n = n / length(n)
             normal = real(CONTACT_K) * (best + real(CONTACT_OFFSET)) * n
-            vp = pstate[b, VTRUE, p]
-            va = pstate[b, VTRUE, best_a]
-            vb = pstate[b, VTRUE, best_b]
+            vp = pstate[ip(d, b, VTRUE, p)]
+            va = pstate[ip(d, b, VTRUE, best_a)]
+            vb = pstate[ip(d, b, VTRUE, best_b)]
             fp = normal - real(140.0) * n.dot(vp) * n
             fa = -normal / real(2.0) - real(70.0) * n.dot(va) * n
             fb = -normal / real(2.0) - real(70.0) * n.dot(vb) * n
@@ -257,71 +315,71 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             if sigma < 0:
                 tan = -tan
                 sigma = -sigma
-            mu = real(0.2) * normal.norm()
+            mu = real(0.2) * length(normal)
             ff = ti.cast(-real(1200.0) * mu * ti.tanh(sigma / mu) * tan, real)
             fp += ff
             fa -= ff / real(2.0)
             fb -= ff / real(2.0)
-            pstate[b, FC, p] = pstate[b, FC, p] + (factor * fp)
-            pstate[b, FC, best_a] = pstate[b, FC, best_a] + (factor * fa)
-            pstate[b, FC, best_b] = pstate[b, FC, best_b] + (factor * fb)
+            pstate[ip(d, b, FC, p)] = pstate[ip(d, b, FC, p)] + (factor * fp)
+            pstate[ip(d, b, FC, best_a)] = pstate[ip(d, b, FC, best_a)] + (factor * fa)
+            pstate[ip(d, b, FC, best_b)] = pstate[ip(d, b, FC, best_b)] + (factor * fb)
 
     @ti.func
     def test_cells(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
                    boxes: ti.template(), istate: ti.template(), t_group: ti.template(),
-                   deck_mode, b, CR, PR, m, r, factor):
+                   deck_mode, d, b, CR, PR, m, r, factor):
         """EvoGym's test(M->R): each corner of m inside r (and not shared with r) is resolved.
 
         A corner outside r's box (widened by BOX_SLACK) cannot be inside r, so the quad test is
         skipped for it. This only drops EvoGym's degenerate "on the infinite TL-BR line" hits
         far from the cell.
         """
-        q_tl = cell_col(r_cell, t_cell, b, r, C_CORNER + 0, CR)
-        q_tr = cell_col(r_cell, t_cell, b, r, C_CORNER + 1, CR)
-        q_br = cell_col(r_cell, t_cell, b, r, C_CORNER + 2, CR)
-        q_bl = cell_col(r_cell, t_cell, b, r, C_CORNER + 3, CR)
-        x0 = boxes[b, r, 0] - real(BOX_SLACK)
-        x1 = boxes[b, r, 1] + real(BOX_SLACK)
-        y0 = boxes[b, r, 2] - real(BOX_SLACK)
-        y1 = boxes[b, r, 3] + real(BOX_SLACK)
+        q_tl = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 0, CR)
+        q_tr = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 1, CR)
+        q_br = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 2, CR)
+        q_bl = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 3, CR)
+        x0 = boxes[ibx(d, b, r, 0)] - real(BOX_SLACK)
+        x1 = boxes[ibx(d, b, r, 1)] + real(BOX_SLACK)
+        y0 = boxes[ibx(d, b, r, 2)] - real(BOX_SLACK)
+        y1 = boxes[ibx(d, b, r, 3)] + real(BOX_SLACK)
         for k in range(4):
-            p = cell_col(r_cell, t_cell, b, m, C_CORNER + k, CR)
+            p = cell_col(r_cell, t_cell, d, b, m, C_CORNER + k, CR)
             if p != q_tl and p != q_tr and p != q_br and p != q_bl:  # a shared corner is no contact
-                pp = pstate[b, POS, p]
+                pp = pstate[ip(d, b, POS, p)]
                 if pp[0] >= x0 and pp[0] <= x1 and pp[1] >= y0 and pp[1] <= y1:
-                    if point_in_cell(pstate, b, p, q_tl, q_tr, q_br, q_bl):
+                    if point_in_cell(pstate, d, b, p, q_tl, q_tr, q_br, q_bl):
                         resolve_point(pstate, r_cell, t_cell, istate, t_group, deck_mode,
-                                      b, CR, PR, m, k, p, r, factor)
+                                      d, b, CR, PR, m, k, p, r, factor)
 
     @ti.func
     def cell_box(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
-                 boxes: ti.template(), b, c, CR):
-        p = pstate[b, POS, cell_col(r_cell, t_cell, b, c, C_CORNER, CR)]
+                 boxes: ti.template(), d, b, c, CR):
+        p = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, c, C_CORNER, CR))]
         lo = p
         hi = p
         for k in ti.static(range(1, 4)):
-            q = pstate[b, POS, cell_col(r_cell, t_cell, b, c, C_CORNER + k, CR)]
+            q = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, c, C_CORNER + k, CR))]
             lo = ti.min(lo, q)
             hi = ti.max(hi, q)
-        boxes[b, c, 0] = lo[0]
-        boxes[b, c, 1] = hi[0]
-        boxes[b, c, 2] = lo[1]
-        boxes[b, c, 3] = hi[1]
+        boxes[ibx(d, b, c, 0)] = lo[0]
+        boxes[ibx(d, b, c, 1)] = hi[0]
+        boxes[ibx(d, b, c, 2)] = lo[1]
+        boxes[ibx(d, b, c, 3)] = hi[1]
 
     @ti.func
-    def point_index(act: ti.template(), b, k, nr):
+    def point_index(act: ti.template(), d, b, k, nr):
         """Map a loop counter over simulated points to the unified point index."""
         i = k
         if k >= nr:
-            i = act[b, k - nr]
+            i = act[b * d.NA + k - nr]
         return i
 
     @ti.func
-    def edge_index(act: ti.template(), b, k, ner, nt):
+    def edge_index(act: ti.template(), d, b, k, ner, nt):
         """Map a loop counter over simulated edges: robot edges, then active terrain edges."""
         e = k
         if k >= ner:
-            e = ner + act[b, nt + k - ner]
+            e = ner + act[b * d.NA + nt + k - ner]
         return e
 
     @ti.func
@@ -329,30 +387,30 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return lo[0] <= x1 and x0 <= hi[0] and lo[1] <= y1 and y0 <= hi[1]
 
     @ti.func
-    def group_reached(boxes: ti.template(), trace_box: ti.template(), b, t, g, mask, GB, G,
+    def group_reached(boxes: ti.template(), trace_box: ti.template(), d, b, t, g, mask, GB, G,
                       lo, hi, robot_col, grow):
         """Whether the robot's box [lo, hi] meets group g's recorded box for step t (columns
         robot_col..+3 of trace_box), or an active group's cells' box meets g's cells' box
         (columns 0..3), both recorded boxes grown by `grow`."""
-        reached = box_overlap(lo, hi, trace_box[t, g, robot_col] - grow, trace_box[t, g, robot_col + 1] + grow,
-                              trace_box[t, g, robot_col + 2] - grow, trace_box[t, g, robot_col + 3] + grow)
+        reached = box_overlap(lo, hi, trace_box[(t * d.TG + g) * 8 + robot_col] - grow, trace_box[(t * d.TG + g) * 8 + robot_col + 1] + grow,
+                              trace_box[(t * d.TG + g) * 8 + robot_col + 2] - grow, trace_box[(t * d.TG + g) * 8 + robot_col + 3] + grow)
         for h in range(G):
             if ((mask >> h) & 1) != 0:
-                glo = ti.Vector([boxes[b, GB + h, 0], boxes[b, GB + h, 2]], dt=real)
-                ghi = ti.Vector([boxes[b, GB + h, 1], boxes[b, GB + h, 3]], dt=real)
+                glo = ti.Vector([boxes[ibx(d, b, GB + h, 0)], boxes[ibx(d, b, GB + h, 2)]], dt=real)
+                ghi = ti.Vector([boxes[ibx(d, b, GB + h, 1)], boxes[ibx(d, b, GB + h, 3)]], dt=real)
                 reached = reached or box_overlap(
-                    glo, ghi, trace_box[t, g, 0] - grow, trace_box[t, g, 1] + grow,
-                    trace_box[t, g, 2] - grow, trace_box[t, g, 3] + grow)
+                    glo, ghi, trace_box[(t * d.TG + g) * 8 + 0] - grow, trace_box[(t * d.TG + g) * 8 + 1] + grow,
+                    trace_box[(t * d.TG + g) * 8 + 2] - grow, trace_box[(t * d.TG + g) * 8 + 3] + grow)
         return reached
 
     @ti.func
-    def first_static(boxes: ti.template(), t_groups: ti.template(), b, SL, n_static, CR, xmin):
+    def first_static(boxes: ti.template(), t_groups: ti.template(), d, b, SL, n_static, CR, xmin):
         """First position in the x-sorted static surface cells whose box starts at >= xmin."""
         lo_q = 0
         hi_q = n_static
         while lo_q < hi_q:
             mid = (lo_q + hi_q) // 2
-            if boxes[b, CR + t_groups[SL + mid], 0] < xmin:
+            if boxes[ibx(d, b, CR + t_groups[SL + mid], 0)] < xmin:
                 lo_q = mid + 1
             else:
                 hi_q = mid
@@ -362,61 +420,61 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     def activate(pstate: ti.template(), istate: ti.template(), act: ti.template(), cand: ti.template(),
                  boxes: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
                  t_groups: ti.template(), t_dyn: ti.template(), trace_state: ti.template(),
-                 b, g, t, CR, nt, copy: ti.template()):
+                 d, b, g, t, CR, nt, copy: ti.template()):
         """Start simulating deck group g in instance b: append its points, edges and surface
         cells to the instance's active lists; with `copy`, take its state at env step t from
         the shared trajectory (which it has followed exactly so far)."""
         GP, GE, GC, CL = group_offsets(t_groups[0])
-        n_p = istate[b, I_NTP]
+        n_p = istate[b * N_ISTATE + I_NTP]
         for j in range(t_groups[GP + g], t_groups[GP + g + 1]):
             i = t_dyn[j]
             if ti.static(copy):
                 z = ti.Vector([0.0, 0.0], dt=real)
-                pstate[b, POS, i] = trace_state[t, 0, j]
-                pstate[b, VEL, i] = trace_state[t, 1, j]
-                pstate[b, VTRUE, i] = trace_state[t, 2, j]
-                pstate[b, PLAST, i] = trace_state[t, 0, j]
-                pstate[b, FC, i] = z
-                pstate[b, FRC, i] = z
-            act[b, n_p] = i
+                pstate[ip(d, b, POS, i)] = trace_state[t, 0, j]
+                pstate[ip(d, b, VEL, i)] = trace_state[t, 1, j]
+                pstate[ip(d, b, VTRUE, i)] = trace_state[t, 2, j]
+                pstate[ip(d, b, PLAST, i)] = trace_state[t, 0, j]
+                pstate[ip(d, b, FC, i)] = z
+                pstate[ip(d, b, FRC, i)] = z
+            act[b * d.NA + n_p] = i
             n_p += 1
-        istate[b, I_NTP] = n_p
-        n_e = istate[b, I_NTE]
+        istate[b * N_ISTATE + I_NTP] = n_p
+        n_e = istate[b * N_ISTATE + I_NTE]
         for e in range(t_groups[GE + g], t_groups[GE + g + 1]):
-            act[b, nt + n_e] = e
+            act[b * d.NA + nt + n_e] = e
             n_e += 1
-        istate[b, I_NTE] = n_e
-        n_s = istate[b, I_NTS]
+        istate[b * N_ISTATE + I_NTE] = n_e
+        n_s = istate[b * N_ISTATE + I_NTS]
         for q in range(t_groups[GC + g], t_groups[GC + g + 1]):
             c = CR + t_groups[CL + q]
-            cand[b, 2, n_s] = c
-            cell_box(pstate, r_cell, t_cell, boxes, b, c, CR)
+            cand[(b * 3 + 2) * d.K + n_s] = c
+            cell_box(pstate, r_cell, t_cell, boxes, d, b, c, CR)
             n_s += 1
-        istate[b, I_NTS] = n_s
-        istate[b, I_ACTIVE] = istate[b, I_ACTIVE] | (1 << g)
+        istate[b * N_ISTATE + I_NTS] = n_s
+        istate[b * N_ISTATE + I_ACTIVE] = istate[b * N_ISTATE + I_ACTIVE] | (1 << g)
 
     @ti.func
-    def edge_ends(r_edge: ti.template(), t_edge: ti.template(), b, k, ner):
+    def edge_ends(r_edge: ti.template(), t_edge: ti.template(), d, b, k, ner):
         a = 0
         c = 0
         if k < ner:
-            a = r_edge[b, k, E_A]
-            c = r_edge[b, k, E_B]
+            a = r_edge[(b * d.ER + k) * 4 + E_A]
+            c = r_edge[(b * d.ER + k) * 4 + E_B]
         else:
-            a = t_edge[k - ner, 0]
-            c = t_edge[k - ner, 1]
+            a = t_edge[(k - ner) * 2 + 0]
+            c = t_edge[(k - ner) * 2 + 1]
         return a, c
 
     @ti.func
-    def edge_params(r_edgef: ti.template(), t_edgef: ti.template(), b, k, ner):
+    def edge_params(r_edgef: ti.template(), t_edgef: ti.template(), d, b, k, ner):
         L0 = real(0.0)
         kk = real(0.0)
         if k < ner:
-            L0 = r_edgef[b, k, 0]
-            kk = r_edgef[b, k, 1]
+            L0 = r_edgef[(b * d.ER + k) * 2 + 0]
+            kk = r_edgef[(b * d.ER + k) * 2 + 1]
         else:
-            L0 = t_edgef[k - ner, 0]
-            kk = t_edgef[k - ner, 1]
+            L0 = t_edgef[(k - ner) * 2 + 0]
+            kk = t_edgef[(k - ner) * 2 + 1]
         return L0, kk
 
     @ti.func
@@ -427,46 +485,46 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return e
 
     @ti.func
-    def cell_features(pstate: ti.template(), r_cell: ti.template(), scratch: ti.template(), b, nc):
+    def cell_features(pstate: ti.template(), r_cell: ti.template(), scratch: ti.template(), d, b, nc):
         """Volume (shoelace area over TR, TL, BL, BR, /0.01 - 1) and mean corner velocity."""
         for c in range(nc):
-            q_tl = r_cell[b, c, C_CORNER + 0]
-            q_tr = r_cell[b, c, C_CORNER + 1]
-            q_br = r_cell[b, c, C_CORNER + 2]
-            q_bl = r_cell[b, c, C_CORNER + 3]
-            p1 = pstate[b, POS, q_tr]
-            p2 = pstate[b, POS, q_tl]
-            p3 = pstate[b, POS, q_bl]
-            p4 = pstate[b, POS, q_br]
+            q_tl = r_cell[irc(d, b, c, C_CORNER + 0)]
+            q_tr = r_cell[irc(d, b, c, C_CORNER + 1)]
+            q_br = r_cell[irc(d, b, c, C_CORNER + 2)]
+            q_bl = r_cell[irc(d, b, c, C_CORNER + 3)]
+            p1 = pstate[ip(d, b, POS, q_tr)]
+            p2 = pstate[ip(d, b, POS, q_tl)]
+            p3 = pstate[ip(d, b, POS, q_bl)]
+            p4 = pstate[ip(d, b, POS, q_br)]
             twice = (p1[0] * p2[1] - p2[0] * p1[1]) + (p2[0] * p3[1] - p3[0] * p2[1]) \
                 + (p3[0] * p4[1] - p4[0] * p3[1]) + (p4[0] * p1[1] - p1[0] * p4[1])
             area = real(0.5) * ti.abs(twice)
-            v = (pstate[b, VEL, q_tl] + pstate[b, VEL, q_tr] + pstate[b, VEL, q_br]
-                 + pstate[b, VEL, q_bl]) / real(4.0)
-            scratch[b, 3 * c + 0] = area / real(0.01) - real(1.0)
-            scratch[b, 3 * c + 1] = v[0]
-            scratch[b, 3 * c + 2] = v[1]
+            v = (pstate[ip(d, b, VEL, q_tl)] + pstate[ip(d, b, VEL, q_tr)] + pstate[ip(d, b, VEL, q_br)]
+                 + pstate[ip(d, b, VEL, q_bl)]) / real(4.0)
+            scratch[b * d.NS + 3 * c + 0] = area / real(0.01) - real(1.0)
+            scratch[b * d.NS + 3 * c + 1] = v[0]
+            scratch[b * d.NS + 3 * c + 2] = v[1]
 
     @ti.func
-    def feature(r_cell: ti.template(), scratch: ti.template(), b, c, f):
+    def feature(r_cell: ti.template(), scratch: ti.template(), d, b, c, f):
         """Feature f of robot cell c (c < 0: empty or outside the box -> one-hot of empty)."""
         x = real(0.0)
         if c < 0:
             if f == 0:
                 x = real(1.0)
         elif f < 5:
-            if r_cell[b, c, C_TYPE] == f:
+            if r_cell[irc(d, b, c, C_TYPE)] == f:
                 x = real(1.0)
         else:
-            x = scratch[b, 3 * c + (f - 5)]
+            x = scratch[b * d.NS + 3 * c + (f - 5)]
         return x
 
     @ti.func
-    def grid_cell(r_ctrl: ti.template(), b, A, W, H, r, c):
+    def grid_cell(r_ctrl: ti.template(), d, b, A, W, H, r, c):
         """Robot cell index at body row r, column c, or -1 when empty or outside the body."""
         v = -1
         if r >= 0 and r < H and c >= 0 and c < W:
-            v = r_ctrl[b, A + r * W + c]
+            v = r_ctrl[b * d.NC + A + r * W + c]
         return v
 
     @ti.func
@@ -475,55 +533,55 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.kernel
     def reset(
-        deck_mode: ti.i32,
+        deck_mode: ti.i32, dims: nd_i,
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
         act: nd_i, r_list: nd_i,
         r_count: nd_i, r_edgef: nd_f, r_cell: nd_i, r_pos0: nd_v,
         t_count: nd_i, t_edgef: nd_f, t_cell: nd_i, t_pos0: nd_v, t_groups: nd_i, t_dyn: nd_i,
     ):
-        N = pstate.shape[0]
-        PR = r_pos0.shape[1]
-        ER = r_edgef.shape[1]
-        CR = r_cell.shape[1]
-        for b in range(N):
-            nr = r_count[b, RC_POINTS]
+        for b in range(dims[D_N]):
+            d = load_dims(dims)
+            PR = d.PR
+            ER = d.ER
+            CR = d.CR
+            nr = r_count[b * N_RCOUNT + RC_POINTS]
             for i in range(nr):
-                pstate[b, POS, i] = r_pos0[b, i]
+                pstate[ip(d, b, POS, i)] = r_pos0[b, i]
             for j in range(t_count[TC_POINTS]):
-                pstate[b, POS, PR + j] = t_pos0[j]
-            for i in range(pstate.shape[2]):
+                pstate[ip(d, b, POS, PR + j)] = t_pos0[j]
+            for i in range(d.P):
                 z = ti.Vector([0.0, 0.0], dt=real)
-                pstate[b, VEL, i] = z
-                pstate[b, VTRUE, i] = z
-                pstate[b, FC, i] = z
-                pstate[b, FRC, i] = z
-                pstate[b, PLAST, i] = pstate[b, POS, i]
-            for e in range(r_count[b, RC_EDGES]):
-                estate[b, GOAL, e] = r_edgef[b, e, 0]
-                estate[b, LEQ, e] = r_edgef[b, e, 0]
+                pstate[ip(d, b, VEL, i)] = z
+                pstate[ip(d, b, VTRUE, i)] = z
+                pstate[ip(d, b, FC, i)] = z
+                pstate[ip(d, b, FRC, i)] = z
+                pstate[ip(d, b, PLAST, i)] = pstate[ip(d, b, POS, i)]
+            for e in range(r_count[b * N_RCOUNT + RC_EDGES]):
+                estate[ie(d, b, GOAL, e)] = r_edgef[(b * d.ER + e) * 2 + 0]
+                estate[ie(d, b, LEQ, e)] = r_edgef[(b * d.ER + e) * 2 + 0]
             for e in range(t_count[TC_EDGES]):
-                estate[b, GOAL, ER + e] = t_edgef[e, 0]
-                estate[b, LEQ, ER + e] = t_edgef[e, 0]
+                estate[ie(d, b, GOAL, ER + e)] = t_edgef[e * 2 + 0]
+                estate[ie(d, b, LEQ, ER + e)] = t_edgef[e * 2 + 0]
             for c in range(t_count[TC_CELLS]):
-                cell_box(pstate, r_cell, t_cell, boxes, b, CR + c, CR)
-            for q in range(r_count[b, RC_SURF]):
-                cand[b, 1, q] = r_list[b, 0, q]
+                cell_box(pstate, r_cell, t_cell, boxes, d, b, CR + c, CR)
+            for q in range(r_count[b * N_RCOUNT + RC_SURF]):
+                cand[(b * 3 + 1) * d.K + q] = r_list[(b * 2 + 0) * d.RL + q]
             for k in ti.static(range(N_ISTATE)):
-                istate[b, k] = 0
+                istate[b * N_ISTATE + k] = 0
             # deformable terrain surface cells to test: those of the active groups
             G = t_groups[0]
             if deck_mode != DECK_LAZY:
                 for g in range(G):
                     activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups, t_dyn,
-                             pstate, b, g, 0, CR, t_count[TC_DYN_POINTS], False)
+                             pstate, d, b, g, 0, CR, t_count[TC_DYN_POINTS], False)
             s = ti.Vector([0.0, 0.0], dt=real)
             for i in range(nr):
-                s += pstate[b, POS, i]
-            com_trace[b, 0] = s / nr
+                s += pstate[ip(d, b, POS, i)]
+            com_trace[b, 0] = s / ti.cast(nr, real)
 
     @ti.kernel
     def advance(
-        n_steps: ti.i32, controller: ti.i32, goal_x: real,
+        n_steps: ti.i32, controller: ti.i32, goal_x: real, dims: nd_i,
         n_inputs: ti.i32, Hg: ti.i32, Wg: ti.i32, Hmax: ti.i32, Wmax: ti.i32, record: ti.i32,
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
         scratch: nd_f, actions: nd_f, weights: nd_f, r_ctrl: nd_i, rec_obs: nd_f, rec_act: nd_f,
@@ -533,136 +591,136 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         deck_mode: ti.i32, act: nd_i, t_groups: nd_i, t_group: nd_i, trace_state: nd_v, trace_box: nd_f,
         static_w: real,
     ):
-        N = pstate.shape[0]
-        GB = r_cell.shape[1] + t_cell.shape[0]  # rows of `boxes` past the cells: group boxes
-        G = t_groups[0]
-        GP, GE, GC, CL = group_offsets(G)
-        n_static = t_groups[1]
-        SL = CL + t_groups[CL - 1]
-        margin = real(LAZY_MARGIN)
-        PR = pstate.shape[2] - t_pos0.shape[0]
-        ER = r_edgef.shape[1]
-        CR = r_cell.shape[1]
-        T = com_trace.shape[1] - 1
-        dt = real(DT)
         ti.loop_config(block_dim=block_dim)
-        for slot in range(N * spread):
+        for slot in range(dims[D_N] * spread):
             if slot % spread != 0:
                 continue
             b = slot // spread
-            nr = r_count[b, RC_POINTS]
-            ner = r_count[b, RC_EDGES]
-            n_surf = r_count[b, RC_SURF]
-            n_rigid = r_count[b, RC_RIGID]
+            d = load_dims(dims)
+            G = t_groups[0]
+            GB = d.NB - G  # rows of `boxes` past the cells: group boxes
+            GP, GE, GC, CL = group_offsets(G)
+            n_static = t_groups[1]
+            SL = CL + t_groups[CL - 1]
+            margin = real(LAZY_MARGIN)
+            PR = d.PR
+            ER = d.ER
+            CR = d.CR
+            T = d.T
+            dt = real(DT)
+            nr = r_count[b * N_RCOUNT + RC_POINTS]
+            ner = r_count[b * N_RCOUNT + RC_EDGES]
+            n_surf = r_count[b * N_RCOUNT + RC_SURF]
+            n_rigid = r_count[b * N_RCOUNT + RC_RIGID]
             nt = t_count[TC_DYN_POINTS]
             soft_terrain = nt > 0
             for _ in range(n_steps):
-                if istate[b, I_DONE] != 0:
+                if istate[b * N_ISTATE + I_DONE] != 0:
                     break
-                t = istate[b, I_T]
+                t = istate[b * N_ISTATE + I_T]
                 if deck_mode == DECK_LAZY:
                     # take over every group the robot may reach this step (its box over the
                     # step's substeps in the shared run, grown by the static cells touching its
                     # points, is near the robot), or whose cells an active group's cells near
-                    lo = pstate[b, POS, 0]
+                    lo = pstate[ip(d, b, POS, 0)]
                     hi = lo
                     for i in range(1, nr):
-                        lo = ti.min(lo, pstate[b, POS, i])
-                        hi = ti.max(hi, pstate[b, POS, i])
-                    mask = istate[b, I_ACTIVE]
+                        lo = ti.min(lo, pstate[ip(d, b, POS, i)])
+                        hi = ti.max(hi, pstate[ip(d, b, POS, i)])
+                    mask = istate[b * N_ISTATE + I_ACTIVE]
                     for g in range(G):
                         if ((mask >> g) & 1) == 0:
-                            if group_reached(boxes, trace_box, b, t, g, mask, GB, G, lo, hi, 4, margin):
+                            if group_reached(boxes, trace_box, d, b, t, g, mask, GB, G, lo, hi, 4, margin):
                                 activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups,
-                                         t_dyn, trace_state, b, g, t, CR, nt, True)
+                                         t_dyn, trace_state, d, b, g, t, CR, nt, True)
                 elif deck_mode == DECK_RECORD and t == 0:
                     for j in range(nt):
                         i = t_dyn[j]
-                        trace_state[0, 0, j] = pstate[b, POS, i]
-                        trace_state[0, 1, j] = pstate[b, VEL, i]
-                        trace_state[0, 2, j] = pstate[b, VTRUE, i]
-                n_pts = nr + istate[b, I_NTP]
-                n_edg = ner + istate[b, I_NTE]
-                n_tsurf = istate[b, I_NTS]
+                        trace_state[0, 0, j] = pstate[ip(d, b, POS, i)]
+                        trace_state[0, 1, j] = pstate[ip(d, b, VEL, i)]
+                        trace_state[0, 2, j] = pstate[ip(d, b, VTRUE, i)]
+                n_pts = nr + istate[b * N_ISTATE + I_NTP]
+                n_edg = ner + istate[b * N_ISTATE + I_NTE]
+                n_tsurf = istate[b * N_ISTATE + I_NTS]
                 # ---- controller: target length multipliers (held for a decision period)
-                n_act = r_count[b, RC_ACT]
+                n_act = r_count[b * N_RCOUNT + RC_ACT]
                 A_OFF = 3 * CR + N_HIDDEN
                 if controller == CTRL_OPEN_LOOP:
                     for a in range(n_act):
-                        scratch[b, A_OFF + a] = ti.min(ti.max(actions[b, t, a], real(0.6)), real(1.6))
+                        scratch[b * d.NS + A_OFF + a] = ti.min(ti.max(actions[b, t, a], real(0.6)), real(1.6))
                 elif t % DECISION_PERIOD == 0:
                     k = t // DECISION_PERIOD
                     s_time = real(k % 2)
                     if controller == CTRL_FIXED:
                         for a in range(n_act):
-                            scratch[b, A_OFF + a] = real(1.0) + (s_time - real(0.4))
+                            scratch[b * d.NS + A_OFF + a] = real(1.0) + (s_time - real(0.4))
                     else:
-                        A = r_ctrl.shape[1] - Hmax * Wmax
-                        H = r_count[b, RC_H]
-                        W = r_count[b, RC_W]
+                        A = d.NC - Hmax * Wmax
+                        H = r_count[b * N_RCOUNT + RC_H]
+                        W = r_count[b * N_RCOUNT + RC_W]
                         n_in = n_inputs
-                        cell_features(pstate, r_cell, scratch, b, r_count[b, RC_CELLS])
+                        cell_features(pstate, r_cell, scratch, d, b, r_count[b * N_RCOUNT + RC_CELLS])
                         n_units = n_act
                         if controller == CTRL_GLOBAL:
                             n_units = 1  # one hidden layer for the whole body
                         IN_OFF = A_OFF + A
                         for a in range(n_units):
-                            c = r_ctrl[b, a]
-                            row = r_cell[b, c, C_ROW]
-                            col = r_cell[b, c, C_COL]
+                            c = r_ctrl[b * d.NC + a]
+                            row = r_cell[irc(d, b, c, C_ROW)]
+                            col = r_cell[irc(d, b, c, C_COL)]
                             for i in range(n_in):  # the observation, once per unit
                                 x = s_time
                                 if controller == CTRL_MODULAR and i < 9 * N_FEATURES:
                                     m = i // N_FEATURES
-                                    x = feature(r_cell, scratch, b, grid_cell(
-                                        r_ctrl, b, A, W, H, row + m // 3 - 1, col + m % 3 - 1), i % N_FEATURES)
+                                    x = feature(r_cell, scratch, d, b, grid_cell(
+                                        r_ctrl, d, b, A, W, H, row + m // 3 - 1, col + m % 3 - 1), i % N_FEATURES)
                                 elif controller == CTRL_GLOBAL and i < N_FEATURES * Hg * Wg:
                                     g = i // N_FEATURES
-                                    x = feature(r_cell, scratch, b, grid_cell(
-                                        r_ctrl, b, A, W, H, g // Wg - (Hg - H), g % Wg), i % N_FEATURES)
-                                scratch[b, IN_OFF + i] = x
+                                    x = feature(r_cell, scratch, d, b, grid_cell(
+                                        r_ctrl, d, b, A, W, H, g // Wg - (Hg - H), g % Wg), i % N_FEATURES)
+                                scratch[b * d.NS + IN_OFF + i] = x
                                 if record != 0:
                                     rec_obs[b, k, a, i] = x
                             for j in range(N_HIDDEN):
-                                h = weights[b, n_in * N_HIDDEN + j]
+                                h = weights[b * d.NW + n_in * N_HIDDEN + j]
                                 acc = real(0.0)
                                 for i in range(n_in):
-                                    acc += weights[b, j * n_in + i] * scratch[b, IN_OFF + i]
-                                scratch[b, 3 * CR + j] = ti.max(h + acc, real(0.0))
+                                    acc += weights[b * d.NW + j * n_in + i] * scratch[b * d.NS + IN_OFF + i]
+                                scratch[b * d.NS + 3 * CR + j] = ti.max(h + acc, real(0.0))
                             if controller == CTRL_MODULAR:
                                 w2 = n_in * N_HIDDEN + N_HIDDEN
-                                out = weights[b, w2 + N_HIDDEN]
+                                out = weights[b * d.NW + w2 + N_HIDDEN]
                                 acc = real(0.0)
                                 for j in range(N_HIDDEN):
-                                    acc += weights[b, w2 + j] * scratch[b, 3 * CR + j]
+                                    acc += weights[b * d.NW + w2 + j] * scratch[b * d.NS + 3 * CR + j]
                                 mult = real(1.0) + (sigmoid(out + acc) - real(0.4))
-                                scratch[b, A_OFF + a] = ti.min(ti.max(mult, real(0.6)), real(1.6))
+                                scratch[b * d.NS + A_OFF + a] = ti.min(ti.max(mult, real(0.6)), real(1.6))
                         if controller == CTRL_GLOBAL:
                             n_out = Hg * Wg
                             w2 = n_in * N_HIDDEN + N_HIDDEN
                             for a in range(n_act):
-                                c = r_ctrl[b, a]
-                                o = (r_cell[b, c, C_ROW] + (Hg - H)) * Wg + r_cell[b, c, C_COL]
-                                out = weights[b, w2 + n_out * N_HIDDEN + o]
+                                c = r_ctrl[b * d.NC + a]
+                                o = (r_cell[irc(d, b, c, C_ROW)] + (Hg - H)) * Wg + r_cell[irc(d, b, c, C_COL)]
+                                out = weights[b * d.NW + w2 + n_out * N_HIDDEN + o]
                                 acc = real(0.0)
                                 for j in range(N_HIDDEN):
-                                    acc += weights[b, w2 + o * N_HIDDEN + j] * scratch[b, 3 * CR + j]
+                                    acc += weights[b * d.NW + w2 + o * N_HIDDEN + j] * scratch[b * d.NS + 3 * CR + j]
                                 mult = real(1.0) + (sigmoid(out + acc) - real(0.4))
-                                scratch[b, A_OFF + a] = ti.min(ti.max(mult, real(0.6)), real(1.6))
+                                scratch[b * d.NS + A_OFF + a] = ti.min(ti.max(mult, real(0.6)), real(1.6))
                     if record != 0:
                         for a in range(n_act):
-                            rec_act[b, k, a] = scratch[b, A_OFF + a]
+                            rec_act[b, k, a] = scratch[b * d.NS + A_OFF + a]
                 # ---- multipliers -> goals of the driven sides (mean over the sharing actuators)
                 for e in range(ner):
-                    d0 = r_edge[b, e, E_DRV0]
+                    d0 = r_edge[(b * d.ER + e) * 4 + E_DRV0]
                     if d0 >= 0:
-                        d1 = r_edge[b, e, E_DRV1]
-                        total = scratch[b, A_OFF + d0]
+                        d1 = r_edge[(b * d.ER + e) * 4 + E_DRV1]
+                        total = scratch[b * d.NS + A_OFF + d0]
                         cnt = 1
                         if d1 >= 0:
-                            total = total + scratch[b, A_OFF + d1]
+                            total = total + scratch[b * d.NS + A_OFF + d1]
                             cnt = 2
-                        estate[b, GOAL, e] = total * (r_edgef[b, e, 0] / real(cnt))
+                        estate[ie(d, b, GOAL, e)] = total * (r_edgef[(b * d.ER + e) * 2 + 0] / real(cnt))
                 unstable = False
                 for _sub in range(SUBSTEPS):
                     # ---- 1. contact forces from current positions and vel_true (FC was
@@ -670,59 +728,59 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     lo = ti.Vector([1e30, 1e30], dt=real)
                     hi = ti.Vector([-1e30, -1e30], dt=real)
                     for q in range(n_surf):
-                        c = r_list[b, 0, q]
-                        cell_box(pstate, r_cell, t_cell, boxes, b, c, CR)
-                        lo[0] = ti.min(lo[0], boxes[b, c, 0])
-                        hi[0] = ti.max(hi[0], boxes[b, c, 1])
-                        lo[1] = ti.min(lo[1], boxes[b, c, 2])
-                        hi[1] = ti.max(hi[1], boxes[b, c, 3])
+                        c = r_list[(b * 2 + 0) * d.RL + q]
+                        cell_box(pstate, r_cell, t_cell, boxes, d, b, c, CR)
+                        lo[0] = ti.min(lo[0], boxes[ibx(d, b, c, 0)])
+                        hi[0] = ti.max(hi[0], boxes[ibx(d, b, c, 1)])
+                        lo[1] = ti.min(lo[1], boxes[ibx(d, b, c, 2)])
+                        hi[1] = ti.max(hi[1], boxes[ibx(d, b, c, 3)])
                     if soft_terrain:  # boxes of the active groups' cells (static ones never change)
-                        mask = istate[b, I_ACTIVE]
+                        mask = istate[b * N_ISTATE + I_ACTIVE]
                         for g in range(G):
                             if ((mask >> g) & 1) != 0:
                                 glo = ti.Vector([1e30, 1e30], dt=real)
                                 ghi = ti.Vector([-1e30, -1e30], dt=real)
                                 for q in range(t_groups[GC + g], t_groups[GC + g + 1]):
                                     c = CR + t_groups[CL + q]
-                                    cell_box(pstate, r_cell, t_cell, boxes, b, c, CR)
-                                    glo[0] = ti.min(glo[0], boxes[b, c, 0])
-                                    ghi[0] = ti.max(ghi[0], boxes[b, c, 1])
-                                    glo[1] = ti.min(glo[1], boxes[b, c, 2])
-                                    ghi[1] = ti.max(ghi[1], boxes[b, c, 3])
+                                    cell_box(pstate, r_cell, t_cell, boxes, d, b, c, CR)
+                                    glo[0] = ti.min(glo[0], boxes[ibx(d, b, c, 0)])
+                                    ghi[0] = ti.max(ghi[0], boxes[ibx(d, b, c, 1)])
+                                    glo[1] = ti.min(glo[1], boxes[ibx(d, b, c, 2)])
+                                    ghi[1] = ti.max(ghi[1], boxes[ibx(d, b, c, 3)])
                                 if deck_mode == DECK_RECORD:
-                                    trace_box[t, g, 0] = ti.min(trace_box[t, g, 0], glo[0])
-                                    trace_box[t, g, 1] = ti.max(trace_box[t, g, 1], ghi[0])
-                                    trace_box[t, g, 2] = ti.min(trace_box[t, g, 2], glo[1])
-                                    trace_box[t, g, 3] = ti.max(trace_box[t, g, 3], ghi[1])
+                                    trace_box[(t * d.TG + g) * 8 + 0] = ti.min(trace_box[(t * d.TG + g) * 8 + 0], glo[0])
+                                    trace_box[(t * d.TG + g) * 8 + 1] = ti.max(trace_box[(t * d.TG + g) * 8 + 1], ghi[0])
+                                    trace_box[(t * d.TG + g) * 8 + 2] = ti.min(trace_box[(t * d.TG + g) * 8 + 2], glo[1])
+                                    trace_box[(t * d.TG + g) * 8 + 3] = ti.max(trace_box[(t * d.TG + g) * 8 + 3], ghi[1])
                                 else:
-                                    boxes[b, GB + g, 0] = glo[0]
-                                    boxes[b, GB + g, 1] = ghi[0]
-                                    boxes[b, GB + g, 2] = glo[1]
-                                    boxes[b, GB + g, 3] = ghi[1]
+                                    boxes[ibx(d, b, GB + g, 0)] = glo[0]
+                                    boxes[ibx(d, b, GB + g, 1)] = ghi[0]
+                                    boxes[ibx(d, b, GB + g, 2)] = glo[1]
+                                    boxes[ibx(d, b, GB + g, 3)] = ghi[1]
                         if deck_mode == DECK_LAZY:
                             # nothing may reach a group left on the shared trajectory: its cells
                             # are not in this instance's lists
                             for g in range(G):
                                 if ((mask >> g) & 1) == 0:
-                                    if group_reached(boxes, trace_box, b, t, g, mask, GB, G, lo, hi, 0,
+                                    if group_reached(boxes, trace_box, d, b, t, g, mask, GB, G, lo, hi, 0,
                                                      real(0.0)):
-                                        istate[b, I_VIOL] = 1
+                                        istate[b * N_ISTATE + I_VIOL] = 1
                     # robot vs terrain candidates: the static cells whose box can overlap the
                     # robot's (binary search in their x order), then the active group cells
                     n_cand = 0
-                    q0 = first_static(boxes, t_groups, b, SL, n_static, CR, lo[0] - static_w)
+                    q0 = first_static(boxes, t_groups, d, b, SL, n_static, CR, lo[0] - static_w)
                     for q in range(q0, n_static):
                         c = CR + t_groups[SL + q]
-                        if boxes[b, c, 0] > hi[0]:
+                        if boxes[ibx(d, b, c, 0)] > hi[0]:
                             break
-                        if lo[0] <= boxes[b, c, 1] and boxes[b, c, 2] <= hi[1] and lo[1] <= boxes[b, c, 3]:
-                            cand[b, 0, n_cand] = c
+                        if lo[0] <= boxes[ibx(d, b, c, 1)] and boxes[ibx(d, b, c, 2)] <= hi[1] and lo[1] <= boxes[ibx(d, b, c, 3)]:
+                            cand[(b * 3 + 0) * d.K + n_cand] = c
                             n_cand += 1
                     for q in range(n_tsurf):
-                        c = cand[b, 2, q]
-                        if (boxes[b, c, 0] <= hi[0] and lo[0] <= boxes[b, c, 1]
-                                and boxes[b, c, 2] <= hi[1] and lo[1] <= boxes[b, c, 3]):
-                            cand[b, 0, n_cand] = c
+                        c = cand[(b * 3 + 2) * d.K + q]
+                        if (boxes[ibx(d, b, c, 0)] <= hi[0] and lo[0] <= boxes[ibx(d, b, c, 1)]
+                                and boxes[ibx(d, b, c, 2)] <= hi[1] and lo[1] <= boxes[ibx(d, b, c, 3)]):
+                            cand[(b * 3 + 0) * d.K + n_cand] = c
                             n_cand += 1
                     # sweep orders: surface cells sorted by their box's left edge (insertion sort,
                     # nearly sorted from the previous substep). Terrain ties go by cell index, so
@@ -733,17 +791,17 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         if side == 1:
                             n_sort = n_tsurf
                         for q in range(1, n_sort):
-                            key = cand[b, 1 + side, q]
-                            x = boxes[b, key, 0]
+                            key = cand[(b * 3 + 1 + side) * d.K + q]
+                            x = boxes[ibx(d, b, key, 0)]
                             j = q - 1
                             while j >= 0:
-                                prev = cand[b, 1 + side, j]
-                                xp = boxes[b, prev, 0]
+                                prev = cand[(b * 3 + 1 + side) * d.K + j]
+                                xp = boxes[ibx(d, b, prev, 0)]
                                 if not (xp > x or (side == 1 and xp == x and prev > key)):
                                     break
-                                cand[b, 1 + side, j + 1] = prev
+                                cand[(b * 3 + 1 + side) * d.K + j + 1] = prev
                                 j -= 1
-                            cand[b, 1 + side, j + 1] = key
+                            cand[(b * 3 + 1 + side) * d.K + j + 1] = key
                     # Cell pairs, in four phases: 0 robot self-contact (sweep; doubled, and
                     # counted for the instability rule), 1 robot vs terrain candidates (both
                     # directions), 2 deformable terrain self-contact between group cells (sweep;
@@ -763,35 +821,35 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             lo2 = q1 + 1
                             hi2 = n_surf
                             if phase == 0:
-                                c1 = cand[b, 1, q1]
+                                c1 = cand[(b * 3 + 1) * d.K + q1]
                             elif phase == 1:
-                                c1 = r_list[b, 0, q1]
+                                c1 = r_list[(b * 2 + 0) * d.RL + q1]
                                 lo2 = 0
                                 hi2 = n_cand
                             else:
-                                c1 = cand[b, 2, q1]
+                                c1 = cand[(b * 3 + 2) * d.K + q1]
                                 hi2 = n_tsurf
                                 if phase == 3:
-                                    lo2 = first_static(boxes, t_groups, b, SL, n_static, CR,
-                                                       boxes[b, c1, 0] - static_w)
+                                    lo2 = first_static(boxes, t_groups, d, b, SL, n_static, CR,
+                                                       boxes[ibx(d, b, c1, 0)] - static_w)
                                     hi2 = n_static
-                            x_end = boxes[b, c1, 1]
+                            x_end = boxes[ibx(d, b, c1, 1)]
                             for q2 in range(lo2, hi2):
                                 c2 = 0
                                 if phase == 0:
-                                    c2 = cand[b, 1, q2]
+                                    c2 = cand[(b * 3 + 1) * d.K + q2]
                                 elif phase == 1:
-                                    c2 = cand[b, 0, q2]
+                                    c2 = cand[(b * 3 + 0) * d.K + q2]
                                 elif phase == 2:
-                                    c2 = cand[b, 2, q2]
+                                    c2 = cand[(b * 3 + 2) * d.K + q2]
                                 else:
                                     c2 = CR + t_groups[SL + q2]
-                                if phase != 1 and boxes[b, c2, 0] > x_end:
+                                if phase != 1 and boxes[ibx(d, b, c2, 0)] > x_end:
                                     break  # sorted by left edge: no later cell overlaps c1 in x
-                                if overlap(boxes, b, c1, c2):
+                                if overlap(boxes, d, b, c1, c2):
                                     if phase == 0:
-                                        dr = ti.abs(r_cell[b, c1, C_ROW] - r_cell[b, c2, C_ROW])
-                                        dc = ti.abs(r_cell[b, c1, C_COL] - r_cell[b, c2, C_COL])
+                                        dr = ti.abs(r_cell[irc(d, b, c1, C_ROW)] - r_cell[irc(d, b, c2, C_ROW)])
+                                        dc = ti.abs(r_cell[irc(d, b, c1, C_COL)] - r_cell[irc(d, b, c2, C_COL)])
                                         if dr > 1 or dc > 1:
                                             close_pairs += 1
                                     for direction in range(2):
@@ -801,7 +859,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                             m = c2
                                             r = c1
                                         test_cells(pstate, r_cell, t_cell, boxes, istate, t_group,
-                                                   deck_mode, b, CR, PR, m, r, factor)
+                                                   deck_mode, d, b, CR, PR, m, r, factor)
                     # ---- 2.+3. RK4 with frozen FC and rest lengths. The rest lengths are re-based
                     # on the current lengths during the first stage (whose state is the current
                     # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
@@ -810,32 +868,32 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         weight = real(1.0 if stage == 0 or stage == 3 else 2.0)
                         step_frac = real(1.0 if stage == 2 else 0.5)
                         for k in range(n_edg):
-                            ke = edge_index(act, b, k, ner, nt)
-                            ia, ib = edge_ends(r_edge, t_edge, b, ke, ner)
-                            L0, kk = edge_params(r_edgef, t_edgef, b, ke, ner)
+                            ke = edge_index(act, d, b, k, ner, nt)
+                            ia, ib = edge_ends(r_edge, t_edge, d, b, ke, ner)
+                            L0, kk = edge_params(r_edgef, t_edgef, d, b, ke, ner)
                             e = edge_slot(ke, ner, ER)
-                            d = pstate[b, POS, ia] - pstate[b, POS, ib]
-                            L = d.norm()
+                            dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
+                            L = length(dv)
                             leq = real(0.0)
                             if ti.static(stage == 0):
-                                leq = L + real(REBASE) * (estate[b, GOAL, e] - L)
-                                estate[b, LEQ, e] = leq
+                                leq = L + real(REBASE) * (estate[ie(d, b, GOAL, e)] - L)
+                                estate[ie(d, b, LEQ, e)] = leq
                             else:
-                                leq = estate[b, LEQ, e]
-                            sd = (kk * (L - leq) / L) * d
-                            pstate[b, FRC, ia] = pstate[b, FRC, ia] - sd
-                            pstate[b, FRC, ib] = pstate[b, FRC, ib] + sd
+                                leq = estate[ie(d, b, LEQ, e)]
+                            sd = (kk * (L - leq) / L) * dv
+                            pstate[ip(d, b, FRC, ia)] = pstate[ip(d, b, FRC, ia)] - sd
+                            pstate[ip(d, b, FRC, ib)] = pstate[ip(d, b, FRC, ib)] + sd
                         for k in range(n_pts):
-                            i = point_index(act, b, k, nr)
-                            ps = pstate[b, POS, i]
-                            vs = pstate[b, VEL, i]
+                            i = point_index(act, d, b, k, nr)
+                            ps = pstate[ip(d, b, POS, i)]
+                            vs = pstate[ip(d, b, VEL, i)]
                             if ti.static(stage == 0):
-                                pstate[b, P0, i] = ps
-                                pstate[b, V0, i] = vs
-                            f = pstate[b, FRC, i] - real(DRAG) * vs
-                            pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
+                                pstate[ip(d, b, P0, i)] = ps
+                                pstate[ip(d, b, V0, i)] = vs
+                            f = pstate[ip(d, b, FRC, i)] - real(DRAG) * vs
+                            pstate[ip(d, b, FRC, i)] = ti.Vector([0.0, 0.0], dt=real)
                             f[1] -= real(GRAVITY)
-                            f += pstate[b, FC, i]
+                            f += pstate[ip(d, b, FC, i)]
                             if ps[1] < 0:
                                 nf = -real(GROUND_K) * ps[1]
                                 f[1] += nf
@@ -843,107 +901,107 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             kp = dt * vs
                             kv = dt * f
                             if ti.static(stage == 0):
-                                pstate[b, DP, i] = kp
-                                pstate[b, DV, i] = kv
+                                pstate[ip(d, b, DP, i)] = kp
+                                pstate[ip(d, b, DV, i)] = kv
                             elif ti.static(stage < 3):
-                                pstate[b, DP, i] = pstate[b, DP, i] + weight * kp
-                                pstate[b, DV, i] = pstate[b, DV, i] + weight * kv
+                                pstate[ip(d, b, DP, i)] = pstate[ip(d, b, DP, i)] + weight * kp
+                                pstate[ip(d, b, DV, i)] = pstate[ip(d, b, DV, i)] + weight * kv
                             if ti.static(stage < 3):
-                                pstate[b, POS, i] = pstate[b, P0, i] + kp * step_frac
-                                pstate[b, VEL, i] = pstate[b, V0, i] + kv * step_frac
+                                pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)] + kp * step_frac
+                                pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)] + kv * step_frac
                             elif is_fixed(t_fixed, i, PR):  # fixed points drop their increment
-                                pstate[b, POS, i] = pstate[b, P0, i]
-                                pstate[b, VEL, i] = pstate[b, V0, i]
+                                pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)]
+                                pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)]
                             else:
-                                pstate[b, POS, i] = pstate[b, P0, i] + (pstate[b, DP, i] + kp) / real(6.0)
-                                pstate[b, VEL, i] = pstate[b, V0, i] + (pstate[b, DV, i] + kv) / real(6.0)
+                                pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)] + (pstate[ip(d, b, DP, i)] + kp) / real(6.0)
+                                pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)] + (pstate[ip(d, b, DV, i)] + kv) / real(6.0)
                     # ---- 4. edge-length projection: Jacobi pass on all edges (into FRC) ...
                     n_corr = 0
                     for k in range(n_edg):
-                        ke = edge_index(act, b, k, ner, nt)
-                        ia, ib = edge_ends(r_edge, t_edge, b, ke, ner)
-                        L0, kk = edge_params(r_edgef, t_edgef, b, ke, ner)
-                        d = pstate[b, POS, ia] - pstate[b, POS, ib]
-                        L2 = d.dot(d)
+                        ke = edge_index(act, d, b, k, ner, nt)
+                        ia, ib = edge_ends(r_edge, t_edge, d, b, ke, ner)
+                        L0, kk = edge_params(r_edgef, t_edgef, d, b, ke, ner)
+                        dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
+                        L2 = dv.dot(dv)
                         lim = real(0.0)
                         # clearly inside the band (squared lengths, with margin): no correction,
                         # so the square root is only taken near or outside the band
                         if not (L2 > real(0.5625 * (1 + 1e-9)) * L0 * L0
                                 and L2 < real(1.5625 * (1 - 1e-9)) * L0 * L0):
-                            rho = d.norm() / L0
+                            rho = length(dv) / L0
                             if rho > real(1.25):
                                 lim = real(1.25)
                             elif rho < real(0.75):
                                 lim = real(0.75)
                         if lim != 0:
                             n_corr += 1
-                            L = d.norm()
-                            c = d * (L - lim * L0) / (real(2.0) * L)
+                            L = length(dv)
+                            c = dv * (L - lim * L0) / (real(2.0) * L)
                             if not is_fixed(t_fixed, ia, PR):
-                                pstate[b, FRC, ia] = pstate[b, FRC, ia] - (real(0.8) * c)
+                                pstate[ip(d, b, FRC, ia)] = pstate[ip(d, b, FRC, ia)] - (real(0.8) * c)
                             if not is_fixed(t_fixed, ib, PR):
-                                pstate[b, FRC, ib] = pstate[b, FRC, ib] + (real(0.8) * c)
+                                pstate[ip(d, b, FRC, ib)] = pstate[ip(d, b, FRC, ib)] + (real(0.8) * c)
                     if n_corr > 0:  # (FRC is zero everywhere otherwise)
                         for k in range(n_pts):
-                            i = point_index(act, b, k, nr)
-                            pstate[b, POS, i] = pstate[b, POS, i] + pstate[b, FRC, i]
-                            pstate[b, FRC, i] = ti.Vector([0.0, 0.0], dt=real)
+                            i = point_index(act, d, b, k, nr)
+                            pstate[ip(d, b, POS, i)] = pstate[ip(d, b, POS, i)] + pstate[ip(d, b, FRC, i)]
+                            pstate[ip(d, b, FRC, i)] = ti.Vector([0.0, 0.0], dt=real)
                     # ... then Gauss-Seidel on rigid robot cells' sides
                     for q in range(n_rigid):
-                        c = r_list[b, 1, q]
+                        c = r_list[(b * 2 + 1) * d.RL + q]
                         for s in ti.static(range(4)):
-                            e = r_cell[b, c, C_SIDE_EDGE + s]
-                            ia = r_edge[b, e, E_A]
-                            ib = r_edge[b, e, E_B]
-                            L0 = r_edgef[b, e, 0]
-                            d = pstate[b, POS, ia] - pstate[b, POS, ib]
-                            L = d.norm()
+                            e = r_cell[irc(d, b, c, C_SIDE_EDGE + s)]
+                            ia = r_edge[(b * d.ER + e) * 4 + E_A]
+                            ib = r_edge[(b * d.ER + e) * 4 + E_B]
+                            L0 = r_edgef[(b * d.ER + e) * 2 + 0]
+                            dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
+                            L = length(dv)
                             lim = real(0.0)
                             if L / L0 >= real(1.03):
                                 lim = real(1.03)
                             elif L / L0 <= real(0.97):
                                 lim = real(0.97)
                             if lim != 0:
-                                c2 = d * (L - lim * L0) / (real(2.0) * L)
-                                pstate[b, POS, ia] = pstate[b, POS, ia] - (c2 / real(2.0))
-                                pstate[b, POS, ib] = pstate[b, POS, ib] + (c2 / real(2.0))
+                                c2 = dv * (L - lim * L0) / (real(2.0) * L)
+                                pstate[ip(d, b, POS, ia)] = pstate[ip(d, b, POS, ia)] - (c2 / real(2.0))
+                                pstate[ip(d, b, POS, ib)] = pstate[ip(d, b, POS, ib)] + (c2 / real(2.0))
                     # ---- 5. finite-difference velocity for the next contacts
                     for k in range(n_pts):
-                        i = point_index(act, b, k, nr)
-                        pstate[b, VTRUE, i] = (pstate[b, POS, i] - pstate[b, PLAST, i]) / dt
-                        pstate[b, PLAST, i] = pstate[b, POS, i]
-                        pstate[b, FC, i] = ti.Vector([0.0, 0.0], dt=real)
+                        i = point_index(act, d, b, k, nr)
+                        pstate[ip(d, b, VTRUE, i)] = (pstate[ip(d, b, POS, i)] - pstate[ip(d, b, PLAST, i)]) / dt
+                        pstate[ip(d, b, PLAST, i)] = pstate[ip(d, b, POS, i)]
+                        pstate[ip(d, b, FC, i)] = ti.Vector([0.0, 0.0], dt=real)
                     # ---- 6. instability: too many overlapping non-neighbour surface pairs
                     if 2 * close_pairs > n_surf:
                         unstable = True
                         break
-                    if deck_mode == DECK_LAZY and istate[b, I_VIOL] != 0:
+                    if deck_mode == DECK_LAZY and istate[b * N_ISTATE + I_VIOL] != 0:
                         break
-                if deck_mode == DECK_LAZY and istate[b, I_VIOL] != 0:
-                    istate[b, I_DONE] = 1  # this instance is re-run with every group simulated
+                if deck_mode == DECK_LAZY and istate[b * N_ISTATE + I_VIOL] != 0:
+                    istate[b * N_ISTATE + I_DONE] = 1  # this instance is re-run with every group simulated
                     break
                 if deck_mode == DECK_RECORD:
                     for j in range(nt):
                         i = t_dyn[j]
-                        trace_state[t + 1, 0, j] = pstate[b, POS, i]
-                        trace_state[t + 1, 1, j] = pstate[b, VEL, i]
-                        trace_state[t + 1, 2, j] = pstate[b, VTRUE, i]
+                        trace_state[t + 1, 0, j] = pstate[ip(d, b, POS, i)]
+                        trace_state[t + 1, 1, j] = pstate[ip(d, b, VEL, i)]
+                        trace_state[t + 1, 2, j] = pstate[ip(d, b, VTRUE, i)]
                 if unstable:
-                    istate[b, I_UNSTABLE] = 1
-                    istate[b, I_DONE] = 1
-                    istate[b, I_T] = t + 1
+                    istate[b * N_ISTATE + I_UNSTABLE] = 1
+                    istate[b * N_ISTATE + I_DONE] = 1
+                    istate[b * N_ISTATE + I_T] = t + 1
                     com_trace[b, t + 1] = com_trace[b, t]
                     break
                 s = ti.Vector([0.0, 0.0], dt=real)
                 for i in range(nr):
-                    s += pstate[b, POS, i]
-                com = s / nr
-                istate[b, I_T] = t + 1
+                    s += pstate[ip(d, b, POS, i)]
+                com = s / ti.cast(nr, real)
+                istate[b * N_ISTATE + I_T] = t + 1
                 com_trace[b, t + 1] = com
                 if com[0] > goal_x:
-                    istate[b, I_GOAL] = 1
-                    istate[b, I_DONE] = 1
+                    istate[b * N_ISTATE + I_GOAL] = 1
+                    istate[b * N_ISTATE + I_DONE] = 1
                 elif t + 1 >= T:
-                    istate[b, I_DONE] = 1
+                    istate[b * N_ISTATE + I_DONE] = 1
 
     return reset, advance
