@@ -1,10 +1,6 @@
 """Batched EvoGym physics in Taichi.
 
-Layout: every array is indexed by robot instance first. The kernels take every per-instance
-array flattened to one dimension and index it through the helpers below with the extents
-held in registers (``Dims``): a multi-dimensional ndarray's extents are reloaded from the
-argument block after every store (LLVM cannot rule out aliasing), which made the spring loop
-about 1.5x slower. Points of one instance form one
+Layout: every array is indexed by robot instance first. Points of one instance form one
 index space -- the robot's points ``[0, PR)`` (padded to the batch's largest body) followed
 by the terrain's points ``[PR, PR + PT)``; edges and cells likewise (robot first, terrain
 after). Static terrain topology is shared by all instances; terrain *state* is per instance
@@ -13,6 +9,12 @@ with plain serial loops, so results never depend on the batch or on thread sched
 
 One call of ``advance`` runs many env steps (30 substeps each) for every instance, with the
 controller evaluated in-kernel at every decision.
+
+The kernels take every per-instance array flattened to one dimension and index it through
+the helpers ``ip``, ``ie``, ``ibx``, ... with the extents held in registers (``Dims``, read
+once per instance): indexing a multi-dimensional ndarray reloads its extents from the
+argument block after every store (LLVM cannot rule out aliasing), which made the spring
+loop about 1.5x slower.
 """
 
 
@@ -123,6 +125,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     nd_f = ti.types.ndarray(dtype=real)
     nd_i = ti.types.ndarray(dtype=ti.i32)
 
+    # points and edges are looped over in two parts: the robot's (indexed directly), then the
+    # instance's active terrain ones (through its lists)
+    PARTS = (0, 1)
     group_offsets = ti.func(tg_offsets)  # the same table layout, in Taichi scope
     Dims = ti.types.struct(P=ti.i32, E=ti.i32, NB=ti.i32, CR=ti.i32, PR=ti.i32, ER=ti.i32,
                            K=ti.i32, NA=ti.i32, RL=ti.i32, NS=ti.i32, NW=ti.i32, NC=ti.i32,
@@ -152,6 +157,26 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         return (b * d.CR + c) * N_CELL_COLS + col
 
     @ti.func
+    def ire(d, b, e, col):  # r_edge[b, e, col]
+        return (b * d.ER + e) * 4 + col
+
+    @ti.func
+    def iref(d, b, e, col):  # r_edgef[b, e, col]
+        return (b * d.ER + e) * 2 + col
+
+    @ti.func
+    def irl(d, b, row, q):  # r_list[b, row, q]
+        return (b * 2 + row) * d.RL + q
+
+    @ti.func
+    def icd(d, b, row, q):  # cand[b, row, q]
+        return (b * 3 + row) * d.K + q
+
+    @ti.func
+    def itb(d, t, g, col):  # trace_box[t, g, col]
+        return (t * d.TG + g) * 8 + col
+
+    @ti.func
     def length(v):
         """|v| in the kernel's precision (Vector.norm() adds a default-precision epsilon)."""
         return ti.sqrt(v.dot(v))
@@ -168,15 +193,6 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         else:
             v = t_cell[(c - CR) * N_CELL_COLS + col]
         return v
-
-    @ti.func
-    def overlap(boxes: ti.template(), d, b, i, j):
-        return (
-            boxes[ibx(d, b, i, 0)] <= boxes[ibx(d, b, j, 1)]
-            and boxes[ibx(d, b, j, 0)] <= boxes[ibx(d, b, i, 1)]
-            and boxes[ibx(d, b, i, 2)] <= boxes[ibx(d, b, j, 3)]
-            and boxes[ibx(d, b, j, 2)] <= boxes[ibx(d, b, i, 3)]
-        )
 
     @ti.func
     def segments_intersect(a1, b1, a2, b2):
@@ -299,7 +315,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         best_b = ib
         if best_a >= 0:
             if deck_mode != DECK_EAGER:
-                check_contact(r_cell, t_cell, istate, t_group, deck_mode, d, b, CR, PR, m, r, p, best_a, best_b)
+                check_contact(r_cell, t_cell, istate, t_group, deck_mode, d, b, CR, PR, m, r, p,
+                              best_a, best_b)
             base = pstate[ip(d, b, POS, best_b)] - pstate[ip(d, b, POS, best_a)]
             n = ti.Vector([-base[1], base[0]], dt=real)
             n = n / length(n)
@@ -325,31 +342,65 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             pstate[ip(d, b, FC, best_b)] = pstate[ip(d, b, FC, best_b)] + (factor * fb)
 
     @ti.func
-    def test_cells(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
-                   boxes: ti.template(), istate: ti.template(), t_group: ti.template(),
-                   deck_mode, d, b, CR, PR, m, r, factor):
-        """EvoGym's test(M->R): each corner of m inside r (and not shared with r) is resolved.
+    def robot_corners(r_cell: ti.template(), d, b, c):
+        """Point indices TL, TR, BR, BL of robot cell c."""
+        return ti.Vector([r_cell[irc(d, b, c, C_CORNER + k)] for k in ti.static(range(4))], dt=ti.i32)
+
+    @ti.func
+    def terrain_corners(t_cell: ti.template(), c, CR):
+        """Point indices TL, TR, BR, BL of terrain cell c (a cell index past the robot's CR)."""
+        return ti.Vector([t_cell[(c - CR) * N_CELL_COLS + C_CORNER + k] for k in ti.static(range(4))],
+                         dt=ti.i32)
+
+    @ti.func
+    def cell_corners(r_cell: ti.template(), t_cell: ti.template(), d, b, c, CR):
+        v = ti.Vector([0, 0, 0, 0], dt=ti.i32)
+        if c < CR:
+            v = robot_corners(r_cell, d, b, c)
+        else:
+            v = terrain_corners(t_cell, c, CR)
+        return v
+
+    @ti.func
+    def load_box(boxes: ti.template(), d, b, c):
+        return ti.Vector([boxes[ibx(d, b, c, k)] for k in ti.static(range(4))], dt=real)
+
+    @ti.func
+    def boxes_meet(u, w):
+        return u[0] <= w[1] and w[0] <= u[1] and u[2] <= w[3] and w[2] <= u[3]
+
+    @ti.func
+    def test_corners(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
+                     istate: ti.template(), t_group: ti.template(), deck_mode, d, b, CR, PR,
+                     m, r, cm, cr, w, factor):
+        """EvoGym's test(M->R): each corner of m (indices cm) inside r (corners cr, box w) and
+        not shared with r is resolved.
 
         A corner outside r's box (widened by BOX_SLACK) cannot be inside r, so the quad test is
         skipped for it. This only drops EvoGym's degenerate "on the infinite TL-BR line" hits
         far from the cell.
         """
-        q_tl = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 0, CR)
-        q_tr = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 1, CR)
-        q_br = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 2, CR)
-        q_bl = cell_col(r_cell, t_cell, d, b, r, C_CORNER + 3, CR)
-        x0 = boxes[ibx(d, b, r, 0)] - real(BOX_SLACK)
-        x1 = boxes[ibx(d, b, r, 1)] + real(BOX_SLACK)
-        y0 = boxes[ibx(d, b, r, 2)] - real(BOX_SLACK)
-        y1 = boxes[ibx(d, b, r, 3)] + real(BOX_SLACK)
-        for k in range(4):
-            p = cell_col(r_cell, t_cell, d, b, m, C_CORNER + k, CR)
-            if p != q_tl and p != q_tr and p != q_br and p != q_bl:  # a shared corner is no contact
+        sl = real(BOX_SLACK)
+        for k in range(4):  # a runtime loop: one copy of resolve_point per call site
+            p = cm[k]
+            if p != cr[0] and p != cr[1] and p != cr[2] and p != cr[3]:  # shared: no contact
                 pp = pstate[ip(d, b, POS, p)]
-                if pp[0] >= x0 and pp[0] <= x1 and pp[1] >= y0 and pp[1] <= y1:
-                    if point_in_cell(pstate, d, b, p, q_tl, q_tr, q_br, q_bl):
+                if pp[0] >= w[0] - sl and pp[0] <= w[1] + sl and pp[1] >= w[2] - sl and pp[1] <= w[3] + sl:
+                    if point_in_cell(pstate, d, b, p, cr[0], cr[1], cr[2], cr[3]):
                         resolve_point(pstate, r_cell, t_cell, istate, t_group, deck_mode,
                                       d, b, CR, PR, m, k, p, r, factor)
+
+    @ti.func
+    def contact_pair(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
+                     istate: ti.template(), t_group: ti.template(), deck_mode, d, b, CR, PR,
+                     c1, c2, k1, k2, u, w, factor):
+        """Both directions of the test for an overlapping pair (corners k1, k2; boxes u, w)."""
+        for direction in range(2):  # runtime, as above
+            m, r, km, kr, box = c1, c2, k1, k2, w
+            if direction == 1:
+                m, r, km, kr, box = c2, c1, k2, k1, u
+            test_corners(pstate, r_cell, t_cell, istate, t_group, deck_mode, d, b, CR, PR,
+                         m, r, km, kr, box, factor)
 
     @ti.func
     def cell_box(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
@@ -367,22 +418,6 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         boxes[ibx(d, b, c, 3)] = hi[1]
 
     @ti.func
-    def point_index(act: ti.template(), d, b, k, nr):
-        """Map a loop counter over simulated points to the unified point index."""
-        i = k
-        if k >= nr:
-            i = act[b * d.NA + k - nr]
-        return i
-
-    @ti.func
-    def edge_index(act: ti.template(), d, b, k, ner, nt):
-        """Map a loop counter over simulated edges: robot edges, then active terrain edges."""
-        e = k
-        if k >= ner:
-            e = ner + act[b * d.NA + nt + k - ner]
-        return e
-
-    @ti.func
     def box_overlap(lo, hi, x0, x1, y0, y1):
         return lo[0] <= x1 and x0 <= hi[0] and lo[1] <= y1 and y0 <= hi[1]
 
@@ -392,15 +427,16 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         """Whether the robot's box [lo, hi] meets group g's recorded box for step t (columns
         robot_col..+3 of trace_box), or an active group's cells' box meets g's cells' box
         (columns 0..3), both recorded boxes grown by `grow`."""
-        reached = box_overlap(lo, hi, trace_box[(t * d.TG + g) * 8 + robot_col] - grow, trace_box[(t * d.TG + g) * 8 + robot_col + 1] + grow,
-                              trace_box[(t * d.TG + g) * 8 + robot_col + 2] - grow, trace_box[(t * d.TG + g) * 8 + robot_col + 3] + grow)
+        reached = box_overlap(
+            lo, hi, trace_box[itb(d, t, g, robot_col)] - grow, trace_box[itb(d, t, g, robot_col + 1)] + grow,
+            trace_box[itb(d, t, g, robot_col + 2)] - grow, trace_box[itb(d, t, g, robot_col + 3)] + grow)
         for h in range(G):
             if ((mask >> h) & 1) != 0:
                 glo = ti.Vector([boxes[ibx(d, b, GB + h, 0)], boxes[ibx(d, b, GB + h, 2)]], dt=real)
                 ghi = ti.Vector([boxes[ibx(d, b, GB + h, 1)], boxes[ibx(d, b, GB + h, 3)]], dt=real)
                 reached = reached or box_overlap(
-                    glo, ghi, trace_box[(t * d.TG + g) * 8 + 0] - grow, trace_box[(t * d.TG + g) * 8 + 1] + grow,
-                    trace_box[(t * d.TG + g) * 8 + 2] - grow, trace_box[(t * d.TG + g) * 8 + 3] + grow)
+                    glo, ghi, trace_box[itb(d, t, g, 0)] - grow, trace_box[itb(d, t, g, 1)] + grow,
+                    trace_box[itb(d, t, g, 2)] - grow, trace_box[itb(d, t, g, 3)] + grow)
         return reached
 
     @ti.func
@@ -447,42 +483,48 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         n_s = istate[b * N_ISTATE + I_NTS]
         for q in range(t_groups[GC + g], t_groups[GC + g + 1]):
             c = CR + t_groups[CL + q]
-            cand[(b * 3 + 2) * d.K + n_s] = c
+            cand[icd(d, b, 2, n_s)] = c
             cell_box(pstate, r_cell, t_cell, boxes, d, b, c, CR)
             n_s += 1
         istate[b * N_ISTATE + I_NTS] = n_s
         istate[b * N_ISTATE + I_ACTIVE] = istate[b * N_ISTATE + I_ACTIVE] | (1 << g)
 
     @ti.func
-    def edge_ends(r_edge: ti.template(), t_edge: ti.template(), d, b, k, ner):
-        a = 0
-        c = 0
-        if k < ner:
-            a = r_edge[(b * d.ER + k) * 4 + E_A]
-            c = r_edge[(b * d.ER + k) * 4 + E_B]
-        else:
-            a = t_edge[(k - ner) * 2 + 0]
-            c = t_edge[(k - ner) * 2 + 1]
-        return a, c
+    def part_count(part: ti.template(), n_robot, n_terrain):
+        n = n_robot
+        if ti.static(part == 1):
+            n = n_terrain
+        return n
 
     @ti.func
-    def edge_params(r_edgef: ti.template(), t_edgef: ti.template(), d, b, k, ner):
-        L0 = real(0.0)
-        kk = real(0.0)
-        if k < ner:
-            L0 = r_edgef[(b * d.ER + k) * 2 + 0]
-            kk = r_edgef[(b * d.ER + k) * 2 + 1]
+    def edge_of(part: ti.template(), r_edge: ti.template(), t_edge: ti.template(), r_edgef: ti.template(),
+                t_edgef: ti.template(), act: ti.template(), d, b, k, nt, ER):
+        """Ends, rest length, stiffness and state slot of the k-th simulated edge of `part`
+        (0: robot edge k; 1: the instance's k-th active terrain edge)."""
+        ia, ib, e = 0, 0, k
+        L0, kk = real(0.0), real(0.0)
+        if ti.static(part == 0):
+            ia = r_edge[ire(d, b, k, E_A)]
+            ib = r_edge[ire(d, b, k, E_B)]
+            L0 = r_edgef[iref(d, b, k, 0)]
+            kk = r_edgef[iref(d, b, k, 1)]
         else:
-            L0 = t_edgef[(k - ner) * 2 + 0]
-            kk = t_edgef[(k - ner) * 2 + 1]
-        return L0, kk
+            te = act[b * d.NA + nt + k]
+            ia = t_edge[te * 2 + 0]
+            ib = t_edge[te * 2 + 1]
+            L0 = t_edgef[te * 2 + 0]
+            kk = t_edgef[te * 2 + 1]
+            e = ER + te
+        return ia, ib, L0, kk, e
 
     @ti.func
-    def edge_slot(k, ner, ER):
-        e = k
-        if k >= ner:
-            e = ER + (k - ner)
-        return e
+    def point_of(part: ti.template(), act: ti.template(), d, b, k):
+        """Point index of the k-th simulated point of `part` (robot point k, or the k-th
+        active terrain point)."""
+        i = k
+        if ti.static(part == 1):
+            i = act[b * d.NA + k]
+        return i
 
     @ti.func
     def cell_features(pstate: ti.template(), r_cell: ti.template(), scratch: ti.template(), d, b, nc):
@@ -557,15 +599,15 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 pstate[ip(d, b, FRC, i)] = z
                 pstate[ip(d, b, PLAST, i)] = pstate[ip(d, b, POS, i)]
             for e in range(r_count[b * N_RCOUNT + RC_EDGES]):
-                estate[ie(d, b, GOAL, e)] = r_edgef[(b * d.ER + e) * 2 + 0]
-                estate[ie(d, b, LEQ, e)] = r_edgef[(b * d.ER + e) * 2 + 0]
+                estate[ie(d, b, GOAL, e)] = r_edgef[iref(d, b, e, 0)]
+                estate[ie(d, b, LEQ, e)] = r_edgef[iref(d, b, e, 0)]
             for e in range(t_count[TC_EDGES]):
                 estate[ie(d, b, GOAL, ER + e)] = t_edgef[e * 2 + 0]
                 estate[ie(d, b, LEQ, ER + e)] = t_edgef[e * 2 + 0]
             for c in range(t_count[TC_CELLS]):
                 cell_box(pstate, r_cell, t_cell, boxes, d, b, CR + c, CR)
             for q in range(r_count[b * N_RCOUNT + RC_SURF]):
-                cand[(b * 3 + 1) * d.K + q] = r_list[(b * 2 + 0) * d.RL + q]
+                cand[icd(d, b, 1, q)] = r_list[irl(d, b, 0, q)]
             for k in ti.static(range(N_ISTATE)):
                 istate[b * N_ISTATE + k] = 0
             # deformable terrain surface cells to test: those of the active groups
@@ -639,8 +681,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         trace_state[0, 0, j] = pstate[ip(d, b, POS, i)]
                         trace_state[0, 1, j] = pstate[ip(d, b, VEL, i)]
                         trace_state[0, 2, j] = pstate[ip(d, b, VTRUE, i)]
-                n_pts = nr + istate[b * N_ISTATE + I_NTP]
-                n_edg = ner + istate[b * N_ISTATE + I_NTE]
+                n_tp = istate[b * N_ISTATE + I_NTP]
+                n_te = istate[b * N_ISTATE + I_NTE]
                 n_tsurf = istate[b * N_ISTATE + I_NTS]
                 # ---- controller: target length multipliers (held for a decision period)
                 n_act = r_count[b * N_RCOUNT + RC_ACT]
@@ -712,15 +754,15 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             rec_act[b, k, a] = scratch[b * d.NS + A_OFF + a]
                 # ---- multipliers -> goals of the driven sides (mean over the sharing actuators)
                 for e in range(ner):
-                    d0 = r_edge[(b * d.ER + e) * 4 + E_DRV0]
+                    d0 = r_edge[ire(d, b, e, E_DRV0)]
                     if d0 >= 0:
-                        d1 = r_edge[(b * d.ER + e) * 4 + E_DRV1]
+                        d1 = r_edge[ire(d, b, e, E_DRV1)]
                         total = scratch[b * d.NS + A_OFF + d0]
                         cnt = 1
                         if d1 >= 0:
                             total = total + scratch[b * d.NS + A_OFF + d1]
                             cnt = 2
-                        estate[ie(d, b, GOAL, e)] = total * (r_edgef[(b * d.ER + e) * 2 + 0] / real(cnt))
+                        estate[ie(d, b, GOAL, e)] = total * (r_edgef[iref(d, b, e, 0)] / real(cnt))
                 unstable = False
                 for _sub in range(SUBSTEPS):
                     # ---- 1. contact forces from current positions and vel_true (FC was
@@ -728,7 +770,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     lo = ti.Vector([1e30, 1e30], dt=real)
                     hi = ti.Vector([-1e30, -1e30], dt=real)
                     for q in range(n_surf):
-                        c = r_list[(b * 2 + 0) * d.RL + q]
+                        c = r_list[irl(d, b, 0, q)]
                         cell_box(pstate, r_cell, t_cell, boxes, d, b, c, CR)
                         lo[0] = ti.min(lo[0], boxes[ibx(d, b, c, 0)])
                         hi[0] = ti.max(hi[0], boxes[ibx(d, b, c, 1)])
@@ -748,10 +790,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                     glo[1] = ti.min(glo[1], boxes[ibx(d, b, c, 2)])
                                     ghi[1] = ti.max(ghi[1], boxes[ibx(d, b, c, 3)])
                                 if deck_mode == DECK_RECORD:
-                                    trace_box[(t * d.TG + g) * 8 + 0] = ti.min(trace_box[(t * d.TG + g) * 8 + 0], glo[0])
-                                    trace_box[(t * d.TG + g) * 8 + 1] = ti.max(trace_box[(t * d.TG + g) * 8 + 1], ghi[0])
-                                    trace_box[(t * d.TG + g) * 8 + 2] = ti.min(trace_box[(t * d.TG + g) * 8 + 2], glo[1])
-                                    trace_box[(t * d.TG + g) * 8 + 3] = ti.max(trace_box[(t * d.TG + g) * 8 + 3], ghi[1])
+                                    trace_box[itb(d, t, g, 0)] = ti.min(trace_box[itb(d, t, g, 0)], glo[0])
+                                    trace_box[itb(d, t, g, 1)] = ti.max(trace_box[itb(d, t, g, 1)], ghi[0])
+                                    trace_box[itb(d, t, g, 2)] = ti.min(trace_box[itb(d, t, g, 2)], glo[1])
+                                    trace_box[itb(d, t, g, 3)] = ti.max(trace_box[itb(d, t, g, 3)], ghi[1])
                                 else:
                                     boxes[ibx(d, b, GB + g, 0)] = glo[0]
                                     boxes[ibx(d, b, GB + g, 1)] = ghi[0]
@@ -773,14 +815,15 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         c = CR + t_groups[SL + q]
                         if boxes[ibx(d, b, c, 0)] > hi[0]:
                             break
-                        if lo[0] <= boxes[ibx(d, b, c, 1)] and boxes[ibx(d, b, c, 2)] <= hi[1] and lo[1] <= boxes[ibx(d, b, c, 3)]:
-                            cand[(b * 3 + 0) * d.K + n_cand] = c
+                        if (lo[0] <= boxes[ibx(d, b, c, 1)] and boxes[ibx(d, b, c, 2)] <= hi[1]
+                                and lo[1] <= boxes[ibx(d, b, c, 3)]):
+                            cand[icd(d, b, 0, n_cand)] = c
                             n_cand += 1
                     for q in range(n_tsurf):
-                        c = cand[(b * 3 + 2) * d.K + q]
+                        c = cand[icd(d, b, 2, q)]
                         if (boxes[ibx(d, b, c, 0)] <= hi[0] and lo[0] <= boxes[ibx(d, b, c, 1)]
                                 and boxes[ibx(d, b, c, 2)] <= hi[1] and lo[1] <= boxes[ibx(d, b, c, 3)]):
-                            cand[(b * 3 + 0) * d.K + n_cand] = c
+                            cand[icd(d, b, 0, n_cand)] = c
                             n_cand += 1
                     # sweep orders: surface cells sorted by their box's left edge (insertion sort,
                     # nearly sorted from the previous substep). Terrain ties go by cell index, so
@@ -791,23 +834,24 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         if side == 1:
                             n_sort = n_tsurf
                         for q in range(1, n_sort):
-                            key = cand[(b * 3 + 1 + side) * d.K + q]
+                            key = cand[icd(d, b, 1 + side, q)]
                             x = boxes[ibx(d, b, key, 0)]
                             j = q - 1
                             while j >= 0:
-                                prev = cand[(b * 3 + 1 + side) * d.K + j]
+                                prev = cand[icd(d, b, 1 + side, j)]
                                 xp = boxes[ibx(d, b, prev, 0)]
                                 if not (xp > x or (side == 1 and xp == x and prev > key)):
                                     break
-                                cand[(b * 3 + 1 + side) * d.K + j + 1] = prev
+                                cand[icd(d, b, 1 + side, j + 1)] = prev
                                 j -= 1
-                            cand[(b * 3 + 1 + side) * d.K + j + 1] = key
+                            cand[icd(d, b, 1 + side, j + 1)] = key
                     # Cell pairs, in four phases: 0 robot self-contact (sweep; doubled, and
-                    # counted for the instability rule), 1 robot vs terrain candidates (both
-                    # directions), 2 deformable terrain self-contact between group cells (sweep;
+                    # counted for the instability rule), 1 robot vs terrain candidates (single
+                    # weight), 2 deformable terrain self-contact between group cells (sweep;
                     # doubled), 3 group cells vs static terrain cells (doubled, as terrain
                     # self-contact). Pairs of two static cells are skipped: they only push fixed
-                    # points, which never move.
+                    # points, which never move. One loop for all phases keeps a single inlined
+                    # copy of the contact resolution (each copy adds ~3 s of compile time).
                     close_pairs = 0
                     for phase in range(4):
                         n_outer = n_surf
@@ -821,45 +865,42 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             lo2 = q1 + 1
                             hi2 = n_surf
                             if phase == 0:
-                                c1 = cand[(b * 3 + 1) * d.K + q1]
+                                c1 = cand[icd(d, b, 1, q1)]
                             elif phase == 1:
-                                c1 = r_list[(b * 2 + 0) * d.RL + q1]
+                                c1 = r_list[irl(d, b, 0, q1)]
                                 lo2 = 0
                                 hi2 = n_cand
                             else:
-                                c1 = cand[(b * 3 + 2) * d.K + q1]
+                                c1 = cand[icd(d, b, 2, q1)]
                                 hi2 = n_tsurf
-                                if phase == 3:
-                                    lo2 = first_static(boxes, t_groups, d, b, SL, n_static, CR,
-                                                       boxes[ibx(d, b, c1, 0)] - static_w)
-                                    hi2 = n_static
-                            x_end = boxes[ibx(d, b, c1, 1)]
+                            u = load_box(boxes, d, b, c1)
+                            k1 = cell_corners(r_cell, t_cell, d, b, c1, CR)
+                            if phase == 3:
+                                lo2 = first_static(boxes, t_groups, d, b, SL, n_static, CR, u[0] - static_w)
+                                hi2 = n_static
                             for q2 in range(lo2, hi2):
                                 c2 = 0
                                 if phase == 0:
-                                    c2 = cand[(b * 3 + 1) * d.K + q2]
+                                    c2 = cand[icd(d, b, 1, q2)]
                                 elif phase == 1:
-                                    c2 = cand[(b * 3 + 0) * d.K + q2]
+                                    c2 = cand[icd(d, b, 0, q2)]
                                 elif phase == 2:
-                                    c2 = cand[(b * 3 + 2) * d.K + q2]
+                                    c2 = cand[icd(d, b, 2, q2)]
                                 else:
                                     c2 = CR + t_groups[SL + q2]
-                                if phase != 1 and boxes[ibx(d, b, c2, 0)] > x_end:
+                                w = load_box(boxes, d, b, c2)
+                                if phase != 1 and w[0] > u[1]:
                                     break  # sorted by left edge: no later cell overlaps c1 in x
-                                if overlap(boxes, d, b, c1, c2):
+                                if boxes_meet(u, w):
                                     if phase == 0:
-                                        dr = ti.abs(r_cell[irc(d, b, c1, C_ROW)] - r_cell[irc(d, b, c2, C_ROW)])
-                                        dc = ti.abs(r_cell[irc(d, b, c1, C_COL)] - r_cell[irc(d, b, c2, C_COL)])
+                                        r1, r2 = irc(d, b, c1, 0), irc(d, b, c2, 0)
+                                        dr = ti.abs(r_cell[r1 + C_ROW] - r_cell[r2 + C_ROW])
+                                        dc = ti.abs(r_cell[r1 + C_COL] - r_cell[r2 + C_COL])
                                         if dr > 1 or dc > 1:
                                             close_pairs += 1
-                                    for direction in range(2):
-                                        m = c1
-                                        r = c2
-                                        if direction == 1:
-                                            m = c2
-                                            r = c1
-                                        test_cells(pstate, r_cell, t_cell, boxes, istate, t_group,
-                                                   deck_mode, d, b, CR, PR, m, r, factor)
+                                    k2 = cell_corners(r_cell, t_cell, d, b, c2, CR)
+                                    contact_pair(pstate, r_cell, t_cell, istate, t_group, deck_mode, d, b, CR, PR,
+                                                 c1, c2, k1, k2, u, w, factor)
                     # ---- 2.+3. RK4 with frozen FC and rest lengths. The rest lengths are re-based
                     # on the current lengths during the first stage (whose state is the current
                     # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
@@ -867,93 +908,97 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     for stage in ti.static(range(4)):  # unrolled: each stage's branches fold
                         weight = real(1.0 if stage == 0 or stage == 3 else 2.0)
                         step_frac = real(1.0 if stage == 2 else 0.5)
-                        for k in range(n_edg):
-                            ke = edge_index(act, d, b, k, ner, nt)
-                            ia, ib = edge_ends(r_edge, t_edge, d, b, ke, ner)
-                            L0, kk = edge_params(r_edgef, t_edgef, d, b, ke, ner)
-                            e = edge_slot(ke, ner, ER)
-                            dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
-                            L = length(dv)
-                            leq = real(0.0)
-                            if ti.static(stage == 0):
-                                leq = L + real(REBASE) * (estate[ie(d, b, GOAL, e)] - L)
-                                estate[ie(d, b, LEQ, e)] = leq
-                            else:
-                                leq = estate[ie(d, b, LEQ, e)]
-                            sd = (kk * (L - leq) / L) * dv
-                            pstate[ip(d, b, FRC, ia)] = pstate[ip(d, b, FRC, ia)] - sd
-                            pstate[ip(d, b, FRC, ib)] = pstate[ip(d, b, FRC, ib)] + sd
-                        for k in range(n_pts):
-                            i = point_index(act, d, b, k, nr)
-                            ps = pstate[ip(d, b, POS, i)]
-                            vs = pstate[ip(d, b, VEL, i)]
-                            if ti.static(stage == 0):
-                                pstate[ip(d, b, P0, i)] = ps
-                                pstate[ip(d, b, V0, i)] = vs
-                            f = pstate[ip(d, b, FRC, i)] - real(DRAG) * vs
-                            pstate[ip(d, b, FRC, i)] = ti.Vector([0.0, 0.0], dt=real)
-                            f[1] -= real(GRAVITY)
-                            f += pstate[ip(d, b, FC, i)]
-                            if ps[1] < 0:
-                                nf = -real(GROUND_K) * ps[1]
-                                f[1] += nf
-                                f[0] += -real(2.0) * nf * ti.cast(ti.tanh(real(0.2) * nf * vs[0]), real)
-                            kp = dt * vs
-                            kv = dt * f
-                            if ti.static(stage == 0):
-                                pstate[ip(d, b, DP, i)] = kp
-                                pstate[ip(d, b, DV, i)] = kv
-                            elif ti.static(stage < 3):
-                                pstate[ip(d, b, DP, i)] = pstate[ip(d, b, DP, i)] + weight * kp
-                                pstate[ip(d, b, DV, i)] = pstate[ip(d, b, DV, i)] + weight * kv
-                            if ti.static(stage < 3):
-                                pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)] + kp * step_frac
-                                pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)] + kv * step_frac
-                            elif is_fixed(t_fixed, i, PR):  # fixed points drop their increment
-                                pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)]
-                                pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)]
-                            else:
-                                pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)] + (pstate[ip(d, b, DP, i)] + kp) / real(6.0)
-                                pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)] + (pstate[ip(d, b, DV, i)] + kv) / real(6.0)
+                        for part in ti.static(PARTS):
+                            for k in range(part_count(part, ner, n_te)):
+                                ia, ib, L0, kk, e = edge_of(part, r_edge, t_edge, r_edgef, t_edgef, act,
+                                                            d, b, k, nt, ER)
+                                dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
+                                L = length(dv)
+                                leq = real(0.0)
+                                if ti.static(stage == 0):
+                                    leq = L + real(REBASE) * (estate[ie(d, b, GOAL, e)] - L)
+                                    estate[ie(d, b, LEQ, e)] = leq
+                                else:
+                                    leq = estate[ie(d, b, LEQ, e)]
+                                sd = (kk * (L - leq) / L) * dv
+                                pstate[ip(d, b, FRC, ia)] = pstate[ip(d, b, FRC, ia)] - sd
+                                pstate[ip(d, b, FRC, ib)] = pstate[ip(d, b, FRC, ib)] + sd
+                        for part in ti.static(PARTS):
+                            for k in range(part_count(part, nr, n_tp)):
+                                i = point_of(part, act, d, b, k)
+                                ps = pstate[ip(d, b, POS, i)]
+                                vs = pstate[ip(d, b, VEL, i)]
+                                if ti.static(stage == 0):
+                                    pstate[ip(d, b, P0, i)] = ps
+                                    pstate[ip(d, b, V0, i)] = vs
+                                f = pstate[ip(d, b, FRC, i)] - real(DRAG) * vs
+                                pstate[ip(d, b, FRC, i)] = ti.Vector([0.0, 0.0], dt=real)
+                                f[1] -= real(GRAVITY)
+                                f += pstate[ip(d, b, FC, i)]
+                                if ps[1] < 0:
+                                    nf = -real(GROUND_K) * ps[1]
+                                    f[1] += nf
+                                    f[0] += -real(2.0) * nf * ti.cast(ti.tanh(real(0.2) * nf * vs[0]), real)
+                                kp = dt * vs
+                                kv = dt * f
+                                if ti.static(stage == 0):
+                                    pstate[ip(d, b, DP, i)] = kp
+                                    pstate[ip(d, b, DV, i)] = kv
+                                elif ti.static(stage < 3):
+                                    pstate[ip(d, b, DP, i)] = pstate[ip(d, b, DP, i)] + weight * kp
+                                    pstate[ip(d, b, DV, i)] = pstate[ip(d, b, DV, i)] + weight * kv
+                                if ti.static(stage < 3):
+                                    pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)] + kp * step_frac
+                                    pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)] + kv * step_frac
+                                elif ti.static(part == 1) and is_fixed(t_fixed, i, PR):
+                                    # fixed points drop their increment
+                                    pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)]
+                                    pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)]
+                                else:
+                                    pstate[ip(d, b, POS, i)] = (pstate[ip(d, b, P0, i)]
+                                                                + (pstate[ip(d, b, DP, i)] + kp) / real(6.0))
+                                    pstate[ip(d, b, VEL, i)] = (pstate[ip(d, b, V0, i)]
+                                                                + (pstate[ip(d, b, DV, i)] + kv) / real(6.0))
                     # ---- 4. edge-length projection: Jacobi pass on all edges (into FRC) ...
                     n_corr = 0
-                    for k in range(n_edg):
-                        ke = edge_index(act, d, b, k, ner, nt)
-                        ia, ib = edge_ends(r_edge, t_edge, d, b, ke, ner)
-                        L0, kk = edge_params(r_edgef, t_edgef, d, b, ke, ner)
-                        dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
-                        L2 = dv.dot(dv)
-                        lim = real(0.0)
-                        # clearly inside the band (squared lengths, with margin): no correction,
-                        # so the square root is only taken near or outside the band
-                        if not (L2 > real(0.5625 * (1 + 1e-9)) * L0 * L0
-                                and L2 < real(1.5625 * (1 - 1e-9)) * L0 * L0):
-                            rho = length(dv) / L0
-                            if rho > real(1.25):
-                                lim = real(1.25)
-                            elif rho < real(0.75):
-                                lim = real(0.75)
-                        if lim != 0:
-                            n_corr += 1
-                            L = length(dv)
-                            c = dv * (L - lim * L0) / (real(2.0) * L)
-                            if not is_fixed(t_fixed, ia, PR):
-                                pstate[ip(d, b, FRC, ia)] = pstate[ip(d, b, FRC, ia)] - (real(0.8) * c)
-                            if not is_fixed(t_fixed, ib, PR):
-                                pstate[ip(d, b, FRC, ib)] = pstate[ip(d, b, FRC, ib)] + (real(0.8) * c)
+                    for part in ti.static(PARTS):
+                        for k in range(part_count(part, ner, n_te)):
+                            ia, ib, L0, kk, e = edge_of(part, r_edge, t_edge, r_edgef, t_edgef, act,
+                                                        d, b, k, nt, ER)
+                            dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
+                            L2 = dv.dot(dv)
+                            lim = real(0.0)
+                            # clearly inside the band (squared lengths, with margin): no correction,
+                            # so the square root is only taken near or outside the band
+                            if not (L2 > real(0.5625 * (1 + 1e-9)) * L0 * L0
+                                    and L2 < real(1.5625 * (1 - 1e-9)) * L0 * L0):
+                                rho = length(dv) / L0
+                                if rho > real(1.25):
+                                    lim = real(1.25)
+                                elif rho < real(0.75):
+                                    lim = real(0.75)
+                            if lim != 0:
+                                n_corr += 1
+                                L = length(dv)
+                                c = dv * (L - lim * L0) / (real(2.0) * L)
+                                if ti.static(part == 0) or not is_fixed(t_fixed, ia, PR):
+                                    pstate[ip(d, b, FRC, ia)] = pstate[ip(d, b, FRC, ia)] - (real(0.8) * c)
+                                if ti.static(part == 0) or not is_fixed(t_fixed, ib, PR):
+                                    pstate[ip(d, b, FRC, ib)] = pstate[ip(d, b, FRC, ib)] + (real(0.8) * c)
                     if n_corr > 0:  # (FRC is zero everywhere otherwise)
-                        for k in range(n_pts):
-                            i = point_index(act, d, b, k, nr)
-                            pstate[ip(d, b, POS, i)] = pstate[ip(d, b, POS, i)] + pstate[ip(d, b, FRC, i)]
-                            pstate[ip(d, b, FRC, i)] = ti.Vector([0.0, 0.0], dt=real)
+                        for part in ti.static(PARTS):
+                            for k in range(part_count(part, nr, n_tp)):
+                                i = point_of(part, act, d, b, k)
+                                pstate[ip(d, b, POS, i)] = pstate[ip(d, b, POS, i)] + pstate[ip(d, b, FRC, i)]
+                                pstate[ip(d, b, FRC, i)] = ti.Vector([0.0, 0.0], dt=real)
                     # ... then Gauss-Seidel on rigid robot cells' sides
                     for q in range(n_rigid):
-                        c = r_list[(b * 2 + 1) * d.RL + q]
+                        c = r_list[irl(d, b, 1, q)]
                         for s in ti.static(range(4)):
                             e = r_cell[irc(d, b, c, C_SIDE_EDGE + s)]
-                            ia = r_edge[(b * d.ER + e) * 4 + E_A]
-                            ib = r_edge[(b * d.ER + e) * 4 + E_B]
-                            L0 = r_edgef[(b * d.ER + e) * 2 + 0]
+                            ia = r_edge[ire(d, b, e, E_A)]
+                            ib = r_edge[ire(d, b, e, E_B)]
+                            L0 = r_edgef[iref(d, b, e, 0)]
                             dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
                             L = length(dv)
                             lim = real(0.0)
@@ -966,11 +1011,13 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 pstate[ip(d, b, POS, ia)] = pstate[ip(d, b, POS, ia)] - (c2 / real(2.0))
                                 pstate[ip(d, b, POS, ib)] = pstate[ip(d, b, POS, ib)] + (c2 / real(2.0))
                     # ---- 5. finite-difference velocity for the next contacts
-                    for k in range(n_pts):
-                        i = point_index(act, d, b, k, nr)
-                        pstate[ip(d, b, VTRUE, i)] = (pstate[ip(d, b, POS, i)] - pstate[ip(d, b, PLAST, i)]) / dt
-                        pstate[ip(d, b, PLAST, i)] = pstate[ip(d, b, POS, i)]
-                        pstate[ip(d, b, FC, i)] = ti.Vector([0.0, 0.0], dt=real)
+                    for part in ti.static(PARTS):
+                        for k in range(part_count(part, nr, n_tp)):
+                            i = point_of(part, act, d, b, k)
+                            pos = pstate[ip(d, b, POS, i)]
+                            pstate[ip(d, b, VTRUE, i)] = (pos - pstate[ip(d, b, PLAST, i)]) / dt
+                            pstate[ip(d, b, PLAST, i)] = pos
+                            pstate[ip(d, b, FC, i)] = ti.Vector([0.0, 0.0], dt=real)
                     # ---- 6. instability: too many overlapping non-neighbour surface pairs
                     if 2 * close_pairs > n_surf:
                         unstable = True
