@@ -257,7 +257,7 @@ class BatchSimulation:
         self.real_np = np.float64 if precision == "f64" else np.float32
         self.real_torch = torch.float64 if precision == "f64" else torch.float32
         self.terrain = pack_terrain(world, batch.pos0.shape[1])
-        self.reset_kernel, self.advance_kernel = P.episode_kernels(precision, arch)
+        self.advance_kernel = P.episode_kernels(precision, arch)
         self.deck: SharedDeck | None = None
         self.deck_mode = P.DECK_EAGER
         self.eager_reruns = 0  # instances re-run with the whole deck (lazy assumption failed)
@@ -336,27 +336,24 @@ class BatchSimulation:
         t_edge, t_cell = _flat(t.edge), _flat(t.cell)
         istate = self.istate.reshape(-1)  # views: the kernels write through them
         trace_box = trace_box.reshape(-1)
-        self.reset_kernel(
-            deck_mode, dims, self.pstate, self.estate, self.boxes, istate, self.com_trace, cand, act,
-            r_list, r_count, r_edgef, r_cell, self._f(b.pos0), t.count, t_edgef, t_cell, t_pos0,
-            t.groups, t.dynamic,
-        )
         actions = self._f(plan.actions)
         ctrl = _flat(b.ctrl)
         static = (r_count, r_edge, r_edgef, r_cell, r_list,
-                  t.count, t_edge, t_edgef, t_cell, t.fixed, t_pos0, t.dynamic,
+                  t.count, t_edge, t_edgef, t_cell, t.fixed, t_pos0, t.dynamic, self._f(b.pos0),
                   deck_mode, act, t.groups, t.point_group, trace_state, trace_box, t.static_width)
         goal = self.world.goal_x if goal_x is None else goal_x
         chunk = chunk or steps
         done_steps = 0
-        while done_steps < steps:
+        first = True  # the first call also resets every instance (even for 0 steps)
+        while first or done_steps < steps:
             n = min(chunk, steps - done_steps)
             self.advance_kernel(
-                n, plan.kind, goal, dims, plan.n_inputs, plan.grid[0], plan.grid[1],
+                int(first), n, plan.kind, goal, dims, plan.n_inputs, plan.grid[0], plan.grid[1],
                 b.max_shape[0], b.max_shape[1], int(plan.record),
                 self.pstate, self.estate, self.boxes, istate, self.com_trace, cand,
                 scratch, actions, weights, ctrl, self.rec_obs, self.rec_act, *static,
             )
+            first = False
             done_steps += n
             if on_chunk is not None:
                 on_chunk(self, done_steps)

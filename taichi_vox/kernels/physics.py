@@ -112,7 +112,8 @@ BOX_SLACK = 1e-9  # widening of a cell's box before the exact point-in-quad test
 
 @lru_cache(maxsize=None)
 def episode_kernels(precision: str, arch: str = "cpu"):
-    """Compile-once kernels for one float precision ('f64' or 'f32') and arch."""
+    """The compile-once episode kernel ``advance`` (which also resets, see its `reset`
+    argument) for one float precision ('f64' or 'f32') and arch."""
     real = ti.f64 if precision == "f64" else ti.f32
     # One instance per thread. Taichi's CPU backend splits a parallel range into one contiguous
     # block per thread but never smaller than 512 iterations, so a batch below 513 robots would
@@ -573,63 +574,64 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     def sigmoid(x):
         return real(1.0) / (real(1.0) + ti.exp(-x))
 
-    @ti.kernel
-    def reset(
-        deck_mode: ti.i32, dims: nd_i,
-        pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
-        act: nd_i, r_list: nd_i,
-        r_count: nd_i, r_edgef: nd_f, r_cell: nd_i, r_pos0: nd_v,
-        t_count: nd_i, t_edgef: nd_f, t_cell: nd_i, t_pos0: nd_v, t_groups: nd_i, t_dyn: nd_i,
+    @ti.func
+    def reset_instance(
+        deck_mode, d, b,
+        pstate: ti.template(), estate: ti.template(), boxes: ti.template(), istate: ti.template(),
+        com_trace: ti.template(), cand: ti.template(), act: ti.template(), r_list: ti.template(),
+        r_count: ti.template(), r_edgef: ti.template(), r_cell: ti.template(), r_pos0: ti.template(),
+        t_count: ti.template(), t_edgef: ti.template(), t_cell: ti.template(), t_pos0: ti.template(),
+        t_groups: ti.template(), t_dyn: ti.template(),
     ):
-        for b in range(dims[D_N]):
-            d = load_dims(dims)
-            PR = d.PR
-            ER = d.ER
-            CR = d.CR
-            nr = r_count[b * N_RCOUNT + RC_POINTS]
-            for i in range(nr):
-                pstate[ip(d, b, POS, i)] = r_pos0[b, i]
-            for j in range(t_count[TC_POINTS]):
-                pstate[ip(d, b, POS, PR + j)] = t_pos0[j]
-            for i in range(d.P):
-                z = ti.Vector([0.0, 0.0], dt=real)
-                pstate[ip(d, b, VEL, i)] = z
-                pstate[ip(d, b, VTRUE, i)] = z
-                pstate[ip(d, b, FC, i)] = z
-                pstate[ip(d, b, FRC, i)] = z
-                pstate[ip(d, b, PLAST, i)] = pstate[ip(d, b, POS, i)]
-            for e in range(r_count[b * N_RCOUNT + RC_EDGES]):
-                estate[ie(d, b, GOAL, e)] = r_edgef[iref(d, b, e, 0)]
-                estate[ie(d, b, LEQ, e)] = r_edgef[iref(d, b, e, 0)]
-            for e in range(t_count[TC_EDGES]):
-                estate[ie(d, b, GOAL, ER + e)] = t_edgef[e * 2 + 0]
-                estate[ie(d, b, LEQ, ER + e)] = t_edgef[e * 2 + 0]
-            for c in range(t_count[TC_CELLS]):
-                cell_box(pstate, r_cell, t_cell, boxes, d, b, CR + c, CR)
-            for q in range(r_count[b * N_RCOUNT + RC_SURF]):
-                cand[icd(d, b, 1, q)] = r_list[irl(d, b, 0, q)]
-            for k in ti.static(range(N_ISTATE)):
-                istate[b * N_ISTATE + k] = 0
-            # deformable terrain surface cells to test: those of the active groups
-            G = t_groups[0]
-            if deck_mode != DECK_LAZY:
-                for g in range(G):
-                    activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups, t_dyn,
-                             pstate, d, b, g, 0, CR, t_count[TC_DYN_POINTS], False)
-            s = ti.Vector([0.0, 0.0], dt=real)
-            for i in range(nr):
-                s += pstate[ip(d, b, POS, i)]
-            com_trace[b, 0] = s / ti.cast(nr, real)
+        """Start state of instance b: robot and terrain at rest, goals at rest lengths. (Part of
+        `advance`, not a kernel of its own: every kernel costs its own load time.)"""
+        PR = d.PR
+        ER = d.ER
+        CR = d.CR
+        nr = r_count[b * N_RCOUNT + RC_POINTS]
+        for i in range(nr):
+            pstate[ip(d, b, POS, i)] = r_pos0[b, i]
+        for j in range(t_count[TC_POINTS]):
+            pstate[ip(d, b, POS, PR + j)] = t_pos0[j]
+        for i in range(d.P):
+            z = ti.Vector([0.0, 0.0], dt=real)
+            pstate[ip(d, b, VEL, i)] = z
+            pstate[ip(d, b, VTRUE, i)] = z
+            pstate[ip(d, b, FC, i)] = z
+            pstate[ip(d, b, FRC, i)] = z
+            pstate[ip(d, b, PLAST, i)] = pstate[ip(d, b, POS, i)]
+        for e in range(r_count[b * N_RCOUNT + RC_EDGES]):
+            estate[ie(d, b, GOAL, e)] = r_edgef[iref(d, b, e, 0)]
+            estate[ie(d, b, LEQ, e)] = r_edgef[iref(d, b, e, 0)]
+        for e in range(t_count[TC_EDGES]):
+            estate[ie(d, b, GOAL, ER + e)] = t_edgef[e * 2 + 0]
+            estate[ie(d, b, LEQ, ER + e)] = t_edgef[e * 2 + 0]
+        for c in range(t_count[TC_CELLS]):
+            cell_box(pstate, r_cell, t_cell, boxes, d, b, CR + c, CR)
+        for q in range(r_count[b * N_RCOUNT + RC_SURF]):
+            cand[icd(d, b, 1, q)] = r_list[irl(d, b, 0, q)]
+        for k in ti.static(range(N_ISTATE)):
+            istate[b * N_ISTATE + k] = 0
+        # deformable terrain surface cells to test: those of the active groups
+        G = t_groups[0]
+        if deck_mode != DECK_LAZY:
+            for g in range(G):
+                activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups, t_dyn,
+                         pstate, d, b, g, 0, CR, t_count[TC_DYN_POINTS], False)
+        s = ti.Vector([0.0, 0.0], dt=real)
+        for i in range(nr):
+            s += pstate[ip(d, b, POS, i)]
+        com_trace[b, 0] = s / ti.cast(nr, real)
 
     @ti.kernel
     def advance(
-        n_steps: ti.i32, controller: ti.i32, goal_x: real, dims: nd_i,
+        reset: ti.i32, n_steps: ti.i32, controller: ti.i32, goal_x: real, dims: nd_i,
         n_inputs: ti.i32, Hg: ti.i32, Wg: ti.i32, Hmax: ti.i32, Wmax: ti.i32, record: ti.i32,
         pstate: nd_v, estate: nd_f, boxes: nd_f, istate: nd_i, com_trace: nd_v, cand: nd_i,
         scratch: nd_f, actions: nd_f, weights: nd_f, r_ctrl: nd_i, rec_obs: nd_f, rec_act: nd_f,
         r_count: nd_i, r_edge: nd_i, r_edgef: nd_f, r_cell: nd_i, r_list: nd_i,
         t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_fixed: nd_i,
-        t_pos0: nd_v, t_dyn: nd_i,
+        t_pos0: nd_v, t_dyn: nd_i, r_pos0: nd_v,
         deck_mode: ti.i32, act: nd_i, t_groups: nd_i, t_group: nd_i, trace_state: nd_v, trace_box: nd_f,
         static_w: real,
     ):
@@ -656,6 +658,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             n_rigid = r_count[b * N_RCOUNT + RC_RIGID]
             nt = t_count[TC_DYN_POINTS]
             soft_terrain = nt > 0
+            if reset != 0:
+                reset_instance(deck_mode, d, b, pstate, estate, boxes, istate, com_trace, cand, act,
+                               r_list, r_count, r_edgef, r_cell, r_pos0, t_count, t_edgef, t_cell,
+                               t_pos0, t_groups, t_dyn)
             for _ in range(n_steps):
                 if istate[b * N_ISTATE + I_DONE] != 0:
                     break
@@ -905,9 +911,13 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     # on the current lengths during the first stage (whose state is the current
                     # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
                     # zeroed as it is consumed.
-                    for stage in ti.static(range(4)):  # unrolled: each stage's branches fold
-                        weight = real(1.0 if stage == 0 or stage == 3 else 2.0)
-                        step_frac = real(1.0 if stage == 2 else 0.5)
+                    for stage in range(4):  # a runtime loop: unrolled, it costs ~0.5 s of every kernel load
+                        weight = real(2.0)
+                        if stage == 0 or stage == 3:
+                            weight = real(1.0)
+                        step_frac = real(0.5)
+                        if stage == 2:
+                            step_frac = real(1.0)
                         for part in ti.static(PARTS):
                             for k in range(part_count(part, ner, n_te)):
                                 ia, ib, L0, kk, e = edge_of(part, r_edge, t_edge, r_edgef, t_edgef, act,
@@ -915,7 +925,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
                                 L = length(dv)
                                 leq = real(0.0)
-                                if ti.static(stage == 0):
+                                if stage == 0:
                                     leq = L + real(REBASE) * (estate[ie(d, b, GOAL, e)] - L)
                                     estate[ie(d, b, LEQ, e)] = leq
                                 else:
@@ -928,7 +938,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 i = point_of(part, act, d, b, k)
                                 ps = pstate[ip(d, b, POS, i)]
                                 vs = pstate[ip(d, b, VEL, i)]
-                                if ti.static(stage == 0):
+                                if stage == 0:
                                     pstate[ip(d, b, P0, i)] = ps
                                     pstate[ip(d, b, V0, i)] = vs
                                 f = pstate[ip(d, b, FRC, i)] - real(DRAG) * vs
@@ -941,13 +951,13 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                     f[0] += -real(2.0) * nf * ti.cast(ti.tanh(real(0.2) * nf * vs[0]), real)
                                 kp = dt * vs
                                 kv = dt * f
-                                if ti.static(stage == 0):
+                                if stage == 0:
                                     pstate[ip(d, b, DP, i)] = kp
                                     pstate[ip(d, b, DV, i)] = kv
-                                elif ti.static(stage < 3):
+                                elif stage < 3:
                                     pstate[ip(d, b, DP, i)] = pstate[ip(d, b, DP, i)] + weight * kp
                                     pstate[ip(d, b, DV, i)] = pstate[ip(d, b, DV, i)] + weight * kv
-                                if ti.static(stage < 3):
+                                if stage < 3:
                                     pstate[ip(d, b, POS, i)] = pstate[ip(d, b, P0, i)] + kp * step_frac
                                     pstate[ip(d, b, VEL, i)] = pstate[ip(d, b, V0, i)] + kv * step_frac
                                 elif ti.static(part == 1) and is_fixed(t_fixed, i, PR):
@@ -1051,4 +1061,4 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 elif t + 1 >= T:
                     istate[b * N_ISTATE + I_DONE] = 1
 
-    return reset, advance
+    return advance
