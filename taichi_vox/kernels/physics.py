@@ -406,11 +406,12 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     @ti.func
     def cell_box(pstate: ti.template(), r_cell: ti.template(), t_cell: ti.template(),
                  boxes: ti.template(), d, b, c, CR):
-        p = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, c, C_CORNER, CR))]
+        corners = cell_corners(r_cell, t_cell, d, b, c, CR)
+        p = pstate[ip(d, b, POS, corners[0])]
         lo = p
         hi = p
         for k in ti.static(range(1, 4)):
-            q = pstate[ip(d, b, POS, cell_col(r_cell, t_cell, d, b, c, C_CORNER + k, CR))]
+            q = pstate[ip(d, b, POS, corners[k])]
             lo = ti.min(lo, q)
             hi = ti.max(hi, q)
         boxes[ibx(d, b, c, 0)] = lo[0]
