@@ -420,26 +420,22 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         boxes[ibx(d, b, c, 3)] = hi[1]
 
     @ti.func
-    def box_overlap(lo, hi, x0, x1, y0, y1):
-        return lo[0] <= x1 and x0 <= hi[0] and lo[1] <= y1 and y0 <= hi[1]
-
-    @ti.func
     def group_reached(boxes: ti.template(), trace_box: ti.template(), d, b, t, g, mask, GB, G,
-                      lo, hi, robot_col, grow):
-        """Whether the robot's box [lo, hi] meets group g's recorded box for step t (columns
-        robot_col..+3 of trace_box), or an active group's cells' box meets g's cells' box
-        (columns 0..3), both recorded boxes grown by `grow`."""
-        reached = box_overlap(
-            lo, hi, trace_box[itb(d, t, g, robot_col)] - grow, trace_box[itb(d, t, g, robot_col + 1)] + grow,
-            trace_box[itb(d, t, g, robot_col + 2)] - grow, trace_box[itb(d, t, g, robot_col + 3)] + grow)
+                      rbox, robot_col, grow):
+        """Whether the robot's box rbox (x0, x1, y0, y1) meets group g's recorded box for step t
+        (columns robot_col..+3 of trace_box), or an active group's cells' box meets g's cells'
+        box (columns 0..3), both recorded boxes grown by `grow`."""
+        widen = ti.Vector([-grow, grow, -grow, grow], dt=real)
+        reached = boxes_meet(rbox, recorded_box(trace_box, d, t, g, robot_col) + widen)
         for h in range(G):
             if ((mask >> h) & 1) != 0:
-                glo = ti.Vector([boxes[ibx(d, b, GB + h, 0)], boxes[ibx(d, b, GB + h, 2)]], dt=real)
-                ghi = ti.Vector([boxes[ibx(d, b, GB + h, 1)], boxes[ibx(d, b, GB + h, 3)]], dt=real)
-                reached = reached or box_overlap(
-                    glo, ghi, trace_box[itb(d, t, g, 0)] - grow, trace_box[itb(d, t, g, 1)] + grow,
-                    trace_box[itb(d, t, g, 2)] - grow, trace_box[itb(d, t, g, 3)] + grow)
+                reached = reached or boxes_meet(load_box(boxes, d, b, GB + h),
+                                                recorded_box(trace_box, d, t, g, 0) + widen)
         return reached
+
+    @ti.func
+    def recorded_box(trace_box: ti.template(), d, t, g, col):
+        return ti.Vector([trace_box[itb(d, t, g, col + k)] for k in ti.static(range(4))], dt=real)
 
     @ti.func
     def first_static(boxes: ti.template(), t_groups: ti.template(), d, b, SL, n_static, CR, xmin):
@@ -679,7 +675,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     mask = istate[b * N_ISTATE + I_ACTIVE]
                     for g in range(G):
                         if ((mask >> g) & 1) == 0:
-                            if group_reached(boxes, trace_box, d, b, t, g, mask, GB, G, lo, hi, 4, margin):
+                            rbox = ti.Vector([lo[0], hi[0], lo[1], hi[1]], dt=real)
+                            if group_reached(boxes, trace_box, d, b, t, g, mask, GB, G, rbox, 4, margin):
                                 activate(pstate, istate, act, cand, boxes, r_cell, t_cell, t_groups,
                                          t_dyn, trace_state, d, b, g, t, CR, nt, True)
                 elif deck_mode == DECK_RECORD and t == 0:
@@ -783,6 +780,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                         hi[0] = ti.max(hi[0], boxes[ibx(d, b, c, 1)])
                         lo[1] = ti.min(lo[1], boxes[ibx(d, b, c, 2)])
                         hi[1] = ti.max(hi[1], boxes[ibx(d, b, c, 3)])
+                    rbox = ti.Vector([lo[0], hi[0], lo[1], hi[1]], dt=real)
                     if soft_terrain:  # boxes of the active groups' cells (static ones never change)
                         mask = istate[b * N_ISTATE + I_ACTIVE]
                         for g in range(G):
@@ -811,7 +809,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             # are not in this instance's lists
                             for g in range(G):
                                 if ((mask >> g) & 1) == 0:
-                                    if group_reached(boxes, trace_box, d, b, t, g, mask, GB, G, lo, hi, 0,
+                                    if group_reached(boxes, trace_box, d, b, t, g, mask, GB, G, rbox, 0,
                                                      real(0.0)):
                                         istate[b * N_ISTATE + I_VIOL] = 1
                     # robot vs terrain candidates: the static cells whose box can overlap the
@@ -820,16 +818,15 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     q0 = first_static(boxes, t_groups, d, b, SL, n_static, CR, lo[0] - static_w)
                     for q in range(q0, n_static):
                         c = CR + t_groups[SL + q]
-                        if boxes[ibx(d, b, c, 0)] > hi[0]:
+                        w = load_box(boxes, d, b, c)
+                        if w[0] > hi[0]:
                             break
-                        if (lo[0] <= boxes[ibx(d, b, c, 1)] and boxes[ibx(d, b, c, 2)] <= hi[1]
-                                and lo[1] <= boxes[ibx(d, b, c, 3)]):
+                        if boxes_meet(rbox, w):
                             cand[icd(d, b, 0, n_cand)] = c
                             n_cand += 1
                     for q in range(n_tsurf):
                         c = cand[icd(d, b, 2, q)]
-                        if (boxes[ibx(d, b, c, 0)] <= hi[0] and lo[0] <= boxes[ibx(d, b, c, 1)]
-                                and boxes[ibx(d, b, c, 2)] <= hi[1] and lo[1] <= boxes[ibx(d, b, c, 3)]):
+                        if boxes_meet(rbox, load_box(boxes, d, b, c)):
                             cand[icd(d, b, 0, n_cand)] = c
                             n_cand += 1
                     # sweep orders: surface cells sorted by their box's left edge (insertion sort,
