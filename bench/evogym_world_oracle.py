@@ -1,0 +1,354 @@
+"""Reference point traces of every object in any EvoGym 2.0.0 task world -- the oracle of
+``bench/parity_worlds.py``.
+
+Run with the Python of a venv that has ``evogym==2.0.0`` installed (this file never imports
+taichi_vox and needs only numpy, gymnasium and evogym)::
+
+    python bench/evogym_world_oracle.py JOB.npz RESULT.npz [--workers K] [--timeout S] [--quiet]
+    python bench/evogym_world_oracle.py --list-tasks      # EvoGym's BASELINE_ENV_NAMES as JSON
+
+Each job row is one rollout, recorded in its own child process (EvoGym's simulator can crash a
+long-lived process that has built many environments): at most K children at a time, each
+killed after S seconds. A crash (the child dies on a signal), a timeout or a Python exception is
+reported in the row's ``status`` and ``message``; it never stops the other rows.
+
+What one rollout does, exactly as EvoGym builds and steps the world:
+  * ``random.seed(seed)`` (Python's ``random``; Catcher-v0 draws the package/peg offsets from it
+    and BidirectionalWalker-v0 its goals, nothing else draws), then
+    ``gymnasium.make(task, body=body, connections=connections)`` and ``reset(seed=seed)``.
+    Catcher-v0 draws ``offsetx = randint(-6, 4)``, ``offsety = randint(0, 5)`` in the
+    constructor and again in ``reset`` (which rebuilds the world and the simulator); the
+    offsets of the world actually simulated (the ``reset`` draw) are recorded.
+  * every env step: ``EvoGymBase.step(env, {"robot": a})`` -- the physics only: clip to
+    [0.6, 1.6], ``sim.set_action``, ``sim.step()`` -- bypassing the task's reward, observation
+    and termination. The rollout stops at the first step where ``sim.step()`` returns True
+    (unstable); that step's row holds what EvoGym then reports, the previous snapshot (an
+    unstable step writes no snapshot and does not advance the time).
+  * positions come from the C++ ``Sim.object_pos_at_time`` (simulation units, 0.1 per voxel, as
+    the simulator holds them). ``EvoSim.object_pos_at_time`` divides these by 0.1 (voxel units)
+    and ``BenchmarkBase.object_pos_at_time`` multiplies that by 0.1 again (simulation units, not
+    always bit-identical); ``env_unit_diff`` records how far the env's values are from the raw
+    ones.
+
+JOB.npz (plain arrays only, no pickles: the two sides run different numpy versions)
+  * ``tasks`` (N,) str: gymnasium ids such as "Carrier-v0";
+  * ``bodies`` (N, Hmax, Wmax) int with ``body_shapes`` (N, 2): body i is the top-left
+    ``h x w`` block (row 0 is the top, EvoGym's matrix convention);
+  * ``steps`` (N,) int: env steps per rollout;
+  * ``actions`` (N, Smax, Amax) float: target length multipliers per env step in actuator scan
+    order (only the first n_actuators columns and the first steps rows are used);
+  * ``seeds`` (N,) int: Python ``random`` seed and ``reset`` seed;
+  * optional ``conn_counts`` (N,) int (-1: None, EvoGym's full connectivity; k >= 0: k
+    connections) and ``connections`` (2, sum k) int: row i's (2, k) block in row order (EvoGym's
+    format: indices into the flattened body);
+  * optional ``labels`` (N,) str.
+
+RESULT.npz, per row i
+  * ``status`` (N,) str: "ok", "error" (Python exception, e.g. the body overlaps the terrain),
+    "crash" (child killed by a signal / died without a result), "timeout"; ``message`` (N,) str;
+    ``exitcode`` (N,) int;
+  * ``steps_simulated`` (N,) int (the unstable step counted), ``unstable`` (N,) bool,
+    ``unstable_step`` (N,) int (-1 if stable), ``n_actuators`` (N,) int, ``row_wall_s`` (N,);
+  * ``offsets`` (N, 2) int: Catcher-v0's (offsetx, offsety) of the simulated world (0, 0 for
+    other tasks); ``has_offsets`` (N,) bool;
+  * ``env_unit_diff`` (N,): max |BenchmarkBase.object_pos_at_time - raw C++ positions|;
+  * ``object_names_{i}`` (n_obj,) str in EvoGym's creation order (EvoSim adds objects with an
+    actuator first, then the others, each group sorted by name: "block_10" before "block_2");
+  * ``object_n_points_{i}`` (n_obj,) int; ``object_cells_{i}`` (n_obj, 4) int: the object's
+    bounding-box placement (x, y of its bottom-left cell, width, height) in world cells;
+  * ``points_{i}`` (steps_i + 1, sum n_points, 2) float64: every point of every object, objects
+    concatenated in creation order (this equals ``Sim.pos_at_time``; checked), at reset and after
+    every env step; NaN after the rollout ended;
+  * ``goals_{i}`` int: BidirectionalWalker-v0's goal x positions (voxels), else empty;
+  * scalars: ``wall_s`` (whole job), ``workers``, ``timeout_s``, ``evogym_version``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import random
+import signal
+import sys
+import tempfile
+import time
+import traceback
+
+import numpy as np
+
+ACTION_LO, ACTION_HI = 0.6, 1.6
+
+
+# ----------------------------------------------------------------------------- one rollout
+def creation_order(world) -> list[str]:
+    """Object names in the order EvoSim adds them to the simulator.
+
+    EvoSim._init_world_items sorts (0, name) for objects holding an actuator (robots) and
+    (1, name) for the others, then adds them in that order."""
+    keyed = []
+    for name, obj in world.objects.items():
+        grid = np.asarray(obj.grid)
+        keyed.append((0 if np.isin(grid, (3, 4)).any() else 1, name))
+    return [name for _, name in sorted(keyed)]
+
+
+def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.ndarray, seed: int) -> dict:
+    import gymnasium
+    import evogym.envs  # noqa: F401  (registers the tasks)
+    from evogym.envs.base import EvoGymBase
+    from evogym.simulator_cpp import Sim
+
+    random.seed(seed)
+    wrapped = gymnasium.make(task, body=body, connections=connections)
+    wrapped.reset(seed=seed)
+    env = wrapped.unwrapped
+    sim = env.sim  # Catcher-v0's reset builds a new one: read it after reset
+    names = creation_order(env.world)
+    if set(names) != set(sim._object_names):
+        raise RuntimeError(f"world objects {sorted(names)} != simulator objects {sorted(sim._object_names)}")
+    n_act = int(env.get_dim_action_space("robot"))
+    if actions.shape[1] < n_act:
+        raise ValueError(f"{task}: the robot has {n_act} actuators, the job gives {actions.shape[1]} columns")
+
+    def raw_points(t):
+        per = [np.asarray(Sim.object_pos_at_time(sim, t, n), dtype=np.float64) for n in names]
+        return per
+
+    t0 = sim.get_time()
+    per = raw_points(t0)
+    n_points = [p.shape[1] for p in per]
+    allp = np.asarray(Sim.pos_at_time(sim, t0), dtype=np.float64)
+    cat = np.concatenate(per, axis=1)
+    if not np.array_equal(allp, cat):
+        raise RuntimeError("Sim.pos_at_time is not the objects' points concatenated in creation order")
+    total = int(sum(n_points))
+    pts = np.full((steps + 1, total, 2), np.nan)
+    pts[0] = cat.T
+    env_diff = 0.0
+
+    def env_unit_diff(t, cat_raw):
+        env_vals = np.concatenate([np.asarray(env.object_pos_at_time(t, n), dtype=np.float64) for n in names],
+                                  axis=1)
+        return float(np.abs(env_vals - cat_raw).max())
+
+    env_diff = max(env_diff, env_unit_diff(t0, cat))
+    unstable_step = -1
+    n = 0
+    for t in range(steps):
+        a = np.array(actions[t, :n_act], dtype=np.float64)
+        time_before = sim.get_time()
+        done = bool(EvoGymBase.step(env, {"robot": a}))
+        n = t + 1
+        now = sim.get_time()
+        if done:
+            if now != time_before:
+                raise RuntimeError(f"unstable step {n} advanced the time {time_before} -> {now}")
+        elif now != time_before + 1:
+            raise RuntimeError(f"step {n} moved the time {time_before} -> {now}")
+        cat = np.concatenate(raw_points(now), axis=1)
+        pts[n] = cat.T
+        env_diff = max(env_diff, env_unit_diff(now, cat))
+        if done:
+            unstable_step = n
+            break
+
+    cells = []
+    for name in names:
+        obj = env.world.objects[name]
+        cells.append([obj.pos.x, obj.pos.y, obj.grid_size.x, obj.grid_size.y])
+    has_off = hasattr(env, "offsetx") and hasattr(env, "offsety")
+    goals = [int(g.x_goal) for g in getattr(env, "goals", [])]
+    wrapped.close()
+    return dict(
+        steps_simulated=n, unstable=unstable_step >= 0, unstable_step=unstable_step, n_actuators=n_act,
+        object_names=np.array(names), object_n_points=np.array(n_points, dtype=np.int64),
+        object_cells=np.array(cells, dtype=np.int64).reshape(-1, 4), points=pts,
+        offsets=np.array([env.offsetx, env.offsety] if has_off else [0, 0], dtype=np.int64),
+        has_offsets=has_off, goals=np.array(goals, dtype=np.int64), env_unit_diff=env_diff,
+    )
+
+
+def _child(row: dict, out_path: str, log_path: str) -> None:
+    """Child process body: silence stdout (the C++ side prints), log stderr, write a result."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    os.dup2(log, 2)
+    t0 = time.perf_counter()
+    try:
+        rec = rollout(row["task"], row["body"], row["connections"], row["steps"], row["actions"], row["seed"])
+        rec["status"] = "ok"
+        rec["message"] = ""
+    except Exception as exc:  # reported, not fatal
+        rec = dict(status="error", message=f"{type(exc).__name__}: {exc}")
+        traceback.print_exc()
+    rec["row_wall_s"] = time.perf_counter() - t0
+    tmp = out_path + ".tmp.npz"
+    np.savez(tmp, **rec)
+    os.replace(tmp, out_path)
+    sys.stderr.flush()
+    os._exit(0)  # skip interpreter teardown (EvoGym objects' destructors)
+
+
+# ----------------------------------------------------------------------------- job I/O
+def load_job(path: str) -> list[dict]:
+    job = np.load(path, allow_pickle=False)
+    tasks = [str(t) for t in job["tasks"]]
+    N = len(tasks)
+    bodies_raw = np.asarray(job["bodies"])
+    shapes = np.asarray(job["body_shapes"]) if "body_shapes" in job.files else np.tile(bodies_raw.shape[1:], (N, 1))
+    steps = np.broadcast_to(np.asarray(job["steps"], dtype=np.int64), (N,))
+    actions = np.asarray(job["actions"], dtype=np.float64)
+    seeds = np.broadcast_to(np.asarray(job["seeds"], dtype=np.int64), (N,)) if "seeds" in job.files \
+        else np.zeros(N, dtype=np.int64)
+    labels = [str(x) for x in job["labels"]] if "labels" in job.files else [""] * N
+    if bodies_raw.shape[0] != N or actions.shape[0] != N or shapes.shape != (N, 2):
+        raise ValueError(f"job rows disagree: {N} tasks, bodies {bodies_raw.shape}, shapes {shapes.shape}, "
+                         f"actions {actions.shape}")
+    if actions.shape[1] < steps.max():
+        raise ValueError(f"actions hold {actions.shape[1]} steps, the job asks for {steps.max()}")
+    conns = [None] * N
+    if "conn_counts" in job.files:
+        counts = np.asarray(job["conn_counts"], dtype=np.int64)
+        flat = np.asarray(job["connections"], dtype=np.int64).reshape(2, -1)
+        off = 0
+        for i, k in enumerate(counts):
+            if k >= 0:
+                conns[i] = flat[:, off:off + k].copy()
+                off += k
+        if off != flat.shape[1]:
+            raise ValueError(f"conn_counts sum to {off}, connections has {flat.shape[1]} columns")
+    rows = []
+    for i in range(N):
+        h, w = (int(v) for v in shapes[i])
+        rows.append(dict(index=i, task=tasks[i], body=np.asarray(bodies_raw[i, :h, :w], dtype=np.int64),
+                         connections=conns[i], steps=int(steps[i]), actions=actions[i, :int(steps[i])],
+                         seed=int(seeds[i]), label=labels[i]))
+    return rows
+
+
+def _signal_name(code: int) -> str:
+    try:
+        return signal.Signals(-code).name
+    except ValueError:
+        return f"signal {-code}"
+
+
+def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False) -> dict:
+    # import in the parent before forking so that every child starts warm (no simulator is built)
+    import gymnasium  # noqa: F401
+    import evogym.envs  # noqa: F401
+
+    ctx = mp.get_context("fork")
+    N = len(rows)
+    recs: list[dict | None] = [None] * N
+    pending = list(range(N))
+    running: dict[int, tuple] = {}
+    t_start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="evogym_world_oracle_") as tmp:
+        while pending or running:
+            while pending and len(running) < workers:
+                i = pending.pop(0)
+                out, log = os.path.join(tmp, f"row{i}.npz"), os.path.join(tmp, f"row{i}.log")
+                p = ctx.Process(target=_child, args=(rows[i], out, log), daemon=True)
+                p.start()
+                running[i] = (p, time.perf_counter(), out, log)
+            time.sleep(0.01)
+            for i in list(running):
+                p, t0, out, log = running[i]
+                elapsed = time.perf_counter() - t0
+                if p.is_alive() and elapsed <= timeout:
+                    continue
+                if p.is_alive():
+                    p.kill()
+                    p.join()
+                    rec = dict(status="timeout", message=f"killed after {timeout:g} s", row_wall_s=elapsed)
+                else:
+                    p.join()
+                    if os.path.exists(out):
+                        with np.load(out, allow_pickle=False) as z:
+                            rec = {k: z[k] for k in z.files}
+                        rec["status"], rec["message"] = str(rec["status"]), str(rec["message"])
+                    else:
+                        why = _signal_name(p.exitcode) if p.exitcode < 0 else f"exit code {p.exitcode}"
+                        tail = ""
+                        if os.path.exists(log):
+                            with open(log, errors="replace") as f:
+                                tail = " | ".join(f.read().strip().splitlines()[-3:])
+                        rec = dict(status="crash", message=f"child died ({why}) without a result"
+                                   + (f"; stderr: {tail}" if tail else ""), row_wall_s=elapsed)
+                rec["exitcode"] = p.exitcode if p.exitcode is not None else -9
+                recs[i] = rec
+                del running[i]
+                r = rows[i]
+                if not quiet or rec["status"] != "ok":
+                    extra = (f"{int(rec['steps_simulated'])} steps, unstable at {int(rec['unstable_step'])}"
+                             if rec["status"] == "ok" and bool(rec["unstable"]) else
+                             f"{int(rec['steps_simulated'])} steps" if rec["status"] == "ok" else rec["message"])
+                    print(f"[oracle] row {i:3d} {r['task']:22s} {r['label']:10s} {rec['status']:7s} "
+                          f"{float(rec['row_wall_s']):6.2f} s  {extra}", file=sys.stderr, flush=True)
+    wall = time.perf_counter() - t_start
+
+    def col(key, default, dtype):
+        return np.array([r.get(key, default) for r in recs], dtype=dtype)
+
+    out = dict(
+        status=np.array([r["status"] for r in recs]), message=np.array([r["message"] for r in recs]),
+        exitcode=np.array([int(r["exitcode"]) for r in recs], dtype=np.int64),
+        steps_simulated=col("steps_simulated", 0, np.int64), unstable=col("unstable", False, bool),
+        unstable_step=col("unstable_step", -1, np.int64), n_actuators=col("n_actuators", -1, np.int64),
+        row_wall_s=col("row_wall_s", np.nan, np.float64), env_unit_diff=col("env_unit_diff", np.nan, np.float64),
+        has_offsets=col("has_offsets", False, bool),
+        offsets=np.array([r["offsets"] if "offsets" in r else [0, 0] for r in recs], dtype=np.int64).reshape(N, 2),
+        wall_s=np.float64(wall), workers=np.int64(workers), timeout_s=np.float64(timeout),
+    )
+    try:
+        import importlib.metadata as md
+        out["evogym_version"] = np.array(md.version("evogym"))
+    except Exception:
+        out["evogym_version"] = np.array("unknown")
+    for i, r in enumerate(recs):
+        if r["status"] != "ok":
+            continue
+        for key in ("object_names", "object_n_points", "object_cells", "points", "goals"):
+            out[f"{key}_{i}"] = r[key]
+    return out
+
+
+def list_tasks() -> list[str]:
+    from evogym.utils import BASELINE_ENV_NAMES
+    return list(BASELINE_ENV_NAMES)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("job", nargs="?", help="input .npz (tasks, bodies, body_shapes, steps, actions, seeds, ...)")
+    ap.add_argument("result", nargs="?", help="output .npz")
+    ap.add_argument("--workers", type=int, default=1, help="child processes at a time (default 1)")
+    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per rollout before the child is "
+                    "killed (default 120)")
+    ap.add_argument("--quiet", action="store_true", help="report only rows that did not finish ok")
+    ap.add_argument("--list-tasks", action="store_true", help="print EvoGym's BASELINE_ENV_NAMES as JSON and exit")
+    args = ap.parse_args(argv)
+    if args.list_tasks:
+        print(json.dumps(list_tasks()))
+        return 0
+    if not args.job or not args.result:
+        ap.error("JOB and RESULT are required (or --list-tasks)")
+    rows = load_job(args.job)
+    workers = max(1, min(args.workers, len(rows)))
+    out = run_job(rows, workers, args.timeout, args.quiet)
+    tmp = args.result + ".tmp.npz"
+    np.savez_compressed(tmp, **out)
+    os.replace(tmp, args.result)
+    st = out["status"]
+    counts = {s: int((st == s).sum()) for s in ("ok", "error", "crash", "timeout")}
+    print(f"evogym_world_oracle: {len(rows)} rollouts, {int(out['steps_simulated'].sum())} env steps in "
+          f"{float(out['wall_s']):.1f} s with {workers} worker(s); "
+          + ", ".join(f"{k} {v}" for k, v in counts.items()), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
