@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..envs.voxel_object import VoxelObject
-from .spec import N_FEATURES
+from .constants import N_FEATURES
 
 N_MATERIALS = 5
 ACTUATORS = (3, 4)

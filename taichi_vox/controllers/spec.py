@@ -12,11 +12,8 @@ from dataclasses import dataclass
 
 import torch
 
-CONTROLLER_NAMES = ("fixed", "modular", "global")
-N_FEATURES = 8  # per cell: one-hot material (5), volume, vx, vy
-N_HIDDEN = 32
-OFFSET_SHIFT = 0.4  # research output: sigmoid(out) - 0.4, fixed: s - 0.4
-MIN_MULTIPLIER, MAX_MULTIPLIER = 0.6, 1.6
+from .constants import (CONTROLLER_NAMES, MAX_MULTIPLIER, MIN_MULTIPLIER, N_FEATURES, N_HIDDEN,
+                        OFFSET_SHIFT)
 
 
 def _mlp_params(n_in: int, n_hidden: int, n_out: int) -> int:

@@ -1,0 +1,12 @@
+"""Names and sizes shared by every controller user, with no heavy imports (the CLI reads them).
+
+`controllers`, `evo`, `analysis` and the CLI import these. The kernel (`kernels/physics.py`:
+N_HIDDEN, N_FEATURES) and `evaluation.py` (MIN_ACTION, MAX_ACTION, CONTROLLER_KINDS) still
+hold their own copies until the kernel's constants move.
+"""
+CONTROLLER_NAMES = ("fixed", "modular", "global")
+LEARNABLE_CONTROLLERS = ("modular", "global")  # the ones with a network to optimise
+N_FEATURES = 8  # per cell: one-hot material (5), volume, vx, vy
+N_HIDDEN = 32
+OFFSET_SHIFT = 0.4  # research output: sigmoid(out) - 0.4, fixed: s - 0.4
+MIN_MULTIPLIER, MAX_MULTIPLIER = 0.6, 1.6  # target length multipliers (EvoGym action limits)
