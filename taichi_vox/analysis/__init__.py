@@ -2,7 +2,8 @@
 
 Pure library (no CLI): ``runs`` (discover and load run directories), ``stats`` (bootstrap
 CIs, rank-sum tests, time to 85%, t-SNE), ``figures`` (PNG + PDF figures and summary.csv),
-``render`` (robot drawing, timelapses, GIFs) and ``synthetic`` (fake runs for tests).
+and ``render`` (robot drawing, timelapses, GIFs). Run directories are read through
+`taichi_vox.evo.storage.RunDir`.
 Fitness is always the stored, +5-shifted fitness.
 """
 from .figures import (

@@ -292,50 +292,46 @@ def robot_object(body, env: str):
     return build_voxel_object(np.asarray(body, dtype=np.int64), get_world(env).robot_origin)
 
 
+GIF_NAME, TIMELAPSE_NAME = "episode.gif", "timelapse.png"
+
+
 def render_champion(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, steps: int | None = None,
                     arch: str = "cpu", precision: str = "f64", gif_stride: int = 5,
                     layout: str = "overlay") -> dict:
-    """Re-simulate a run's champion (champion.json + champion.pt) and draw its behaviour.
+    """Re-simulate a run's champion and draw its behaviour (what `tvox render` does).
 
-    Writes ``timelapse.png`` (and ``behaviour.gif`` when `gif`) under `out_dir`; returns
-    {'timelapse': path, 'gif': path or None, 'fitness': re-simulated fitness,
-    'stored_fitness': champion.json's fitness}. Needs the Taichi simulator.
+    Writes ``timelapse.png`` (and ``episode.gif`` when `gif`) under `out_dir`, drawing only
+    the frames of the episode itself (up to the step it ended at); `steps` defaults to the
+    run's own episode length. Returns {'timelapse': path, 'gif': path or None, 'fitness':
+    re-simulated fitness, 'stored_fitness': the champion's stored fitness}. Files are read
+    through `RunDir` (RunDirError names a missing or damaged one). Needs the Taichi simulator.
     """
-    import json
-
-    import torch
-
     from ..envs import get_world
     from ..evaluation import record_trajectory
+    from ..evo.storage import RunDir
 
-    run_dir, out_dir = Path(run_dir), Path(out_dir)
-    with open(run_dir / "config.json") as fh:
-        cfg = json.load(fh)
-    with open(run_dir / "champion.json") as fh:
-        champ = json.load(fh)
-    body = np.asarray(champ["body"], dtype=np.int64)
+    rd, out_dir = RunDir(run_dir), Path(out_dir)
+    cfg = rd.read_config()
+    champ = rd.read_champion()
     controller = cfg.get("controller", "fixed")
-    weights = None
-    if controller != "fixed":
-        weights = torch.load(run_dir / "champion.pt", map_location="cpu", weights_only=True)
+    weights = None if controller == "fixed" else champ.weights
     env = cfg.get("env", "walker")
     steps = int(steps if steps is not None else cfg.get("steps", 500))
-    rob_f, ter_f, res = record_trajectory(body, env=env, controller=controller, weights=weights,
+    rob_f, ter_f, res = record_trajectory(champ.body, env=env, controller=controller, weights=weights,
                                           steps=steps, arch=arch, precision=precision)
     n = int(res.steps[0]) + 1  # frames after the end of the episode are not meaningful
     frames = (rob_f[:n], ter_f[:n])
-    robot, terrain = robot_object(body, env), get_world(env).terrain
+    robot, terrain = robot_object(champ.body, env), get_world(env).terrain
     out_dir.mkdir(parents=True, exist_ok=True)
     title = f"{cfg.get('env')} {cfg.get('size')} {controller} seed {cfg.get('seed')}: fitness {float(res.fitness[0]):.3f}"
-    png = timelapse(frames, robot, terrain, out_dir / "timelapse.png", n_frames=n_frames, layout=layout,
+    png = timelapse(frames, robot, terrain, out_dir / TIMELAPSE_NAME, n_frames=n_frames, layout=layout,
                     title=title)
-    g = animate_gif(frames, robot, terrain, out_dir / "behaviour.gif", stride=gif_stride) if gif else None
-    return {"timelapse": png, "gif": g, "fitness": float(res.fitness[0]),
-            "stored_fitness": float(champ.get("fitness", float("nan")))}
+    g = animate_gif(frames, robot, terrain, out_dir / GIF_NAME, stride=gif_stride) if gif else None
+    return {"timelapse": png, "gif": g, "fitness": float(res.fitness[0]), "stored_fitness": champ.fitness}
 
 
 __all__ = [
     "MATERIAL_COLORS", "MATERIAL_NAMES", "new_figure", "material_legend_handles", "draw_body",
     "draw_robot", "draw_terrain", "normalise_frames", "select_frames", "timelapse", "render_frame",
-    "animate_gif", "robot_object", "render_champion",
+    "animate_gif", "robot_object", "render_champion", "GIF_NAME", "TIMELAPSE_NAME",
 ]

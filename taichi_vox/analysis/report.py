@@ -132,3 +132,14 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
     tmp.replace(out)
     table.to_csv(grid_dir / "report_table.csv", index=False)
     return out
+
+
+def grid_figures_and_report(grid_dir) -> Path:
+    """Stage 4 of `tvox grid`: the figures of GRID_DIR/coopt (and retrain/) under figures/, then
+    report.md."""
+    from .figures import make_all_figures
+
+    grid_dir = Path(grid_dir)
+    sources = [grid_dir / "coopt"] + ([grid_dir / "retrain"] if (grid_dir / "retrain").exists() else [])
+    make_all_figures(sources, grid_dir / "figures")
+    return write_report(grid_dir, grid_dir / "figures")

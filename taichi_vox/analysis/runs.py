@@ -10,17 +10,17 @@ and ``champion.pt``); see `taichi_vox.evo.storage` for the format. `load_runs` r
   retrain run froze, or None), ``generations`` (as configured), ``last_generation`` (last
   row of the history), ``final_fitness`` (best-so-far fitness at the last generation, i.e.
   max of ``best_fitness`` over the history), ``champion_fitness``, ``champion_generation``,
-  ``champion_id`` and ``champion_body`` (an int64 (s, s) array, or None when champion.json is
-  missing; a retrain run without champion.json falls back to its frozen config body).
+  ``champion_id`` and ``champion_body`` (an int64 (s, s) array).
 * ``history``: every history row, with the run's ``run``, ``setting``, ``group``,
   ``controller``, ``mode`` and ``seed`` prepended and a ``best_so_far`` column (cummax of
   ``best_fitness`` over generations within the run).
 
+Every file is read through `taichi_vox.evo.storage.RunDir`; a run with a missing or damaged
+file is skipped with a warning naming the file (`strict=True` raises its RunDirError).
 Fitness is kept exactly as stored (the paper's shifted fitness: Δx + goal - 0.01/step + 5).
 """
 from __future__ import annotations
 
-import json
 import logging
 import warnings
 from collections.abc import Iterable
@@ -30,14 +30,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..evo.storage import run_dirs_below
+from ..controllers.constants import CONTROLLER_NAMES
+from ..evo.settings import ENV_LETTERS, setting_name
+from ..evo.storage import RunDir, RunDirError
 
 log = logging.getLogger(__name__)
 
-ENV_LETTER = {"walker": "W", "bridge": "B"}
-SETTING_ORDER = ("W5", "W7", "B5", "B7")  # order_settings puts these first, in this order
-COOPT_GROUPS = ("fixed", "modular", "global")
-LEARNABLE = ("modular", "global")
+COOPT_GROUPS = CONTROLLER_NAMES  # a co-optimisation run's group is its controller
 
 # Keys under which a retrain (or frozen-body) config may name the controller of the run whose
 # champion body it froze; a nested dict under any of the `_SOURCE_DICT_KEYS` may carry
@@ -77,20 +76,16 @@ class RunData:
         return RunData(runs, hist)
 
 
-def setting_name(env: str, size) -> str:
-    """'walker', 5 -> 'W5'; unknown envs use their capitalised first letter."""
-    letter = ENV_LETTER.get(str(env), str(env)[:1].upper() or "?")
-    return f"{letter}{int(size)}"
-
-
 def _setting_key(setting: str):
     letter, digits = setting[:1], setting[1:]
-    rank = {"W": 0, "B": 1}.get(letter, 2)
+    ranks = {letter: k for k, letter in enumerate(ENV_LETTERS.values())}
+    rank = ranks.get(letter, len(ranks))
     return (rank, letter, int(digits) if digits.isdigit() else 10**9, setting)
 
 
 def order_settings(settings: Iterable[str]) -> list[str]:
-    """Walker settings first, then bridge, then others, each by size: W5, W7, B5, B7 (paper order)."""
+    """Worlds in WORLD_NAMES order (walker, then bridge), then others, each by size: W5, W7, B5, B7
+    (the paper's order)."""
     return sorted(dict.fromkeys(settings), key=_setting_key)
 
 
@@ -124,11 +119,11 @@ def discover_runs(paths) -> list[Path]:
         if not root.exists():
             raise ValueError(f"path {root} does not exist")
         if root.is_file():
-            if root.name not in ("config.json", "history.parquet"):
+            if root.name not in (RunDir.CONFIG, RunDir.HISTORY):
                 continue
             root = root.parent
-        for d in run_dirs_below(root, "history.parquet"):
-            found[d.resolve()] = None
+        for d in RunDir.below(root, RunDir.HISTORY):
+            found[d.path.resolve()] = None
     if not found:
         raise ValueError(
             "no run directories (a directory holding config.json and history.parquet) found under "
@@ -139,21 +134,14 @@ def discover_runs(paths) -> list[Path]:
 
 # ---------------------------------------------------------------- labels
 
-def _read_json(path: Path) -> dict | None:
-    try:
-        with open(path) as fh:
-            obj = json.load(fh)
-    except (OSError, ValueError):
-        return None
-    return obj if isinstance(obj, dict) else None
-
-
 def _controller_of_run_dir(path) -> str | None:
-    try:
-        cfg = _read_json(Path(path) / "config.json")
-    except (TypeError, ValueError):
+    """The controller of the co-optimisation run at `path`; None when `path` holds no run
+    (a damaged config.json there raises RunDirError)."""
+    rd = RunDir(path)
+    if not rd.has(RunDir.CONFIG):
         return None
-    if cfg and cfg.get("mode", "coopt") == "coopt":
+    cfg = rd.read_config()
+    if cfg.get("mode", "coopt") == "coopt":
         return cfg.get("controller")
     return None
 
@@ -236,35 +224,25 @@ def _body_or_none(b):
 
 
 def _load_one(run_dir: Path):
-    cfg = _read_json(run_dir / "config.json")
-    if cfg is None:
-        raise ValueError(f"cannot read {run_dir / 'config.json'}")
-    hist = pd.read_parquet(run_dir / "history.parquet")
-    for col in ("generation", "best_fitness"):
-        if col not in hist.columns:
-            raise ValueError(f"{run_dir / 'history.parquet'} has no {col!r} column")
-    hist = hist.sort_values("generation").reset_index(drop=True)
-    champ = _read_json(run_dir / "champion.json") if (run_dir / "champion.json").exists() else None
+    rd = RunDir(run_dir)
+    cfg = rd.read_config()
+    hist = rd.read_history()
+    champ = rd.read_champion()
 
     env = str(cfg.get("env", "?"))
     size = _int_or_none(cfg.get("size"))
-    champ_body = _body_or_none(champ.get("body")) if champ else None
     frozen = _body_or_none(cfg.get("body"))
-    if champ_body is None:
-        champ_body = frozen
-    if size is None and champ_body is not None:
-        size = int(champ_body.shape[0])
+    if size is None:
+        size = int(champ.body.shape[0])
     controller = str(cfg.get("controller", "?"))
     mode = str(cfg.get("mode", "coopt"))
     seed = _int_or_none(cfg.get("seed"))
-    if seed is None and champ:
-        seed = _int_or_none(champ.get("seed"))
     src = source_controller_of(cfg)
     bsf = hist["best_fitness"].astype(float).cummax()
     row = {
         "run": str(run_dir),
         "path": run_dir,
-        "setting": setting_name(env, size if size is not None else 0),
+        "setting": setting_name(env, size),
         "env": env,
         "size": size,
         "controller": controller,
@@ -275,10 +253,10 @@ def _load_one(run_dir: Path):
         "generations": _int_or_none(cfg.get("generations")),
         "last_generation": int(hist["generation"].iloc[-1]) if len(hist) else None,
         "final_fitness": float(bsf.iloc[-1]) if len(hist) else float("nan"),
-        "champion_fitness": float(champ["fitness"]) if champ and "fitness" in champ else float("nan"),
-        "champion_generation": _int_or_none(champ.get("generation")) if champ else None,
-        "champion_id": _int_or_none(champ.get("id")) if champ else None,
-        "champion_body": champ_body,
+        "champion_fitness": champ.fitness,
+        "champion_generation": champ.generation,
+        "champion_id": champ.id,
+        "champion_body": champ.body,
         "_frozen_body": frozen,
     }
     hist = hist.copy()
@@ -310,8 +288,8 @@ def _infer_sources(rows: list[dict]) -> None:
 def load_runs(paths, *, strict: bool = False) -> RunData:
     """Load every run directory at or below `paths` (see `discover_runs`) into a `RunData`.
 
-    A directory whose files cannot be read is skipped with a warning (or raises ValueError when
-    `strict`). Raises ValueError when no run could be loaded. When a retrain config does not
+    A directory with a missing or damaged file is skipped with a warning naming the file (or,
+    when `strict`, its RunDirError is raised). Raises ValueError when no run could be loaded. When a retrain config does not
     name its source controller, the frozen body is matched against the co-optimisation
     champions found among the loaded runs; failing that its group is 'retrained'.
     """
@@ -320,10 +298,10 @@ def load_runs(paths, *, strict: bool = False) -> RunData:
     for d in dirs:
         try:
             row, hist = _load_one(d)
-        except Exception as exc:  # unreadable or inconsistent files
+        except RunDirError as exc:
             msg = f"skipping run directory {d}: {exc}"
             if strict:
-                raise ValueError(msg) from exc
+                raise
             warnings.warn(msg, stacklevel=2)
             problems.append(msg)
             continue
@@ -359,5 +337,5 @@ def as_run_data(data) -> RunData:
 
 __all__ = [
     "RunData", "discover_runs", "load_runs", "as_run_data", "group_label", "source_controller_of",
-    "setting_name", "order_settings", "order_groups", "SETTING_ORDER", "COOPT_GROUPS", "LEARNABLE",
+    "setting_name", "order_settings", "order_groups", "COOPT_GROUPS",
 ]

@@ -20,11 +20,11 @@ import numpy as np
 import pandas as pd
 import torch
 
-from . import storage
 from .config import EvolutionConfig
 from .genome import mutate_body, mutate_weights, random_body
 from .selection import afpo_select, best_order
-from .storage import Champion, RunState
+from .settings import experiment_controller
+from .storage import FORMAT_VERSION, Champion, RunDir, RunDirError, RunState, history_frame
 
 WEIGHT_DTYPE = torch.float64
 
@@ -59,25 +59,10 @@ class RunResult:
     ids: np.ndarray
 
 
-class _FixedSpec:
-    """Zero-parameter controller spec used when taichi_vox.controllers is not available."""
-
-    n_params = 0
-
-    def init_weights(self, n, generator=None, dtype=WEIGHT_DTYPE):
-        return torch.zeros((n, 0), dtype=dtype)
-
-
 def resolve_controller(name: str, size: int):
     """taichi_vox.controllers.get_controller(name, grid_shape=(size, size))."""
-    try:
-        from ..controllers import get_controller
-    except ImportError:
-        if name == "fixed":
-            return _FixedSpec()
-        raise ImportError(
-            f"controller {name!r} needs taichi_vox.controllers.get_controller, which is not available"
-        )
+    from ..controllers import get_controller
+
     return get_controller(name, grid_shape=(size, size))
 
 
@@ -95,10 +80,10 @@ def run_config_of(config: EvolutionConfig, seed: int, spec, frozen_body) -> dict
     d = config.run_config(seed)
     d["body"] = None if frozen_body is None else np.asarray(frozen_body).astype(int).tolist()
     if config.source:  # e.g. 'walker5-fixed': the controller whose champion bodies are frozen
-        d["source_controller"] = config.source.rsplit("-", 1)[-1]
+        d["source_controller"] = experiment_controller(config.source)
     d["n_params"] = int(spec.n_params)
     d["taichi_vox_version"] = _package_version()
-    d["format"] = storage.FORMAT_VERSION
+    d["format"] = FORMAT_VERSION
     return d
 
 
@@ -113,10 +98,10 @@ class _Run:
 
     def __init__(self, config: EvolutionConfig, seed: int, run_dir, spec, frozen_body,
                  state: RunState | None = None):
-        self.cfg, self.seed, self.dir, self.spec = config, int(seed), Path(run_dir), spec
+        self.cfg, self.seed, self.dir, self.spec = config, int(seed), RunDir(run_dir), spec
         self.frozen = None if frozen_body is None else np.asarray(frozen_body, dtype=np.int64)
         self.n_params = int(spec.n_params)
-        self.extra = {"seed": self.seed, "setting": config.setting}
+        self.extra = {"seed": self.seed, "experiment": config.experiment}
         self.np_rng = np.random.Generator(np.random.PCG64(self.seed))
         self.torch_gen = torch.Generator(device="cpu")
         self.torch_gen.manual_seed(self.seed)
@@ -133,7 +118,7 @@ class _Run:
     def open(cls, config: EvolutionConfig, seed: int, run_dir, spec, frozen_body) -> "_Run":
         """Check the directory, then build the run (fresh or from its checkpoint)."""
         run_config = run_config_of(config, seed, spec, frozen_body)
-        state = storage.inspect_run_dir(run_dir, run_config)
+        state = RunDir(run_dir).open_run(run_config)
         run = cls(config, seed, run_dir, spec, frozen_body, state)
         run.run_config = run_config
         return run
@@ -143,8 +128,8 @@ class _Run:
     def _restore(self, s: RunState) -> None:
         P, size = self.cfg.population, self.cfg.size
         if s.bodies.shape != (P, size, size) or s.weights.shape != (P, self.n_params):
-            raise storage.CheckpointError(
-                f"checkpoint in {self.dir / 'checkpoint'} holds a population of shape "
+            raise RunDirError(
+                f"checkpoint in {self.dir.file(RunDir.CHECKPOINT)} holds a population of shape "
                 f"{tuple(s.bodies.shape)} / weights {tuple(s.weights.shape)}, expected "
                 f"({P}, {size}, {size}) / ({P}, {self.n_params})"
             )
@@ -156,10 +141,10 @@ class _Run:
         try:
             self.torch_gen.set_state(s.torch_state)
         except Exception as exc:
-            raise storage.CheckpointError(
-                f"corrupt checkpoint file {self.dir / 'checkpoint' / 'torch_rng.pt'}: {exc}"
+            raise RunDirError(
+                f"corrupt checkpoint file {self.dir.file(RunDir.CHECKPOINT) / 'torch_rng.pt'}: {exc}"
             ) from exc
-        self.history = storage.read_history(self.dir, s.generation)
+        self.history = self.dir.read_history(s.generation).to_dict("records")
 
     def _state(self) -> RunState:
         return RunState(
@@ -172,9 +157,9 @@ class _Run:
 
     def save(self) -> None:
         """History, champion, then the checkpoint (resume truncates history to it)."""
-        storage.write_history(self.dir, self.history)
-        storage.write_champion(self.dir, self.champion, self.extra)
-        storage.save_checkpoint(self.dir, self._state())
+        self.dir.write_history(self.history)
+        self.dir.write_champion(self.champion, self.extra)
+        self.dir.save_checkpoint(self._state())
 
     # ---------------------------------------------------------------- new individuals
 
@@ -256,8 +241,8 @@ class _Run:
 
     def result(self) -> RunResult:
         return RunResult(
-            seed=self.seed, run_dir=self.dir, generation=self.generation, champion=self.champion,
-            history=storage.history_frame(self.history), bodies=self.bodies, weights=self.weights,
+            seed=self.seed, run_dir=self.dir.path, generation=self.generation, champion=self.champion,
+            history=history_frame(self.history), bodies=self.bodies, weights=self.weights,
             fitness=self.fitness, ages=self.ages, ids=self.ids,
         )
 
@@ -324,7 +309,7 @@ def run_evolution(
     # check every directory before writing to any of them
     runs = [_Run.open(config, s, d, spec, b) for s, d, b in zip(config.seeds, run_dirs, frozen)]
     for r in runs:
-        storage.write_run_config(r.dir, r.run_config)
+        r.dir.write_run_config(r.run_config)
 
     G = config.generations
     started = time.perf_counter()

@@ -1,7 +1,6 @@
 """Finding finished runs and reusing their champions: retraining and cross-evaluation."""
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
@@ -10,8 +9,10 @@ import numpy as np
 import pandas as pd
 import torch
 
+from ..controllers.constants import LEARNABLE_CONTROLLERS
 from .config import EvolutionConfig
-from .storage import run_dirs_below
+from .settings import experiment_name, retrain_experiment_name, setting_name
+from .storage import RunDir, RunDirError
 
 
 @dataclass(frozen=True)
@@ -25,19 +26,20 @@ class ChampionRecord:
     mode: str
     seed: int
     body: np.ndarray
+    weights: torch.Tensor  # 1-D; shape (0,) for the fixed controller
     fitness: float
     generation: int
     source: str
 
     @property
     def setting(self) -> str:
-        return f"{self.env}{self.size}-{self.controller}"
+        """'W5' (see `settings`)."""
+        return setting_name(self.env, self.size)
 
-    def weights(self) -> torch.Tensor:
-        path = self.run_dir / "champion.pt"
-        if not path.exists():
-            return torch.zeros(0, dtype=torch.float64)
-        return torch.load(path, weights_only=True).reshape(-1)
+    @property
+    def experiment(self) -> str:
+        """'walker5-fixed': the experiment this champion's run belongs to."""
+        return experiment_name(self.env, self.size, self.controller, self.mode)
 
 
 def find_run_dirs(paths: Sequence) -> list[Path]:
@@ -47,21 +49,23 @@ def find_run_dirs(paths: Sequence) -> list[Path]:
         p = Path(p)
         if not p.exists():
             raise FileNotFoundError(f"no such directory: {p}")
-        found += [d for d in run_dirs_below(p, "champion.json") if d not in found]
+        found += [d.path for d in RunDir.below(p, RunDir.CHAMPION) if d.path not in found]
     return found
 
 
 def load_champion(run_dir) -> ChampionRecord:
-    run_dir = Path(run_dir)
+    """The champion of one run (RunDirError, naming the file, when a file is missing or damaged)."""
+    rd = RunDir(run_dir)
+    cfg = rd.read_config()
+    champ = rd.read_champion()
     try:
-        cfg = json.loads((run_dir / "config.json").read_text())
-        champ = json.loads((run_dir / "champion.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"cannot read the champion of {run_dir}: {exc}") from exc
+        env, size, controller, seed = str(cfg["env"]), int(cfg["size"]), str(cfg["controller"]), int(cfg["seed"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunDirError(f"corrupt file {rd.file(RunDir.CONFIG)}: missing or bad field {exc}") from exc
     return ChampionRecord(
-        run_dir=run_dir, env=cfg["env"], size=int(cfg["size"]), controller=cfg["controller"],
-        mode=cfg.get("mode", "coopt"), seed=int(cfg["seed"]), body=np.asarray(champ["body"], dtype=np.int64),
-        fitness=float(champ["fitness"]), generation=int(champ["generation"]), source=cfg.get("source", ""),
+        run_dir=rd.path, env=env, size=size, controller=controller, mode=cfg.get("mode", "coopt"), seed=seed,
+        body=champ.body, weights=champ.weights, fitness=champ.fitness, generation=champ.generation,
+        source=cfg.get("source", ""),
     )
 
 
@@ -76,30 +80,30 @@ def load_champions(paths: Sequence, mode: str | None = "coopt") -> list[Champion
     return records
 
 
-def group_by_setting(records: Sequence[ChampionRecord]) -> dict[str, list[ChampionRecord]]:
+def group_by_experiment(records: Sequence[ChampionRecord]) -> dict[str, list[ChampionRecord]]:
     groups: dict[str, list[ChampionRecord]] = {}
-    for r in sorted(records, key=lambda r: (r.setting, r.seed)):
-        groups.setdefault(r.setting, []).append(r)
+    for r in sorted(records, key=lambda r: (r.experiment, r.seed)):
+        groups.setdefault(r.experiment, []).append(r)
     return groups
 
 
 def retrain_plans(records: Sequence[ChampionRecord], out, generations: int, controller: str = "modular",
                   **config_kw) -> list[tuple[EvolutionConfig, list[Path], list[np.ndarray]]]:
-    """One retrain experiment per source setting: configs, run dirs and the frozen bodies.
+    """One retrain experiment per source experiment: configs, run dirs and the frozen bodies.
 
-    Run dirs are OUT/{source setting}-retrain-{controller}/seed{k}, so retraining fixed and
+    Run dirs are OUT/{source experiment}-retrain-{controller}/seed{k}, so retraining fixed and
     modular champions of the same env and size never collide.
     """
     plans = []
-    for setting, recs in group_by_setting(records).items():
+    for source, recs in group_by_experiment(records).items():
         first = recs[0]
         seeds = tuple(r.seed for r in recs)
         if len(set(seeds)) != len(seeds):
-            raise ValueError(f"champions of {setting} come from repeated seeds {list(seeds)}: "
+            raise ValueError(f"champions of {source} come from repeated seeds {list(seeds)}: "
                              "pass one experiment's output at a time")
         cfg = EvolutionConfig(env=first.env, size=first.size, controller=controller, generations=generations,
-                              seeds=seeds, mode="retrain", source=setting, **config_kw)
-        dirs = [Path(out) / f"{setting}-retrain-{controller}" / f"seed{s}" for s in seeds]
+                              seeds=seeds, mode="retrain", source=source, **config_kw)
+        dirs = [Path(out) / retrain_experiment_name(source, controller) / f"seed{s}" for s in seeds]
         plans.append((cfg, dirs, [r.body for r in recs]))
     return plans
 
@@ -117,15 +121,15 @@ def cross_evaluate(records: Sequence[ChampionRecord], controller: str = "fixed",
     for env in sorted({r.env for r in records}):
         recs = [r for r in records if r.env == env]
         kw = dict(eval_kw)
-        if controller != "fixed":
+        if controller in LEARNABLE_CONTROLLERS:
             bad = [str(r.run_dir) for r in recs if r.controller != controller]
             if bad:
                 raise ValueError(f"controller {controller!r} needs champions evolved with it; "
                                  f"these were not: {', '.join(bad[:3])}")
-            kw["weights"] = torch.stack([r.weights() for r in recs])
+            kw["weights"] = torch.stack([r.weights for r in recs])
         res = evaluate([r.body for r in recs], env=env, controller=controller, **kw)
         for r, f in zip(recs, np.asarray(res.fitness)):
-            rows.append(dict(setting=f"{'W' if r.env == 'walker' else 'B'}{r.size}", env=r.env, size=r.size,
+            rows.append(dict(setting=r.setting, env=r.env, size=r.size,
                              run_controller=r.controller, seed=r.seed, run_dir=str(r.run_dir),
                              evolved_fitness=r.fitness, controller=controller, fitness=float(f)))
     return pd.DataFrame(rows)

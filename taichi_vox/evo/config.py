@@ -4,13 +4,15 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from dataclasses import dataclass
+from pathlib import Path
 
-ENVS = ("walker", "bridge")
-CONTROLLERS = ("fixed", "modular", "global")
+from ..controllers.constants import CONTROLLER_NAMES
+from ..envs import WORLD_NAMES
+from .settings import MAX_SIZE, MIN_SIZE, experiment_name, setting_name
+
 MODES = ("coopt", "retrain")
 ARCHES = ("auto", "cpu", "cuda")
 PRECISIONS = ("f64", "f32")
-MIN_SIZE, MAX_SIZE = 3, 10
 
 # Keys of a run's config.json that may change between a run and its resumption: they do not
 # alter the trajectory (a longer `generations` extends a run; `checkpoint_every` only changes
@@ -52,7 +54,7 @@ class EvolutionConfig:
     steps: int = 500
     mutation_rate: float = 0.1  # per-cell body mutation probability
     weight_sigma: float = 0.1  # standard deviation of the controller mutation noise
-    source: str = ""  # retrain: the setting whose champion bodies are frozen, e.g. 'walker5-fixed'
+    source: str = ""  # retrain: the experiment whose champion bodies are frozen, e.g. 'walker5-fixed'
 
     def __post_init__(self):
         seeds = (self.seeds,) if isinstance(self.seeds, numbers.Integral) else self.seeds
@@ -64,11 +66,11 @@ class EvolutionConfig:
 
     def validate(self) -> None:
         """Raise ValueError with a clear message for any bad parameter."""
-        if self.env not in ENVS:
-            raise ValueError(f"unknown env {self.env!r}: expected one of {', '.join(ENVS)}")
-        if self.controller not in CONTROLLERS:
+        if self.env not in WORLD_NAMES:
+            raise ValueError(f"unknown env {self.env!r}: expected one of {', '.join(WORLD_NAMES)}")
+        if self.controller not in CONTROLLER_NAMES:
             raise ValueError(
-                f"unknown controller {self.controller!r}: expected one of {', '.join(CONTROLLERS)}"
+                f"unknown controller {self.controller!r}: expected one of {', '.join(CONTROLLER_NAMES)}"
             )
         if self.mode not in MODES:
             raise ValueError(f"unknown mode {self.mode!r}: expected one of {', '.join(MODES)}")
@@ -103,9 +105,13 @@ class EvolutionConfig:
 
     @property
     def setting(self) -> str:
-        """Short name of the setting, e.g. 'walker5-fixed' or 'bridge7-modular-retrain'."""
-        name = f"{self.env}{self.size}-{self.controller}"
-        return name + "-retrain" if self.mode == "retrain" else name
+        """The setting (world and size), e.g. 'W5' (see `settings`)."""
+        return setting_name(self.env, self.size)
+
+    @property
+    def experiment(self) -> str:
+        """The experiment's folder name, e.g. 'walker5-fixed' or 'bridge7-modular-retrain'."""
+        return experiment_name(self.env, self.size, self.controller, self.mode)
 
     def run_config(self, seed: int) -> dict:
         """The JSON-able parameters of one run (`seed` replaces `seeds`)."""
@@ -118,11 +124,9 @@ class EvolutionConfig:
         return dataclasses.replace(self, **changes)
 
 
-def default_run_dirs(out, config: EvolutionConfig) -> list:
-    """OUT/{setting}/seed{k} for each seed, e.g. out/walker5-fixed/seed1."""
-    from pathlib import Path
-
-    return [Path(out) / config.setting / f"seed{s}" for s in config.seeds]
+def default_run_dirs(out, config: EvolutionConfig) -> list[Path]:
+    """OUT/{experiment}/seed{k} for each seed, e.g. out/walker5-fixed/seed1."""
+    return [Path(out) / config.experiment / f"seed{s}" for s in config.seeds]
 
 
-__all__ = ["EvolutionConfig", "default_run_dirs", "ENVS", "CONTROLLERS", "MODES"]
+__all__ = ["EvolutionConfig", "default_run_dirs", "MODES"]

@@ -21,21 +21,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..controllers.constants import CONTROLLER_NAMES
 from .config import EvolutionConfig, default_run_dirs
+from .settings import parse_setting
 
-SETTING_ENVS = {"W": "walker", "B": "bridge"}
 GRID_FORMAT = 1
-
-
-def parse_setting(name: str) -> tuple[str, int]:
-    """'W5' -> ('walker', 5); 'B7' -> ('bridge', 7)."""
-    name = name.strip().upper()
-    if len(name) < 2 or name[0] not in SETTING_ENVS or not name[1:].isdigit():
-        raise ValueError(f"setting {name!r} is not like W5, W7, B5 or B7 (W = walker, B = bridge, then the size)")
-    size = int(name[1:])
-    if not 3 <= size <= 10:
-        raise ValueError(f"setting {name!r}: size must be in 3..10")
-    return SETTING_ENVS[name[0]], size
 
 
 @dataclass(frozen=True)
@@ -62,8 +52,8 @@ class GridPlan:
         if not self.settings or not self.controllers:
             raise ValueError("a grid needs at least one setting and one controller")
         for c in self.controllers:
-            if c not in ("fixed", "modular", "global"):
-                raise ValueError(f"unknown controller {c!r}: expected fixed, modular or global")
+            if c not in CONTROLLER_NAMES:
+                raise ValueError(f"unknown controller {c!r}: expected one of {', '.join(CONTROLLER_NAMES)}")
         if self.retrain_generations < 1 or self.generations < 1:
             raise ValueError("generations and retrain generations must be >= 1")
 
@@ -208,9 +198,9 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
     state = GridState(out, plan)
     coopt = plan.coopt_configs()
     for cfg in coopt:
-        state.task(f"coopt/{cfg.setting}", "coopt")
+        state.task(f"coopt/{cfg.experiment}", "coopt")
     for cfg in coopt:
-        state.task(f"retrain/{cfg.setting}", "retrain")
+        state.task(f"retrain/{cfg.experiment}", "retrain")
     if "modular" in plan.controllers:
         state.task("evaluate/fixed-on-modular", "evaluate")
     state.task("figures", "figures")
@@ -227,7 +217,7 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
     # stage 1: co-optimisation, one group per setting x controller
     jobs = []
     for cfg in coopt:
-        key = f"coopt/{cfg.setting}"
+        key = f"coopt/{cfg.experiment}"
         if state.tasks[key].state != "done":
             jobs.append((key, _config_dict(cfg), [str(d) for d in default_run_dirs(out / "coopt", cfg)], None))
     executor.map(jobs, finish)
@@ -235,10 +225,10 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
     # stage 2: fresh modular controllers on every co-optimised champion body
     jobs = []
     for cfg in coopt:
-        key = f"retrain/{cfg.setting}"
+        key = f"retrain/{cfg.experiment}"
         if state.tasks[key].state == "done":
             continue
-        records = load_champions([out / "coopt" / cfg.setting])
+        records = load_champions([out / "coopt" / cfg.experiment])
         for rcfg, dirs, bodies in retrain_plans(records, out / "retrain", plan.retrain_generations,
                                                 population=plan.population, steps=plan.steps, arch=plan.arch,
                                                 precision=plan.precision, checkpoint_every=plan.checkpoint_every):

@@ -1,11 +1,12 @@
-"""Run directory: config.json, history.parquet, champion.json/.pt and an atomic checkpoint/.
+"""Run directories: `RunDir` is the only code that reads or writes their files.
 
-Layout of one run directory::
+Layout of one run directory (format 1)::
 
     config.json         every parameter of the run (seed, body for retrain) + taichi_vox version
     history.parquet     one row per generation 0..g: generation, best_fitness, median_fitness,
                         best_age, best_id, evaluations (cumulative), wall_time (cumulative s)
-    champion.json       best individual ever evaluated: body, fitness, generation, id, seed
+    champion.json       best individual ever evaluated: body, fitness, generation, id, seed and
+                        experiment ('walker5-fixed'; files written before RunDir name it 'setting')
     champion.pt         its weight row (1-D float64 tensor; shape (0,) for the fixed controller)
     checkpoint/
         state.json      generation, next_id, evaluations, wall_time, numpy bit-generator state,
@@ -19,6 +20,9 @@ Every file is written to a temporary name and renamed into place. The checkpoint
 written whole as checkpoint.tmp/, then swapped in (checkpoint -> checkpoint.old,
 checkpoint.tmp -> checkpoint, checkpoint.old deleted), so a complete checkpoint always exists
 under checkpoint/ or checkpoint.old/.
+
+A file that is missing, unreadable or inconsistent raises `RunDirError` (a ValueError) whose
+message names the file; nothing is read as None in its place.
 """
 from __future__ import annotations
 
@@ -49,8 +53,8 @@ HISTORY_COLUMNS = {
 CHECKPOINT_FILES = ("population.npz", "weights.pt", "torch_rng.pt", "champion_weights.pt")
 
 
-class CheckpointError(ValueError):
-    """A checkpoint or history file is missing pieces, unreadable or inconsistent."""
+class RunDirError(ValueError):
+    """A run-directory file is missing, unreadable or inconsistent (the message names it)."""
 
 
 @dataclass
@@ -82,16 +86,24 @@ class RunState:
     champion: Champion
 
 
-# ---------------------------------------------------------------- atomic file writes
+def history_frame(rows) -> pd.DataFrame:
+    """History rows (dicts or a DataFrame) as a frame with the format's columns and dtypes."""
+    df = pd.DataFrame(rows, columns=list(HISTORY_COLUMNS))
+    return df.astype(HISTORY_COLUMNS)
 
-def run_dirs_below(root, marker: str) -> list[Path]:
-    """Run directories at or below `root` (a directory holding config.json and `marker`), sorted."""
-    root = Path(root)
-    if not root.is_dir():
-        return []
-    return [cfg.parent for cfg in sorted(root.rglob("config.json"))
-            if cfg.is_file() and (cfg.parent / marker).is_file()]
 
+def config_differences(stored: dict, wanted: dict) -> list[str]:
+    """Human-readable differences between two run configs, ignoring RESUMABLE_KEYS."""
+    keys = (set(stored) | set(wanted)) - set(RESUMABLE_KEYS) - {"format"}
+    out = []
+    for k in sorted(keys):
+        a, b = stored.get(k, "<missing>"), wanted.get(k, "<missing>")
+        if a != b:
+            out.append(f"{k}: stored {a!r}, requested {b!r}")
+    return out
+
+
+# ---------------------------------------------------------------- bytes in and out
 
 def _fsync_dir(path: Path) -> None:
     try:
@@ -106,9 +118,8 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write_bytes(path, data: bytes) -> None:
+def _atomic_write(path: Path, data: bytes) -> None:
     """Write `data` to `path` via a temporary file in the same directory and a rename."""
-    path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "wb") as fh:
         fh.write(data)
@@ -118,8 +129,8 @@ def atomic_write_bytes(path, data: bytes) -> None:
     _fsync_dir(path.parent)
 
 
-def atomic_write_json(path, obj) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+def _json_bytes(obj) -> bytes:
+    return (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode()
 
 
 def _torch_bytes(obj) -> bytes:
@@ -134,234 +145,283 @@ def _npz_bytes(**arrays) -> bytes:
     return buf.getvalue()
 
 
-# ---------------------------------------------------------------- config.json
+def _parquet_bytes(df: pd.DataFrame) -> bytes:
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    return buf.getvalue()
 
-def read_json(path) -> dict:
-    path = Path(path)
-    try:
-        with open(path) as fh:
-            obj = json.load(fh)
-    except (OSError, ValueError) as exc:
-        raise CheckpointError(f"cannot read {path}: {exc}") from exc
-    if not isinstance(obj, dict):
-        raise CheckpointError(f"cannot read {path}: expected a JSON object")
-    return obj
-
-
-def config_differences(stored: dict, wanted: dict) -> list[str]:
-    """Human-readable differences between two run configs, ignoring RESUMABLE_KEYS."""
-    keys = (set(stored) | set(wanted)) - set(RESUMABLE_KEYS) - {"format"}
-    out = []
-    for k in sorted(keys):
-        a, b = stored.get(k, "<missing>"), wanted.get(k, "<missing>")
-        if a != b:
-            out.append(f"{k}: stored {a!r}, requested {b!r}")
-    return out
-
-
-def inspect_run_dir(run_dir, run_config: dict) -> RunState | None:
-    """Check (read-only) that `run_dir` may hold this run; return its checkpoint or None.
-
-    A missing or empty directory is fine (None: start afresh). A non-empty directory must hold
-    a config.json equal to `run_config` (except RESUMABLE_KEYS), otherwise ValueError: nothing
-    is ever overwritten in a directory that belongs to another configuration. Without a
-    checkpoint yet, the run starts afresh.
-    """
-    run_dir = Path(run_dir)
-    if run_dir.exists() and not run_dir.is_dir():
-        raise ValueError(f"run directory {run_dir} exists and is not a directory")
-    if not run_dir.exists() or not any(run_dir.iterdir()):
-        return None
-    cfg_path = run_dir / "config.json"
-    if not cfg_path.exists():
-        raise ValueError(
-            f"refusing to use non-empty directory {run_dir}: it has no config.json, so it is not "
-            "a run directory of this configuration (choose an empty or new directory)"
-        )
-    diffs = config_differences(read_json(cfg_path), run_config)
-    if diffs:
-        raise ValueError(
-            f"refusing to reuse {run_dir}: it holds a run with a different configuration ("
-            + "; ".join(diffs) + "). Use another output directory."
-        )
-    return load_checkpoint(run_dir)
-
-
-def write_run_config(run_dir, run_config: dict) -> None:
-    """Create `run_dir` if needed and write config.json (keeping the larger `generations`)."""
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    cfg_path = run_dir / "config.json"
-    merged = dict(run_config)
-    if cfg_path.exists():
-        stored = read_json(cfg_path)
-        merged["generations"] = max(int(stored.get("generations", 0)), int(run_config["generations"]))
-    atomic_write_json(cfg_path, merged)
-
-
-# ---------------------------------------------------------------- checkpoint
 
 def _sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def save_checkpoint(run_dir, state: RunState) -> None:
-    """Write `state` as checkpoint/ atomically (temporary directory, then swap)."""
-    run_dir = Path(run_dir)
-    tmp, final, old = run_dir / "checkpoint.tmp", run_dir / "checkpoint", run_dir / "checkpoint.old"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
-    blobs = {
-        "population.npz": _npz_bytes(
-            bodies=np.asarray(state.bodies, dtype=np.int64),
-            fitness=np.asarray(state.fitness, dtype=np.float64),
-            ages=np.asarray(state.ages, dtype=np.int64),
-            ids=np.asarray(state.ids, dtype=np.int64),
-        ),
-        "weights.pt": _torch_bytes(state.weights.detach().cpu().contiguous()),
-        "torch_rng.pt": _torch_bytes(state.torch_state.clone()),
-        "champion_weights.pt": _torch_bytes(state.champion.weights.detach().cpu().contiguous()),
-    }
-    for name, data in blobs.items():
-        atomic_write_bytes(tmp / name, data)
-    ch = state.champion
-    meta = {
-        "format": FORMAT_VERSION,
-        "generation": int(state.generation),
-        "next_id": int(state.next_id),
-        "evaluations": int(state.evaluations),
-        "wall_time": float(state.wall_time),
-        "numpy_bit_generator_state": state.np_state,
-        "champion": {
-            "body": np.asarray(ch.body).tolist(),
-            "fitness": float(ch.fitness),
-            "generation": int(ch.generation),
-            "id": int(ch.id),
-        },
-        "sha256": {name: _sha256(data) for name, data in blobs.items()},
-    }
-    atomic_write_json(tmp / "state.json", meta)
-    if final.exists():
+def _read_bytes(path: Path) -> bytes:
+    if not path.is_file():
+        raise RunDirError(f"{path} is missing")
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise RunDirError(f"cannot read {path}: {exc}") from exc
+
+
+def _read_json(path: Path) -> dict:
+    data = _read_bytes(path)
+    try:
+        obj = json.loads(data)
+    except ValueError as exc:
+        raise RunDirError(f"cannot read {path}: {exc}") from exc
+    if not isinstance(obj, dict):
+        raise RunDirError(f"cannot read {path}: expected a JSON object")
+    return obj
+
+
+def _read_tensor(path: Path, data: bytes | None = None) -> torch.Tensor:
+    data = _read_bytes(path) if data is None else data
+    try:
+        obj = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise RunDirError(f"corrupt file {path}: {exc}") from exc
+    if not isinstance(obj, torch.Tensor):
+        raise RunDirError(f"corrupt file {path}: expected a tensor, found {type(obj).__name__}")
+    return obj
+
+
+def _champion_record(ch: Champion) -> dict:
+    """champion.json's fields (and the checkpoint's copy of them) for `ch`."""
+    return {"body": np.asarray(ch.body).tolist(), "fitness": float(ch.fitness),
+            "generation": int(ch.generation), "id": int(ch.id)}
+
+
+def _champion_of(record: dict, weights: torch.Tensor, path: Path) -> Champion:
+    try:
+        body = np.asarray(record["body"], dtype=np.int64)
+        ch = Champion(body, weights, float(record["fitness"]), int(record["generation"]), int(record["id"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunDirError(f"corrupt file {path}: missing or bad champion field {exc}") from exc
+    if body.ndim != 2 or not body.size:
+        raise RunDirError(f"corrupt file {path}: champion body of shape {body.shape} is not a matrix")
+    return ch
+
+
+# ---------------------------------------------------------------- the run directory
+
+class RunDir:
+    """One run directory (see the module docstring for its files).
+
+    Reading methods raise RunDirError naming the file that is missing or damaged; writing
+    methods write atomically.
+    """
+
+    CONFIG = "config.json"
+    HISTORY = "history.parquet"
+    CHAMPION = "champion.json"
+    CHAMPION_WEIGHTS = "champion.pt"
+    CHECKPOINT = "checkpoint"
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.path)!r})"
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, RunDir) and self.path == other.path
+
+    def __hash__(self) -> int:
+        return hash(self.path)
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    def has(self, name: str) -> bool:
+        """Whether the run's file `name` (e.g. RunDir.CHAMPION) exists."""
+        return self.file(name).is_file()
+
+    @classmethod
+    def below(cls, root, marker: str) -> list["RunDir"]:
+        """Run directories at or below `root` holding config.json and the file `marker`, sorted."""
+        root = Path(root)
+        if not root.is_dir():
+            return []
+        return [cls(cfg.parent) for cfg in sorted(root.rglob(cls.CONFIG))
+                if cfg.is_file() and (cfg.parent / marker).is_file()]
+
+    # ------------------------------------------------------------ config.json
+
+    def read_config(self) -> dict:
+        return _read_json(self.file(self.CONFIG))
+
+    def write_config(self, config: dict) -> None:
+        """Create the directory if needed and write config.json as given."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        _atomic_write(self.file(self.CONFIG), _json_bytes(config))
+
+    def open_run(self, run_config: dict) -> RunState | None:
+        """Check (read-only) that this directory may hold this run; return its checkpoint or None.
+
+        A missing or empty directory is fine (None: start afresh). A non-empty directory must
+        hold a config.json equal to `run_config` (except RESUMABLE_KEYS), otherwise ValueError:
+        nothing is ever overwritten in a directory that belongs to another configuration.
+        Without a checkpoint yet, the run starts afresh.
+        """
+        if self.path.exists() and not self.path.is_dir():
+            raise ValueError(f"run directory {self.path} exists and is not a directory")
+        if not self.path.exists() or not any(self.path.iterdir()):
+            return None
+        if not self.file(self.CONFIG).exists():
+            raise ValueError(
+                f"refusing to use non-empty directory {self.path}: it has no config.json, so it is "
+                "not a run directory of this configuration (choose an empty or new directory)"
+            )
+        diffs = config_differences(self.read_config(), run_config)
+        if diffs:
+            raise ValueError(
+                f"refusing to reuse {self.path}: it holds a run with a different configuration ("
+                + "; ".join(diffs) + "). Use another output directory."
+            )
+        return self.load_checkpoint()
+
+    def write_run_config(self, run_config: dict) -> None:
+        """Write config.json for a run that starts or resumes (keeping the larger `generations`)."""
+        merged = dict(run_config)
+        if self.file(self.CONFIG).exists():
+            stored = self.read_config()
+            merged["generations"] = max(int(stored.get("generations", 0)), int(run_config["generations"]))
+        self.write_config(merged)
+
+    # ------------------------------------------------------------ history.parquet
+
+    def read_history(self, upto_generation: int | None = None) -> pd.DataFrame:
+        """Rows for generations 0..upto_generation (default: every row), one per generation."""
+        path = self.file(self.HISTORY)
+        data = _read_bytes(path)
+        try:
+            df = pd.read_parquet(io.BytesIO(data))
+        except Exception as exc:
+            raise RunDirError(f"cannot read {path}: {exc}") from exc
+        missing = set(HISTORY_COLUMNS) - set(df.columns)
+        if missing:
+            raise RunDirError(f"corrupt history file {path}: missing columns {sorted(missing)}")
+        if upto_generation is not None:
+            df = df[df["generation"] <= upto_generation]
+        df = df.sort_values("generation")
+        last = len(df) - 1 if upto_generation is None else upto_generation
+        if df["generation"].tolist() != list(range(last + 1)):
+            raise RunDirError(f"corrupt history file {path}: expected one row for each generation 0..{last}")
+        extra = [c for c in df.columns if c not in HISTORY_COLUMNS]  # kept for readers that know them
+        return df[list(HISTORY_COLUMNS) + extra].astype(HISTORY_COLUMNS).reset_index(drop=True)
+
+    def write_history(self, rows) -> None:
+        _atomic_write(self.file(self.HISTORY), _parquet_bytes(history_frame(rows)))
+
+    # ------------------------------------------------------------ champion.json + champion.pt
+
+    def read_champion(self) -> Champion:
+        """The champion (champion.json with its weight row from champion.pt)."""
+        path = self.file(self.CHAMPION)
+        record = _read_json(path)
+        wpath = self.file(self.CHAMPION_WEIGHTS)
+        weights = _read_tensor(wpath)
+        if weights.ndim != 1:
+            raise RunDirError(f"corrupt file {wpath}: expected a 1-D weight row, found shape {tuple(weights.shape)}")
+        return _champion_of(record, weights.to(torch.float64), path)
+
+    def write_champion(self, champion: Champion, extra: dict | None = None) -> None:
+        record = _champion_record(champion)
+        record.update(extra or {})
+        _atomic_write(self.file(self.CHAMPION_WEIGHTS), _torch_bytes(champion.weights.detach().cpu().contiguous()))
+        _atomic_write(self.file(self.CHAMPION), _json_bytes(record))
+
+    # ------------------------------------------------------------ checkpoint/
+
+    def save_checkpoint(self, state: RunState) -> None:
+        """Write `state` as checkpoint/ atomically (temporary directory, then swap)."""
+        tmp, final, old = (self.path / f"{self.CHECKPOINT}.tmp", self.path / self.CHECKPOINT,
+                           self.path / f"{self.CHECKPOINT}.old")
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        blobs = {
+            "population.npz": _npz_bytes(
+                bodies=np.asarray(state.bodies, dtype=np.int64),
+                fitness=np.asarray(state.fitness, dtype=np.float64),
+                ages=np.asarray(state.ages, dtype=np.int64),
+                ids=np.asarray(state.ids, dtype=np.int64),
+            ),
+            "weights.pt": _torch_bytes(state.weights.detach().cpu().contiguous()),
+            "torch_rng.pt": _torch_bytes(state.torch_state.clone()),
+            "champion_weights.pt": _torch_bytes(state.champion.weights.detach().cpu().contiguous()),
+        }
+        for name, data in blobs.items():
+            _atomic_write(tmp / name, data)
+        meta = {
+            "format": FORMAT_VERSION,
+            "generation": int(state.generation),
+            "next_id": int(state.next_id),
+            "evaluations": int(state.evaluations),
+            "wall_time": float(state.wall_time),
+            "numpy_bit_generator_state": state.np_state,
+            "champion": _champion_record(state.champion),
+            "sha256": {name: _sha256(data) for name, data in blobs.items()},
+        }
+        _atomic_write(tmp / "state.json", _json_bytes(meta))
+        if final.exists():
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(final, old)
+        os.replace(tmp, final)
+        _fsync_dir(self.path)
         if old.exists():
             shutil.rmtree(old)
-        os.replace(final, old)
-    os.replace(tmp, final)
-    _fsync_dir(run_dir)
-    if old.exists():
-        shutil.rmtree(old)
 
-
-def _load_torch(path: Path):
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise CheckpointError(f"corrupt checkpoint file {path}: {exc}") from exc
-
-
-def load_checkpoint(run_dir) -> RunState | None:
-    """Read checkpoint/ (or checkpoint.old/ left by an interrupted swap); None if there is none.
-
-    Raises CheckpointError (a ValueError) naming the file when anything is missing or corrupt.
-    """
-    run_dir = Path(run_dir)
-    ck = run_dir / "checkpoint"
-    if not ck.exists() and (run_dir / "checkpoint.old").exists():
-        ck = run_dir / "checkpoint.old"
-    if not ck.exists():
-        return None
-    state_path = ck / "state.json"
-    if not state_path.exists():
-        raise CheckpointError(f"corrupt checkpoint: {state_path} is missing")
-    meta = read_json(state_path)
-    try:
-        sums = meta["sha256"]
-        generation = int(meta["generation"])
-        next_id = int(meta["next_id"])
-        evaluations = int(meta["evaluations"])
-        wall_time = float(meta["wall_time"])
-        np_state = meta["numpy_bit_generator_state"]
-        champ = meta["champion"]
-        champ_body = np.asarray(champ["body"], dtype=np.int64)
-        champ_fit, champ_gen, champ_id = float(champ["fitness"]), int(champ["generation"]), int(champ["id"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"corrupt checkpoint file {state_path}: missing or bad field {exc}") from exc
-    for name in CHECKPOINT_FILES:
-        path = ck / name
+    def load_checkpoint(self) -> RunState | None:
+        """Read checkpoint/ (or checkpoint.old/ left by an interrupted swap); None if there is none."""
+        ck = self.path / self.CHECKPOINT
+        if not ck.exists() and (self.path / f"{self.CHECKPOINT}.old").exists():
+            ck = self.path / f"{self.CHECKPOINT}.old"
+        if not ck.exists():
+            return None
+        state_path = ck / "state.json"
+        meta = _read_json(state_path)
         try:
-            data = path.read_bytes()
-        except OSError as exc:
-            raise CheckpointError(f"corrupt checkpoint: cannot read {path}: {exc}") from exc
-        if _sha256(data) != sums.get(name):
-            raise CheckpointError(f"corrupt checkpoint file {path}: checksum mismatch")
-    pop_path = ck / "population.npz"
-    try:
-        with np.load(pop_path, allow_pickle=False) as z:
-            bodies, fitness = z["bodies"].astype(np.int64), z["fitness"].astype(np.float64)
-            ages, ids = z["ages"].astype(np.int64), z["ids"].astype(np.int64)
-    except Exception as exc:
-        raise CheckpointError(f"corrupt checkpoint file {pop_path}: {exc}") from exc
-    weights = _load_torch(ck / "weights.pt")
-    torch_state = _load_torch(ck / "torch_rng.pt")
-    champ_w = _load_torch(ck / "champion_weights.pt")
-    n = len(fitness)
-    if not (bodies.ndim == 3 and len(bodies) == len(ages) == len(ids) == n):
-        raise CheckpointError(f"corrupt checkpoint file {pop_path}: inconsistent array shapes")
-    if not (isinstance(weights, torch.Tensor) and weights.ndim == 2 and weights.shape[0] == n):
-        raise CheckpointError(f"corrupt checkpoint file {ck / 'weights.pt'}: expected ({n}, P) tensor")
-    if not isinstance(torch_state, torch.Tensor) or not isinstance(champ_w, torch.Tensor):
-        raise CheckpointError(f"corrupt checkpoint in {ck}: RNG state or champion weights not tensors")
-    try:
-        np.random.Generator(getattr(np.random, np_state["bit_generator"])()).bit_generator.state = np_state
-    except Exception as exc:
-        raise CheckpointError(f"corrupt checkpoint file {state_path}: bad numpy RNG state ({exc})") from exc
-    return RunState(
-        generation=generation, bodies=bodies, weights=weights.to(torch.float64), fitness=fitness,
-        ages=ages, ids=ids, next_id=next_id, evaluations=evaluations, wall_time=wall_time,
-        np_state=np_state, torch_state=torch_state,
-        champion=Champion(champ_body, champ_w.to(torch.float64), champ_fit, champ_gen, champ_id),
-    )
-
-
-# ---------------------------------------------------------------- history and champion
-
-def history_frame(rows: list[dict]) -> pd.DataFrame:
-    df = pd.DataFrame(rows, columns=list(HISTORY_COLUMNS))
-    return df.astype(HISTORY_COLUMNS)
-
-
-def write_history(run_dir, rows: list[dict]) -> None:
-    buf = io.BytesIO()
-    history_frame(rows).to_parquet(buf, index=False)
-    atomic_write_bytes(Path(run_dir) / "history.parquet", buf.getvalue())
-
-
-def read_history(run_dir, upto_generation: int) -> list[dict]:
-    """Rows of history.parquet for generations 0..upto_generation (later rows are dropped)."""
-    path = Path(run_dir) / "history.parquet"
-    try:
-        df = pd.read_parquet(path)
-    except Exception as exc:
-        raise CheckpointError(f"cannot read {path} to resume the run: {exc}") from exc
-    missing = set(HISTORY_COLUMNS) - set(df.columns)
-    if missing:
-        raise CheckpointError(f"corrupt history file {path}: missing columns {sorted(missing)}")
-    df = df[df["generation"] <= upto_generation].sort_values("generation")
-    if df["generation"].tolist() != list(range(upto_generation + 1)):
-        raise CheckpointError(
-            f"corrupt history file {path}: expected one row for each generation 0..{upto_generation}"
+            sums = meta["sha256"]
+            generation, next_id = int(meta["generation"]), int(meta["next_id"])
+            evaluations, wall_time = int(meta["evaluations"]), float(meta["wall_time"])
+            np_state = meta["numpy_bit_generator_state"]
+            champ = meta["champion"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise RunDirError(f"corrupt checkpoint file {state_path}: missing or bad field {exc}") from exc
+        blobs = {}
+        for name in CHECKPOINT_FILES:
+            blobs[name] = _read_bytes(ck / name)
+            if _sha256(blobs[name]) != sums.get(name):
+                raise RunDirError(f"corrupt checkpoint file {ck / name}: checksum mismatch")
+        pop_path = ck / "population.npz"
+        try:
+            with np.load(io.BytesIO(blobs["population.npz"]), allow_pickle=False) as z:
+                bodies, fitness = z["bodies"].astype(np.int64), z["fitness"].astype(np.float64)
+                ages, ids = z["ages"].astype(np.int64), z["ids"].astype(np.int64)
+        except Exception as exc:
+            raise RunDirError(f"corrupt checkpoint file {pop_path}: {exc}") from exc
+        weights = _read_tensor(ck / "weights.pt", blobs["weights.pt"])
+        torch_state = _read_tensor(ck / "torch_rng.pt", blobs["torch_rng.pt"])
+        champ_w = _read_tensor(ck / "champion_weights.pt", blobs["champion_weights.pt"])
+        n = len(fitness)
+        if not (bodies.ndim == 3 and len(bodies) == len(ages) == len(ids) == n):
+            raise RunDirError(f"corrupt checkpoint file {pop_path}: inconsistent array shapes")
+        if not (weights.ndim == 2 and weights.shape[0] == n):
+            raise RunDirError(f"corrupt checkpoint file {ck / 'weights.pt'}: expected ({n}, P) tensor")
+        try:
+            np.random.Generator(getattr(np.random, np_state["bit_generator"])()).bit_generator.state = np_state
+        except Exception as exc:
+            raise RunDirError(f"corrupt checkpoint file {state_path}: bad numpy RNG state ({exc})") from exc
+        return RunState(
+            generation=generation, bodies=bodies, weights=weights.to(torch.float64), fitness=fitness,
+            ages=ages, ids=ids, next_id=next_id, evaluations=evaluations, wall_time=wall_time,
+            np_state=np_state, torch_state=torch_state,
+            champion=_champion_of(champ, champ_w.to(torch.float64), state_path),
         )
-    return history_frame(df.to_dict("records")).to_dict("records")
 
 
-def write_champion(run_dir, champion: Champion, extra: dict | None = None) -> None:
-    run_dir = Path(run_dir)
-    record = {
-        "body": np.asarray(champion.body).tolist(),
-        "fitness": float(champion.fitness),
-        "generation": int(champion.generation),
-        "id": int(champion.id),
-    }
-    record.update(extra or {})
-    atomic_write_bytes(run_dir / "champion.pt", _torch_bytes(champion.weights.detach().cpu().contiguous()))
-    atomic_write_json(run_dir / "champion.json", record)
+__all__ = ["RunDir", "RunDirError", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
+           "history_frame", "config_differences"]

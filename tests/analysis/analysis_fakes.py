@@ -1,12 +1,12 @@
-"""Helpers for the analysis tests: fake run directories in the taichi_vox.evo storage format."""
+"""Helpers for the analysis tests: fake run directories, written through `RunDir`."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import torch
+
+from taichi_vox.evo.storage import Champion, RunDir
 
 
 BODY_A = np.array([[0, 0, 0], [4, 0, 4], [3, 3, 3]])
@@ -17,8 +17,7 @@ def write_run(run_dir: Path, *, env="walker", size=3, controller="fixed", seed=1
               best=(5.0, 5.5, 6.0, 6.0, 7.0), body=BODY_A, frozen=None, extra_config=None,
               champion=True) -> Path:
     """One run directory: config.json, history.parquet, champion.json, champion.pt."""
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    rd = RunDir(run_dir)
     best = np.asarray(best, dtype=float)
     G = len(best)
     cfg = {"env": env, "size": size, "controller": controller, "seed": seed, "mode": mode,
@@ -27,16 +26,14 @@ def write_run(run_dir: Path, *, env="walker", size=3, controller="fixed", seed=1
            "body": None if frozen is None else np.asarray(frozen).tolist(), "n_params": 0,
            "taichi_vox_version": "0.1.0", "format": 1}
     cfg.update(extra_config or {})
-    (run_dir / "config.json").write_text(json.dumps(cfg))
-    pd.DataFrame({
+    rd.write_config(cfg)
+    rd.write_history({
         "generation": np.arange(G, dtype=np.int64), "best_fitness": best,
         "median_fitness": best - 1.0, "best_age": np.zeros(G, dtype=np.int64),
         "best_id": np.arange(G, dtype=np.int64), "evaluations": np.arange(G, dtype=np.int64) * 17 + 16,
         "wall_time": np.arange(G, dtype=float),
-    }).to_parquet(run_dir / "history.parquet", index=False)
+    })
     if champion:
-        (run_dir / "champion.json").write_text(json.dumps({
-            "body": np.asarray(body).tolist(), "fitness": float(best.max()),
-            "generation": int(best.argmax()), "id": 3, "seed": seed}))
-        torch.save(torch.zeros(0, dtype=torch.float64), run_dir / "champion.pt")
-    return run_dir
+        rd.write_champion(Champion(np.asarray(body), torch.zeros(0, dtype=torch.float64), float(best.max()),
+                                   int(best.argmax()), 3), {"seed": seed})
+    return rd.path

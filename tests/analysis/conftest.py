@@ -1,7 +1,7 @@
 """Fixtures of the analysis tests: a session-wide set of synthetic run directories."""
 import pytest
 
-from taichi_vox.analysis.synthetic import write_synthetic_runs
+from synthetic_runs import write_synthetic_runs
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""Synthetic run directories in the `taichi_vox.evo` storage format (for tests and demos).
+"""Synthetic run directories in the `taichi_vox.evo` storage format, written through `RunDir`.
 
 `write_synthetic_runs` writes config.json, history.parquet, champion.json and champion.pt
 for co-optimisation runs (fixed: higher, faster-rising curves and near-identical champion
@@ -7,12 +7,12 @@ freeze the co-optimisation champions' bodies. Nothing is simulated.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import torch
+
+from taichi_vox.evo.storage import Champion, RunDir
 
 _TEMPLATE = np.array([[4, 0, 0, 0, 4],
                       [4, 0, 0, 0, 4],
@@ -41,9 +41,10 @@ def _curve(G: int, final: float, tau: float, rng: np.random.Generator) -> np.nda
 
 def _write_run(run_dir: Path, config: dict, best: np.ndarray, body: np.ndarray, n_params: int,
                rng: np.random.Generator, champion: bool = True) -> None:
-    run_dir.mkdir(parents=True, exist_ok=True)
+    rd = RunDir(run_dir)
     G = len(best) - 1
-    hist = pd.DataFrame({
+    rd.write_config(config)
+    rd.write_history({
         "generation": np.arange(G + 1, dtype=np.int64),
         "best_fitness": best.astype(np.float64),
         "median_fitness": (best - np.abs(rng.normal(0.3, 0.1, G + 1))).astype(np.float64),
@@ -52,13 +53,10 @@ def _write_run(run_dir: Path, config: dict, best: np.ndarray, body: np.ndarray, 
         "evaluations": (np.arange(G + 1, dtype=np.int64) * 17 + 16),
         "wall_time": np.cumsum(np.full(G + 1, 0.5)).astype(np.float64),
     })
-    hist.to_parquet(run_dir / "history.parquet", index=False)
-    (run_dir / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
     if champion:
-        rec = {"body": body.tolist(), "fitness": float(best.max()), "generation": int(np.argmax(best)),
-               "id": int(np.argmax(best)) * 17, "seed": config["seed"], "setting": config.get("setting", "")}
-        (run_dir / "champion.json").write_text(json.dumps(rec, indent=2, sort_keys=True) + "\n")
-        torch.save(torch.zeros(n_params, dtype=torch.float64), run_dir / "champion.pt")
+        g = int(np.argmax(best))
+        rd.write_champion(Champion(body, torch.zeros(n_params, dtype=torch.float64), float(best.max()), g, g * 17),
+                          {"seed": config["seed"]})
 
 
 def _config(env, size, controller, seed, G, mode="coopt", body=None, population=16):

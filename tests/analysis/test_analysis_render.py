@@ -78,21 +78,17 @@ def test_draw_robot_and_body():
 @pytest.mark.slow
 def test_render_champion_from_run_dir(tmp_path):
     """End to end with the real simulator (short episode): re-simulated fitness matches evaluate."""
-    import json
-
     import torch
 
     import taichi_vox as tv
+    from taichi_vox.evo.storage import Champion, RunDir
 
     body = [[0, 0, 0], [4, 0, 4], [3, 3, 3]]
-    run = tmp_path / "run"
-    run.mkdir()
-    (run / "config.json").write_text(json.dumps({"env": "walker", "size": 3, "controller": "fixed",
-                                                 "seed": 1, "mode": "coopt", "steps": 20}))
-    (run / "champion.json").write_text(json.dumps({"body": body, "fitness": 1.0, "generation": 0, "id": 0,
-                                                   "seed": 1}))
-    torch.save(torch.zeros(0, dtype=torch.float64), run / "champion.pt")
-    out = R.render_champion(run, tmp_path / "out", n_frames=5, gif_stride=4)
+    run = RunDir(tmp_path / "run")
+    run.write_config({"env": "walker", "size": 3, "controller": "fixed", "seed": 1, "mode": "coopt", "steps": 20})
+    run.write_champion(Champion(np.asarray(body), torch.zeros(0, dtype=torch.float64), 1.0, 0, 0), {"seed": 1})
+    out = R.render_champion(run.path, tmp_path / "out", n_frames=5, gif_stride=4)
+    assert out["gif"].name == R.GIF_NAME and out["timelapse"].name == R.TIMELAPSE_NAME
     assert out["timelapse"].stat().st_size > 1000 and out["gif"].stat().st_size > 1000
     ref = tv.evaluate([np.asarray(body)], env="walker", controller="fixed", steps=20, arch="cpu")
     assert out["fitness"] == pytest.approx(float(ref.fitness[0]), abs=1e-9)

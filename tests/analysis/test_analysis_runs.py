@@ -1,11 +1,12 @@
 """Discovery and loading of run directories, group labels."""
-import json
+import re
 
 import numpy as np
 import pytest
 
 from taichi_vox.analysis import discover_runs, group_label, load_runs
 from taichi_vox.analysis.runs import order_settings, setting_name, source_controller_of
+from taichi_vox.evo.storage import RunDir, RunDirError
 
 from analysis_fakes import BODY_A, BODY_B, write_run
 
@@ -99,19 +100,21 @@ def test_explicit_group_in_config_wins(tmp_path):
     assert load_runs(tmp_path).runs["group"].tolist() == ["my group"]
 
 
-def test_missing_champion_and_corrupt_run(tmp_path):
-    write_run(tmp_path / "nochamp", champion=False)
-    write_run(tmp_path / "rt_nochamp", controller="modular", mode="retrain", frozen=BODY_A, champion=False)
-    bad = write_run(tmp_path / "bad")
-    (bad / "history.parquet").write_bytes(b"not parquet")
-    with pytest.warns(UserWarning, match="skipping run directory"):
+@pytest.mark.parametrize("victim, how", [
+    ("champion.json", "delete"), ("champion.pt", "delete"), ("champion.json", "garble"),
+    ("champion.pt", "garble"), ("history.parquet", "garble"), ("config.json", "garble"),
+])
+def test_missing_or_damaged_file_is_named(tmp_path, victim, how):
+    write_run(tmp_path / "good")
+    bad = write_run(tmp_path / "bad", seed=2)
+    if how == "delete":
+        (bad / victim).unlink()
+    else:
+        (bad / victim).write_bytes(b"not what it should be")
+    with pytest.warns(UserWarning, match=f"skipping run directory .*{victim}"):
         runs = load_runs(tmp_path).runs
-    assert len(runs) == 2
-    r = runs.set_index(runs["path"].map(lambda p: p.name))
-    assert r.loc["nochamp", "champion_body"] is None
-    assert np.isnan(r.loc["nochamp", "champion_fitness"])
-    assert np.array_equal(r.loc["rt_nochamp", "champion_body"], BODY_A)  # frozen body
-    with pytest.raises(ValueError, match="skipping"):
+    assert runs["path"].map(lambda p: p.name).tolist() == ["good"]
+    with pytest.raises(RunDirError, match=re.escape(str(bad / victim))):
         load_runs(tmp_path, strict=True)
 
 
@@ -146,8 +149,8 @@ def test_loads_real_run_evolution_output(tmp_path):
         c = evo.EvolutionConfig(env="walker", size=5, controller=controller, generations=6, seeds=(1, 2),
                                 population=4, checkpoint_every=3)
         evo.run_evolution(c, evo.default_run_dirs(tmp_path, c), evaluate=fake_evaluate, controller_spec=Spec(n))
-    def champion_body(setting, seed):
-        return np.asarray(json.loads((tmp_path / setting / f"seed{seed}" / "champion.json").read_text())["body"])
+    def champion_body(experiment, seed):
+        return RunDir(tmp_path / experiment / f"seed{seed}").read_champion().body
 
     rc = evo.EvolutionConfig(env="walker", size=5, controller="modular", generations=4, seeds=(2,),
                              population=4, mode="retrain")

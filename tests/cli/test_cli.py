@@ -66,13 +66,13 @@ def test_interrupted_evolve_resumes_to_the_same_result(tmp_path, monkeypatch):
 
     calls = {"n": 0}
 
-    class StopAfterFirst(cli._StopFlag):
+    class StopAfterFirst(cli.progress._StopFlag):
         def __call__(self):
             calls["n"] += 1
             self.requested = True
             return True
 
-    monkeypatch.setattr(cli, "_StopFlag", StopAfterFirst)
+    monkeypatch.setattr(cli.progress, "_StopFlag", StopAfterFirst)
     stopped = tmp_path / "stopped"
     res = invoke(evolve_args(stopped))
     assert res.exit_code == 0 and "Rerun the same command to resume" in res.output

@@ -7,8 +7,7 @@ import pytest
 import torch
 
 import taichi_vox
-from taichi_vox.evo import (CheckpointError, EvolutionConfig, default_run_dirs, load_checkpoint,
-                            run_evolution)
+from taichi_vox.evo import EvolutionConfig, RunDir, RunDirError, default_run_dirs, run_evolution
 from taichi_vox.evo.afpo import _Run
 
 
@@ -100,7 +99,7 @@ def test_run_files_and_counts(tmp_path, fake_evaluate, fake_spec, fixed_spec):
         # the champion's fitness is reproduced by the evaluator
         f = fake_evaluate([r.champion.body], weights=w[None]).fitness[0]
         assert f == pytest.approx(champ["fitness"], abs=1e-12)
-        st = load_checkpoint(d)
+        st = RunDir(d).load_checkpoint()
         assert st.generation == 10 and st.bodies.shape == (16, 5, 5) and st.next_id == 16 + 17 * 10
         assert (d / "checkpoint" / "state.json").exists()
         assert not (d / "checkpoint.tmp").exists() and not (d / "checkpoint.old").exists()
@@ -198,7 +197,7 @@ def test_interrupted_run_resumes_from_last_checkpoint(tmp_path, fake_evaluate, f
 
     with pytest.raises(KeyboardInterrupt):
         run(c, [d], fake_evaluate, fake_spec, fixed_spec, progress=crash)
-    assert load_checkpoint(d).generation == 8
+    assert RunDir(d).load_checkpoint().generation == 8
     assert pd.read_parquet(d / "history.parquet")["generation"].max() == 8
     # history rows beyond the checkpoint (e.g. written before a crash) are dropped on resume
     h = pd.read_parquet(d / "history.parquet")
@@ -308,7 +307,7 @@ def test_corrupt_checkpoint_names_the_file(tmp_path, fake_evaluate, fake_spec, f
         data = bytearray(path.read_bytes())
         data[len(data) // 2] ^= 0xFF
         path.write_bytes(bytes(data) if victim != "state.json" else b"{not json")
-    with pytest.raises(CheckpointError, match=victim.replace(".", r"\.")) as exc:
+    with pytest.raises(RunDirError, match=victim.replace(".", r"\.")) as exc:
         run(cfg(generations=8), [d], fake_evaluate, fake_spec, fixed_spec)
     assert isinstance(exc.value, ValueError)
 

@@ -3,8 +3,9 @@ import json
 
 import pytest
 
-from taichi_vox.cli import _grid_report
-from taichi_vox.evo.grid import GridPlan, GridState, parse_setting, run_grid
+from taichi_vox.analysis.report import grid_figures_and_report
+from taichi_vox.evo.grid import GridPlan, GridState, run_grid
+from taichi_vox.evo.settings import parse_setting
 
 pytestmark = pytest.mark.slow
 
@@ -44,19 +45,19 @@ def test_grid_killed_midway_resumes_without_redoing_finished_work(tmp_path):
             raise Crash("simulated kill")
 
     with pytest.raises(Crash):
-        run_grid(plan, out, report=_grid_report, progress=crash_after_two)
+        run_grid(plan, out, report=grid_figures_and_report, progress=crash_after_two)
     stored = json.loads((out / "grid.json").read_text())
     finished = [k for k, t in stored["tasks"].items() if t["state"] == "done"]
     assert finished == ["coopt/walker3-fixed", "coopt/walker3-modular"]
     before = history_mtimes(out, "coopt")
-    run_grid(plan, out, report=_grid_report)
+    run_grid(plan, out, report=grid_figures_and_report)
     after = history_mtimes(out, "coopt")
     for path, mtime in before.items():
         if "walker3" in path:
             assert after[path] == mtime, f"{path} was rewritten"
     check_finished(out, plan)
     # a third run has nothing left to do
-    again = run_grid(plan, out, report=_grid_report)
+    again = run_grid(plan, out, report=grid_figures_and_report)
     assert history_mtimes(out, "coopt") == after
     assert all(t.state == "done" for t in again.tasks.values())
 
@@ -81,7 +82,7 @@ def test_grid_on_local_ray(tmp_path):
     ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     try:
         plan = GridPlan(**TINY)
-        state = run_grid(plan, tmp_path / "grid", ray_address="local", max_parallel=2, report=_grid_report)
+        state = run_grid(plan, tmp_path / "grid", ray_address="local", max_parallel=2, report=grid_figures_and_report)
         assert all(t.state == "done" for t in state.tasks.values())
         check_finished(tmp_path / "grid", plan)
     finally:

@@ -1,0 +1,48 @@
+"""`tvox figures` and `tvox render`: drawing from run directories."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .options import arch_option, fail, out_option, steps_option
+
+
+@click.command()
+@click.argument("results", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
+@out_option("figures", "Directory for PNG/PDF and summary.csv.")
+def figures(results, out):
+    """Draw the paper's figures from any set of run directories (PNG + PDF + summary.csv)."""
+    from ..analysis import make_all_figures
+
+    try:
+        written = make_all_figures(list(results), out)
+    except ValueError as exc:
+        fail(exc)
+    for name in written.get("files", []) if isinstance(written, dict) else []:
+        click.echo(str(name))
+    click.echo(f"figures in {out}")
+
+
+@click.command()
+@click.argument("rundir", type=click.Path(exists=True, file_okay=False))
+@click.option("--frames", type=click.IntRange(2), default=15, show_default=True, help="Snapshots in the timelapse strip.")
+@click.option("--gif/--no-gif", default=False, show_default=True, help="Also write an animated GIF of the episode.")
+@out_option(None, "Output directory (default: RUNDIR).")
+@arch_option()
+@steps_option()
+def render(rundir, frames, gif, out, arch, steps):
+    """Timelapse strip (and optionally a GIF) of a run champion's episode, drawn headless."""
+    from ..analysis.render import render_champion
+    from ..evo.storage import RunDirError
+
+    try:
+        written = render_champion(rundir, Path(out) if out else Path(rundir), n_frames=frames, gif=gif,
+                                  steps=steps, arch=arch)
+    except RunDirError as exc:
+        fail(f"cannot read the champion of {rundir}: {exc}")
+    except ValueError as exc:
+        fail(exc)
+    click.echo(f"wrote {written['timelapse']} (fitness {written['fitness']:.4f})")
+    if written["gif"] is not None:
+        click.echo(f"wrote {written['gif']}")

@@ -1,0 +1,92 @@
+"""`tvox evolve`, `tvox retrain`, `tvox evaluate`: AFPO runs and their champions."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .options import (arch_option, checkpoint_every_option, controller_option, env_option, fail,
+                      from_champions_option, generations_option, learnable_controller_option, out_option,
+                      population_option, precision_option, seeds_option, steps_option)
+from .progress import echo_results, run_with_progress
+
+
+@click.command()
+@env_option(required=True)
+@click.option("--size", type=click.IntRange(3, 10), required=True, help="Body bounding box is SIZE x SIZE voxels.")
+@controller_option(required=True)
+@seeds_option()
+@generations_option(default=10000)
+@population_option()
+@out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k}.")
+@arch_option()
+@precision_option()
+@checkpoint_every_option()
+@steps_option()
+def evolve(env, size, controller, seeds, generations, population, out, arch, precision, checkpoint_every, steps):
+    """Co-optimise bodies and controllers with AFPO; rerunning the same command resumes.
+
+    Ctrl-C checkpoints after the current generation and exits cleanly.
+    """
+    from ..evo import EvolutionConfig, default_run_dirs
+
+    try:
+        config = EvolutionConfig(env=env, size=size, controller=controller, generations=generations,
+                                 seeds=seeds, population=population, checkpoint_every=checkpoint_every,
+                                 arch=arch, precision=precision, steps=steps)
+        results, _ = run_with_progress(config, default_run_dirs(out, config), desc=config.experiment)
+    except ValueError as exc:
+        fail(exc)
+    echo_results(results)
+
+
+@click.command()
+@from_champions_option(help="An `evolve` output directory (repeatable); every co-optimisation run below it.")
+@generations_option(default=5000)
+@learnable_controller_option()
+@out_option(None, "Output root (default: FIRST_SOURCE/retrain); runs go to OUT/{experiment}-retrain-{controller}/seed{k}.")
+@population_option()
+@arch_option()
+@precision_option()
+@checkpoint_every_option()
+@steps_option()
+def retrain(sources, generations, controller, out, population, arch, precision, checkpoint_every, steps):
+    """Freeze each run's champion body and evolve fresh controllers on it (the transfer study)."""
+    from ..evo.champions import load_champions, retrain_plans
+
+    out = Path(out) if out else Path(sources[0]) / "retrain"
+    try:
+        records = load_champions(sources)
+        plans = retrain_plans(records, out, generations, controller=controller, population=population,
+                              arch=arch, precision=precision, checkpoint_every=checkpoint_every, steps=steps)
+        for cfg, dirs, bodies in plans:
+            results, stopped = run_with_progress(cfg, dirs, bodies=bodies, desc=f"{cfg.source} -> {controller}")
+            echo_results(results)
+            if stopped:
+                return
+    except ValueError as exc:
+        fail(exc)
+
+
+@click.command("evaluate")
+@from_champions_option()
+@controller_option(default="fixed", show_default=True,
+                   help="Controller to score the champion bodies with (learnable ones reuse the champion's weights).")
+@out_option(None, "CSV table to write (default: FIRST_SOURCE/evaluate-{controller}.csv).", file=True)
+@arch_option()
+@steps_option()
+def evaluate_cmd(sources, controller, out, arch, steps):
+    """Score every champion's body under another controller and write a table."""
+    from ..evo.champions import cross_evaluate, load_champions
+
+    out = Path(out) if out else Path(sources[0]) / f"evaluate-{controller}.csv"
+    try:
+        table = cross_evaluate(load_champions(sources), controller=controller, arch=arch, steps=steps)
+    except ValueError as exc:
+        fail(exc)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    table.to_csv(out, index=False)
+    summary = table.groupby(["setting", "run_controller"])["fitness"].mean()
+    for (setting, run_ctrl), mean in summary.items():
+        click.echo(f"{setting} {run_ctrl} champions under {controller}: mean fitness {mean:.4f}")
+    click.echo(f"wrote {out}")

@@ -1,0 +1,65 @@
+"""`tvox grid`: the paper's whole protocol in one resumable command."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from .options import (arch_option, checkpoint_every_option, fail, out_option, population_option,
+                      precision_option, seeds_option, steps_option)
+
+
+@click.command()
+@click.option("--settings", default="W5,W7,B5,B7", show_default=True, help="Comma-separated settings (W=walker, B=bridge, then size).")
+@click.option("--controllers", default="fixed,modular", show_default=True, help="Comma-separated co-optimised controllers.")
+@seeds_option(help="Seeds per setting x controller, e.g. 1-10.")
+@click.option("--generations", type=click.IntRange(1), default=10000, show_default=True, help="Co-optimisation generations.")
+@click.option("--retrain-generations", type=click.IntRange(1), default=5000, show_default=True, help="Retraining generations.")
+@out_option("grid", "Grid directory (grid.json, stages, report.md).")
+@click.option("--ray-address", default=None, help="Run each setting x controller group as a Ray task on this cluster ('auto', an address, or 'local' for a local Ray).")
+@click.option("--max-parallel", type=click.IntRange(1), default=None, help="At most this many groups at once on Ray.")
+@population_option(help="AFPO population.")
+@steps_option()
+@arch_option()
+@precision_option()
+@checkpoint_every_option()
+@click.option("--gpu-per-task/--no-gpu-per-task", default=False, show_default=True, help="On Ray, give each group one GPU instead of one CPU.")
+def grid(settings, controllers, seeds, generations, retrain_generations, out, ray_address, max_parallel,
+         population, steps, arch, precision, checkpoint_every, gpu_per_task):
+    """The whole paper: co-optimisation, retraining, fixed-on-modular, figures and report.md.
+
+    Rerunning the same command skips finished stages and resumes the rest from checkpoints.
+    """
+    from tqdm import tqdm
+
+    from ..analysis.report import grid_figures_and_report
+    from ..evo.grid import GridPlan, run_grid
+
+    try:
+        plan = GridPlan(settings=tuple(s for s in settings.split(",") if s.strip()),
+                        controllers=tuple(c.strip() for c in controllers.split(",") if c.strip()),
+                        seeds=seeds, generations=generations, retrain_generations=retrain_generations,
+                        population=population, steps=steps, arch=arch, precision=precision,
+                        checkpoint_every=checkpoint_every)
+    except ValueError as exc:
+        fail(exc)
+    bar = tqdm(desc="grid", unit="task", file=sys.stderr, dynamic_ncols=True)
+
+    def progress(state):
+        counts = state.counts()
+        bar.total = sum(n for _, n in counts.values())
+        bar.n = sum(d for d, _ in counts.values())
+        bar.set_postfix_str(" ".join(f"{k} {d}/{n}" for k, (d, n) in counts.items()))
+        bar.refresh()
+
+    try:
+        state = run_grid(plan, out, ray_address=ray_address, max_parallel=max_parallel,
+                         report=grid_figures_and_report, progress=progress, use_gpu=gpu_per_task)
+    except ValueError as exc:
+        bar.close()
+        fail(exc)
+    bar.close()
+    for stage, (done, total) in state.counts().items():
+        click.echo(f"{stage}: {done}/{total} done")
+    click.echo(f"report: {Path(out) / 'report.md'}")

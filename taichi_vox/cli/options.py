@@ -1,0 +1,95 @@
+"""Options shared by several `tvox` commands, each declared once, and small parsing helpers.
+
+Nothing here imports the simulator: world names are loaded on first use (a `LazyChoice`), so
+`tvox --help` and argument errors come back without Taichi or torch.
+"""
+from __future__ import annotations
+
+import click
+
+from ..controllers.constants import CONTROLLER_NAMES, LEARNABLE_CONTROLLERS, MAX_MULTIPLIER, MIN_MULTIPLIER
+
+ARCHES = ("auto", "cpu", "cuda")
+PRECISIONS = ("f64", "f32")
+
+
+class LazyChoice(click.Choice):
+    """A click.Choice whose choices come from `load()` the first time they are needed."""
+
+    def __init__(self, load, case_sensitive: bool = True):
+        self._load, self._choices = load, None
+        self.case_sensitive = case_sensitive
+
+    @property
+    def choices(self):
+        if self._choices is None:
+            self._choices = tuple(self._load())
+        return self._choices
+
+
+def _world_names():
+    from ..envs import WORLD_NAMES
+
+    return WORLD_NAMES
+
+
+def fail(exc: Exception):
+    """A user error as click's one-line message (no traceback)."""
+    raise click.ClickException(str(exc)) from None
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """'1-10' -> 1..10; '1,4,7' -> (1, 4, 7); ranges and lists combine: '1-3,8'."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                if hi < lo:
+                    raise ValueError
+                seeds.extend(range(lo, hi + 1))
+            elif part:
+                seeds.append(int(part))
+    except ValueError:
+        raise click.BadParameter(f"{text!r} is not a seed list such as 1-10 or 1,3,5") from None
+    if not seeds:
+        raise click.BadParameter("no seeds given")
+    return tuple(seeds)
+
+
+def _option(*decls, **attrs):
+    """An option decorator whose attributes a command may override (default, help, ...)."""
+    def make(**overrides):
+        return click.option(*decls, **{**attrs, **overrides})
+    return make
+
+
+CONTROLLER_HELP = (f"fixed: open-loop {MIN_MULTIPLIER}/{MAX_MULTIPLIER} alternation; modular: shared "
+                   "per-voxel MLP; global: one MLP.")
+
+arch_option = _option("--arch", type=click.Choice(ARCHES), default="auto", show_default=True,
+                      help="Taichi backend (auto: CUDA when available).")
+steps_option = _option("--steps", type=click.IntRange(1), default=500, show_default=True,
+                       help="Episode length in env steps.")
+precision_option = _option("--precision", type=click.Choice(PRECISIONS), default="f64", show_default=True,
+                           help="Float precision of the physics.")
+population_option = _option("--population", type=click.IntRange(1), default=16, show_default=True,
+                            help="Parents kept each generation.")
+checkpoint_every_option = _option("--checkpoint-every", type=click.IntRange(1), default=50, show_default=True,
+                                  help="Checkpoint interval in generations.")
+generations_option = _option("--generations", type=click.IntRange(1), show_default=True, help="AFPO generations.")
+seeds_option = _option("--seeds", default="1-10", show_default=True, callback=lambda ctx, param, v: parse_seeds(v),
+                       help="Seeds run in lockstep, e.g. 1-10 or 1,3,5.")
+env_option = _option("--env", type=LazyChoice(_world_names), help="World: walker (Walker-v0) or bridge (BridgeWalker-v0).")
+controller_option = _option("--controller", type=click.Choice(CONTROLLER_NAMES), help=CONTROLLER_HELP)
+learnable_controller_option = _option("--controller", type=click.Choice(LEARNABLE_CONTROLLERS), default="modular",
+                                      show_default=True, help="The fresh learnable controller evolved on the frozen bodies.")
+from_champions_option = _option("--from-champions", "sources", type=click.Path(exists=True, file_okay=False),
+                                multiple=True, required=True, help="An `evolve` output directory (repeatable).")
+
+
+def out_option(default=None, help="Output directory.", file: bool = False):
+    """--out: a directory (or, with `file`, a file) path."""
+    kind = click.Path(dir_okay=False) if file else click.Path(file_okay=False)
+    return click.option("--out", type=kind, default=default, show_default=default is not None, help=help)
