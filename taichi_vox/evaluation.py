@@ -43,8 +43,15 @@ class EvaluationResult:
     actions: np.ndarray | None = None
 
 
+def resolve_world(env) -> World:
+    """A `World` as given, or the paper world of that short name."""
+    if isinstance(env, World):
+        return env
+    return get_world(env)  # raises ValueError for an unknown env
+
+
 def _check_options(env, steps, precision):
-    get_world(env)  # raises ValueError for an unknown env
+    resolve_world(env)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
     if precision not in PRECISIONS:
@@ -116,15 +123,83 @@ def record_trajectory(body, env="walker", controller="fixed", weights=None, step
 
 
 def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights, record,
-             lazy_deck=True):
+             lazy_deck=True, connections=None):
     """Check everything, build and pack the bodies, plan the controller: nothing simulated yet."""
     _check_options(env, steps, precision)
     bodies = validate_bodies(bodies)
-    world = get_world(env)
+    world = resolve_world(env)
     origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
-    batch = pack_robots([build_voxel_object(b, origin) for b in bodies])
+    if connections is None:
+        robots = [build_voxel_object(b, origin) for b in bodies]
+    else:
+        if len(connections) != len(bodies):
+            raise ValueError(f"connections must give one entry (None or a (2, k) array) per body: "
+                             f"{len(connections)} for {len(bodies)} bodies")
+        robots = [build_voxel_object(b, origin) if c is None else build_voxel_object(b, origin, connections=c)
+                  for b, c in zip(bodies, connections)]
+    batch = pack_robots(robots)
     plan = _controller_plan(controller, weights, batch, steps, record)
     return BatchSimulation(batch, world, precision, ensure_runtime(arch), lazy_deck), plan
+
+
+@dataclass
+class Rollout:
+    """Every object's points after each env step of an open-loop episode (parity checks).
+
+    ``points[name]`` is (N, steps + 1, n_points, 2) in simulation units and the object's own
+    point order ('robot' and each world object); a row past an instance's end is NaN, and the
+    unstable step repeats the previous row (EvoGym keeps the last snapshot). ``objects`` is
+    the kernel's read-back (N, steps + 1, 1 + world objects, N_READBACK) in the same layout.
+    """
+
+    points: dict[str, np.ndarray]
+    objects: np.ndarray
+    unstable: np.ndarray
+    steps: np.ndarray
+
+
+def rollout_points(bodies, world, actions, connections=None, arch="cpu", precision="f64",
+                   robot_origin=None) -> Rollout:
+    """Drive each body with its own target length multipliers (N, steps, A) in `world` (a
+    `World` or a paper world's short name) and record every object's points and read-back
+    after every env step. One kernel call per env step: for checks, not for speed."""
+    actions = np.asarray(actions, dtype=np.float64)
+    if actions.ndim != 3:
+        raise ValueError(f"actions must be (N, steps, actuators), got shape {actions.shape}")
+    steps = actions.shape[1]
+    sim, plan = _prepare(bodies, world, actions, steps, arch, precision, robot_origin, None, False,
+                         lazy_deck=False, connections=connections)
+    N, w = sim.batch.size, sim.world
+    n_r = sim.batch.count[:, P.RC_POINTS]
+    PR = sim.batch.pos0.shape[1]
+    slots = [("robot", 0, int(n_r.max()))] + [
+        (o.name, PR + lo, PR + hi) for o, (lo, hi) in zip(w.objects, w.point_ranges)]
+    pos_trace = np.full((N, steps + 1, PR + w.terrain.n_points, 2), np.nan)
+    obj_trace = np.full((N, steps + 1, len(w.objects) + 1, P.N_READBACK), np.nan)
+
+    def grab(s, done_steps):
+        t_now = s.istate[:, P.I_T]
+        pos, obj = s.positions(), s.object_state()
+        for i in range(N):
+            row = done_steps if done_steps > 0 else 0
+            if done_steps > 0 and t_now[i] != done_steps:
+                continue  # this instance had already ended
+            if done_steps > 0 and s.istate[i, P.I_UNSTABLE]:
+                pos_trace[i, row] = pos_trace[i, row - 1]
+                obj_trace[i, row] = obj_trace[i, row - 1]
+            else:
+                pos_trace[i, row] = pos[i]
+                obj_trace[i, row] = obj[i]
+
+    sim.run(0, plan, chunk=1, on_chunk=grab, readback=True)
+    sim.run(steps, plan, chunk=1, on_chunk=grab, readback=True)
+    points = {}
+    for name, lo, hi in slots:
+        points[name] = pos_trace[:, :, lo:hi].copy()
+    for i in range(N):  # padding past a smaller robot's points
+        points["robot"][i, :, n_r[i]:] = np.nan
+    ist = sim.istate
+    return Rollout(points, obj_trace, ist[:, P.I_UNSTABLE] != 0, ist[:, P.I_T].astype(np.int64))
 
 
 @dataclass
@@ -205,11 +280,10 @@ def _probe_robot(world: World):
 
 
 @lru_cache(maxsize=8)
-def shared_deck(env: str, precision: str, arch: str, steps: int) -> SharedDeck | None:
-    """Record the untouched deck of world `env` for `steps` env steps (None when the world has
+def shared_deck(world: World, precision: str, arch: str, steps: int) -> SharedDeck | None:
+    """Record the untouched deck of `world` for `steps` env steps (None when the world has
     no deformable terrain, or when a contact couples two groups: then every instance simulates
     the whole deck)."""
-    world = get_world(env)
     arch = ensure_runtime(arch)
     probe = BatchSimulation(_probe_robot(world), world, precision, arch, lazy_deck=False)
     t = probe.terrain
@@ -266,18 +340,21 @@ class BatchSimulation:
         return np.ascontiguousarray(a, dtype=self.real_np)
 
     def run(self, steps: int, plan: ControllerPlan, chunk: int | None = None, on_chunk=None,
-            deck_mode: int | None = None, trace=None, goal_x: float | None = None):
+            deck_mode: int | None = None, trace=None, goal_x: float | None = None,
+            readback: bool = False):
         """Reset, then advance `steps` env steps in kernel calls of `chunk` steps each.
 
         `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames);
-        it needs ``lazy_deck=False`` to see the deck's true state between calls.
+        it needs ``lazy_deck=False`` to see the deck's true state between calls. With
+        `readback`, every object's COM, COM velocity and orientation are written at reset and
+        after every env step (``object_state()``); the whole deck is then simulated.
         """
         b, t = self.batch, self.terrain
         N = b.size
         if deck_mode is None:
             deck_mode = P.DECK_EAGER
-            if self.lazy_deck and self.world.soft_terrain and on_chunk is None:
-                self.deck = shared_deck(self.world.name, self.precision, self.arch,
+            if self.lazy_deck and self.world.soft_terrain and on_chunk is None and not readback:
+                self.deck = shared_deck(self.world, self.precision, self.arch,
                                         max(steps, EPISODE_STEPS))
                 if self.deck is not None:
                     deck_mode = P.DECK_LAZY
@@ -338,9 +415,12 @@ class BatchSimulation:
         trace_box = trace_box.reshape(-1)
         actions = self._f(plan.actions)
         ctrl = _flat(b.ctrl)
+        n_objects = len(self.world.objects)
+        self.obj_state = ti.ndarray(dtype=real, shape=(N * (n_objects + 1) * P.N_READBACK if readback else 1,))
         static = (r_count, r_edge, r_edgef, r_cell, r_list,
                   t.count, t_edge, t_edgef, t_cell, t.fixed, t_pos0, t.dynamic, self._f(b.pos0),
-                  deck_mode, act, t.groups, t.point_group, trace_state, trace_box, t.static_width)
+                  deck_mode, act, t.groups, t.point_group, trace_state, trace_box, t.static_width,
+                  int(readback), t.objects, self.obj_state)
         goal = self.world.goal_x if goal_x is None else goal_x
         chunk = chunk or steps
         done_steps = 0
@@ -378,6 +458,12 @@ class BatchSimulation:
         pstate = self.pstate_array()
         pstate[idx] = sub.pstate_array()
         self.pstate.from_numpy(pstate.reshape(-1, 2))
+
+    def object_state(self) -> np.ndarray:
+        """(N, 1 + world objects, N_READBACK) read-back after the last env step (robot first,
+        then the world objects in ``world.objects`` order; columns physics.RB_*)."""
+        n = len(self.world.objects) + 1
+        return self.obj_state.to_numpy().reshape(self.batch.size, n, P.N_READBACK).astype(np.float64)
 
     def pstate_array(self) -> np.ndarray:
         """The per-point state as (N, N_PSLOTS, points, 2)."""

@@ -1,27 +1,160 @@
-"""The two EvoGym worlds used by the paper, as data (spec section 7)."""
+"""Worlds as the kernels see them: every non-robot object of an EvoGym world, merged.
+
+A world is a set of named objects (terrain, packages, beams, blocks, pegs ...), each built
+with EvoGym's rules (``voxel_object``). EvoGym simulates them in the order robots first, then
+the other objects by ascending name (``EvoSim._init_world_items``), and it makes one simulated
+object per connected component of a named object: two cells of the same component contact
+each other twice (self-contact), cells of different components once (spec section 4). The
+kernels take all world objects as one merged "terrain" -- points, springs and cells
+concatenated in that order -- plus the component index of every cell.
+"""
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from .voxel_object import EMPTY, FIXED, SOFT, VoxelObject, build_voxel_object
+from .voxel_object import ACT_H, ACT_V, EMPTY, FIXED, SOFT, VOXEL, VoxelObject, build_voxel_object
 
 EPISODE_STEPS = 500
 GOAL_BONUS = 1.0
 UNSTABLE_PENALTY = -3.0
+ROBOT_NAME = "robot"
 
 
 @dataclass(frozen=True)
-class World:
-    """A terrain object, where robots start, and the goal line on the COM's x."""
+class PlacedObject:
+    """One named world object, built at its place."""
 
     name: str
-    terrain: VoxelObject
+    body: VoxelObject
+
+
+@dataclass(frozen=True, eq=False)  # compared (and cached) by identity
+class World:
+    """The world objects around a robot, where the robot starts, and the goal line on COM x.
+
+    ``terrain`` is every object merged in EvoGym's simulation order; ``point_ranges[k]`` is
+    object k's slice of the merged points (EvoGym's point order within the object), and
+    ``cell_component`` numbers the simulated objects (connected components) of the merged
+    cells from 0.
+    """
+
+    name: str
+    objects: tuple[PlacedObject, ...]
     robot_origin: tuple[int, int]  # world cell of the body's bottom-left cell
     goal_x: float
-    soft_terrain: bool  # True when terrain points move (per-instance state needed)
+    terrain: VoxelObject
+    point_ranges: tuple[tuple[int, int], ...]
+    cell_component: np.ndarray
+
+    @property
+    def soft_terrain(self) -> bool:
+        """True when some world point moves (per-instance terrain state is then needed)."""
+        return bool((~self.terrain.fixed).any())
+
+    @property
+    def object_names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self.objects)
+
+    def object_points(self, name: str) -> slice:
+        """Slice of the merged terrain points that belong to object `name`."""
+        for o, (lo, hi) in zip(self.objects, self.point_ranges):
+            if o.name == name:
+                return slice(lo, hi)
+        raise KeyError(f"world {self.name!r} has no object {name!r} (objects: {', '.join(self.object_names)})")
+
+
+def cell_components(obj: VoxelObject) -> np.ndarray:
+    """Connected-component label of every cell, through shared sides (= connections).
+
+    Connected cells share their common side edge (spec section 1.4), unconnected neighbours
+    do not, so sharing a side edge is exactly EvoGym's connectivity. Labels follow the scan
+    order of each component's first cell, as EvoGym creates its simulated objects.
+    """
+    n = obj.n_cells
+    parent = np.arange(n)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    owner: dict[int, int] = {}
+    for c in range(n):
+        for e in obj.cell_sides[c]:
+            e = int(e)
+            if e in owner:
+                ra, rb = find(owner[e]), find(c)
+                if ra != rb:
+                    parent[max(ra, rb)] = min(ra, rb)
+            else:
+                owner[e] = c
+    roots = np.array([find(i) for i in range(n)], dtype=np.int64)
+    _, first, label = np.unique(roots, return_index=True, return_inverse=True)
+    rank = np.argsort(np.argsort(first))
+    return rank[label].astype(np.int32)
+
+
+def merge_objects(bodies: Sequence[VoxelObject]) -> tuple[VoxelObject, list[tuple[int, int]]]:
+    """Concatenate objects into one index space (points, edges, cells), in the given order."""
+    if not bodies:
+        raise ValueError("a world needs at least one object")
+    p_off = np.cumsum([0] + [b.n_points for b in bodies])
+    e_off = np.cumsum([0] + [b.n_edges for b in bodies])
+    c_off = np.cumsum([0] + [b.n_cells for b in bodies])
+
+    def cat(field, shift=None):
+        parts = [getattr(b, field) if shift is None else getattr(b, field) + shift[k]
+                 for k, b in enumerate(bodies)]
+        return np.concatenate(parts)
+
+    merged = VoxelObject(
+        grid=np.zeros((0, 0), dtype=np.int64),
+        origin=(0, 0),
+        positions=cat("positions"),
+        fixed=cat("fixed"),
+        edges=cat("edges", p_off),
+        rest_length=cat("rest_length"),
+        stiffness=cat("stiffness"),
+        cell_type=cat("cell_type"),
+        cell_rc=cat("cell_rc"),
+        cell_corners=cat("cell_corners", p_off),
+        cell_sides=cat("cell_sides", e_off),
+        side_surface=cat("side_surface"),
+        side_ends=cat("side_ends", p_off),
+        actuator_cells=cat("actuator_cells", c_off),
+        actuator_edges=cat("actuator_edges", e_off),
+    )
+    return merged, [(int(p_off[k]), int(p_off[k + 1])) for k in range(len(bodies))]
+
+
+def make_world(name: str, objects: Sequence[tuple[str, VoxelObject]], robot_origin: tuple[int, int],
+               goal_x: float = math.inf) -> World:
+    """A world from named, built objects (any order: they are put in EvoGym's)."""
+    names = [n for n, _ in objects]
+    if len(set(names)) != len(names):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise ValueError(f"world {name!r}: duplicate object names {dup}")
+    if ROBOT_NAME in names:
+        raise ValueError(f"world {name!r}: the name {ROBOT_NAME!r} is reserved for the robot")
+    for n, body in objects:
+        if np.isin(body.cell_type, (ACT_H, ACT_V)).any():
+            raise ValueError(f"world {name!r}: object {n!r} has actuator cells; EvoGym would make it a "
+                             "second robot, which taichi_vox does not simulate")
+    ordered = sorted(objects, key=lambda item: item[0])
+    terrain, ranges = merge_objects([b for _, b in ordered])
+    comps, base = [], 0
+    for _, body in ordered:
+        lab = cell_components(body)
+        comps.append(lab + base)
+        base += int(lab.max()) + 1 if len(lab) else 0
+    return World(name, tuple(PlacedObject(n, b) for n, b in ordered), tuple(robot_origin), float(goal_x),
+                 terrain, tuple(ranges), np.concatenate(comps).astype(np.int32))
 
 
 def _walker_grid() -> np.ndarray:
@@ -46,10 +179,12 @@ def _bridge_grid() -> np.ndarray:
 
 @lru_cache(maxsize=None)
 def get_world(name: str) -> World:
+    """The paper's two worlds by short name ('walker', 'bridge')."""
     if name == "walker":
-        return World("walker", build_voxel_object(_walker_grid(), (0, 0)), (1, 1), 99 * 0.1, False)
+        return make_world("walker", [("ground", build_voxel_object(_walker_grid(), (0, 0)))], (1, 1), 99 * VOXEL)
     if name == "bridge":
-        return World("bridge", build_voxel_object(_bridge_grid(), (0, 0)), (2, 5), 60 * 0.1, True)
+        return make_world("bridge", [("new_object_2", build_voxel_object(_bridge_grid(), (0, 0)))], (2, 5),
+                          60 * VOXEL)
     raise ValueError(f"unknown env {name!r}: expected 'walker' or 'bridge'")
 
 

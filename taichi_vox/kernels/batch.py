@@ -5,10 +5,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.voxel_object import VoxelObject
+from ..envs.voxel_object import RIGID, VoxelObject
 from ..envs.worlds import World
 from . import physics as P
-
 
 
 @dataclass(frozen=True)
@@ -50,6 +49,7 @@ class TerrainArrays:
     n_groups: int
     influence_box: np.ndarray  # (G, 4) x0 x1 y0 y1 of the static cells touching a group's points
     static_width: float  # widest static surface cell's box (bound for the binary searches)
+    objects: np.ndarray  # [n objects, then (first, end) unified point index - PR per object]
 
     def group_slices(self):
         """(dynamic-point ordinals, dynamic-edge indices, surface cells) of every group."""
@@ -78,7 +78,9 @@ def _components(n_points: int, edges: np.ndarray) -> np.ndarray:
     return label
 
 
-def _cell_table(obj: VoxelObject, point_offset: int, edge_offset: int) -> np.ndarray:
+def _cell_table(obj: VoxelObject, point_offset: int, edge_index: np.ndarray | None = None) -> np.ndarray:
+    """Cell table rows (see physics.C_*); `edge_index` maps the object's edge numbers to the
+    kernel's edge order (identity when None)."""
     table = np.zeros((obj.n_cells, P.N_CELL_COLS), dtype=np.int32)
     table[:, P.C_CORNER:P.C_CORNER + 4] = obj.cell_corners + point_offset
     table[:, P.C_SIDE_END:P.C_SIDE_END + 8] = obj.side_ends.reshape(obj.n_cells, 8) + point_offset
@@ -86,7 +88,7 @@ def _cell_table(obj: VoxelObject, point_offset: int, edge_offset: int) -> np.nda
     table[:, P.C_ROW] = obj.cell_rc[:, 0]
     table[:, P.C_COL] = obj.cell_rc[:, 1]
     table[:, P.C_TYPE] = obj.cell_type
-    table[:, P.C_SIDE_EDGE:P.C_SIDE_EDGE + 4] = obj.cell_sides + edge_offset
+    table[:, P.C_SIDE_EDGE:P.C_SIDE_EDGE + 4] = obj.cell_sides if edge_index is None else edge_index[obj.cell_sides]
     return table
 
 
@@ -119,8 +121,9 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
                 edge[b, e, slot] = i
         edgef[b, :r.n_edges, 0] = r.rest_length
         edgef[b, :r.n_edges, 1] = r.stiffness
-        cell[b, :r.n_cells] = _cell_table(r, 0, 0)
+        cell[b, :r.n_cells] = _cell_table(r, 0)
         cell[b, :, P.C_GROUP] = -1  # robot cells belong to no deck group
+        cell[b, :, P.C_OBJECT] = 0  # the robot is simulated object 0
         lists[b, 0, :len(surf)] = surf
         lists[b, 1, :len(rigid)] = rigid
         pos0[b, :r.n_points] = r.positions
@@ -162,7 +165,10 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     live_idx = live_idx[np.argsort(live_group, kind="stable")]
     order = np.concatenate([live_idx, np.flatnonzero(~edge_live)])
 
-    cell = _cell_table(t, point_offset, 0)
+    edge_index = np.empty(len(order), dtype=np.int64)
+    edge_index[order] = np.arange(len(order))
+    cell = _cell_table(t, point_offset, edge_index)
+    cell[:, P.C_OBJECT] = world.cell_component + 1  # simulated objects after the robot
     corner_group = point_group[t.cell_corners]  # (CT, 4)
     movable_corner_group = np.where(movable[t.cell_corners], corner_group, -1)
     cell_group = movable_corner_group.max(axis=1).astype(np.int32)
@@ -180,9 +186,12 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     gp_start = np.concatenate([[0], np.cumsum(np.bincount(point_group[dyn_idx], minlength=G))])
     ge_start = np.concatenate([[0], np.cumsum(np.bincount(live_group, minlength=G))])
     gc_start = np.concatenate([[0], np.cumsum([len(c) for c in group_cells], dtype=np.int64)])
-    header = [G, len(static_cells)]
+    # rigid world cells with a movable corner, in object and scan order (the Gauss-Seidel
+    # projection, spec section 3.3 pass 2)
+    rigid_cells = np.flatnonzero((t.cell_type == RIGID) & (cell_group >= 0))
+    header = [G, len(static_cells), len(rigid_cells)]
     groups = np.concatenate([header, gp_start, ge_start, gc_start,
-                             *group_cells, static_cells]).astype(np.int32)
+                             *group_cells, static_cells, rigid_cells]).astype(np.int32)
     # static cells that share a corner with a group: contact with them pushes the group's points
     influence = np.tile(np.array([np.inf, -np.inf, np.inf, -np.inf]), (G, 1))
     corners_xy = t.positions[t.cell_corners]  # (CT, 4, 2)
@@ -211,4 +220,5 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
         n_groups=G,
         influence_box=influence,
         static_width=static_width,
+        objects=np.array([len(world.objects)] + [i for r in world.point_ranges for i in r], dtype=np.int32),
     )

@@ -35,7 +35,8 @@ C_SURF = 12  # bit s set when side s is a surface side
 C_ROW, C_COL, C_TYPE = 13, 14, 15
 C_SIDE_EDGE = 16  # 4 edge indices top, right, bottom, left
 C_GROUP = 20  # terrain: deck group of the cell's movable corners, -1 for a static cell
-N_CELL_COLS = 21
+C_OBJECT = 21  # simulated object (0 the robot, then the world's connected components)
+N_CELL_COLS = 22
 # --- columns of r_edge[b, e, :] ----------------------------------------------------------
 E_A, E_B, E_DRV0, E_DRV1 = 0, 1, 2, 3
 # --- r_count[b, :] -----------------------------------------------------------------------
@@ -51,6 +52,10 @@ TC_POINTS, TC_EDGES, TC_CELLS, TC_SURF, TC_DYN_POINTS, TC_DYN_EDGES = range(6)
 # instance's active terrain point, edge and surface-cell lists.
 I_T, I_DONE, I_GOAL, I_UNSTABLE, I_ACTIVE, I_VIOL, I_NTP, I_NTE, I_NTS = range(9)
 N_ISTATE = 9
+# --- per-object read-back obj_state[b, object, :] at the end of every env step (object 0 is
+# the robot, then the world objects in simulation order)
+RB_COM_X, RB_COM_Y, RB_VEL_X, RB_VEL_Y, RB_ORIENTATION = range(5)
+N_READBACK = 5
 # --- deck modes (runtime): every group simulated per instance; untouched groups read from a
 # shared trajectory; or record that trajectory (and flag contacts coupling two groups)
 DECK_EAGER, DECK_LAZY, DECK_RECORD = 0, 1, 2
@@ -75,9 +80,9 @@ N_DIMS = 15
 
 
 def tg_offsets(n_groups: int):
-    """Offsets in the packed group table: [G, n_static, point starts (G+1), edge starts (G+1),
+    """Offsets in the packed group table: [G, n_static, n_rigid, point starts (G+1), edge starts (G+1),
     cell starts (G+1), group surface cells..., static surface cells...]."""
-    gp = 2
+    gp = 3
     ge = gp + n_groups + 1
     gc = ge + n_groups + 1
     cl = gc + n_groups + 1
@@ -343,6 +348,96 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             pstate[ip(d, b, FC, best_b)] = pstate[ip(d, b, FC, best_b)] + (factor * fb)
 
     @ti.func
+    def initial_position(r_pos0: ti.template(), t_pos0: ti.template(), d, b, i):
+        p = ti.Vector([0.0, 0.0], dt=real)
+        if i < d.PR:
+            p = r_pos0[b, i]
+        else:
+            p = t_pos0[i - d.PR]
+        return p
+
+    @ti.func
+    def object_readback(pstate: ti.template(), r_pos0: ti.template(), t_pos0: ti.template(),
+                        obj_state: ti.template(), d, b, o, n_objects, lo, hi):
+        """Centre of mass, its velocity (mean of the points' RK4 velocities) and EvoGym's
+        orientation estimate of the object with points [lo, hi), into obj_state[b, o, 0:5].
+
+        Orientation (EvoGym's Environment::object_orientation_at_time): the mean angle between
+        each point's offset from the COM now and at reset, weighted by the offset's length at
+        reset, reflected to 2*pi - angle when the summed cross product is positive.
+        """
+        n = ti.cast(hi - lo, real)
+        com = ti.Vector([0.0, 0.0], dt=real)
+        com0 = ti.Vector([0.0, 0.0], dt=real)
+        vel = ti.Vector([0.0, 0.0], dt=real)
+        for i in range(lo, hi):
+            com += pstate[ip(d, b, POS, i)]
+            vel += pstate[ip(d, b, VEL, i)]
+            com0 += initial_position(r_pos0, t_pos0, d, b, i)
+        com = com / n
+        com0 = com0 / n
+        vel = vel / n
+        weighted = real(0.0)
+        total = real(0.0)
+        cross_sum = real(0.0)
+        for i in range(lo, hi):
+            r = pstate[ip(d, b, POS, i)] - com
+            r0 = initial_position(r_pos0, t_pos0, d, b, i) - com0
+            m = length(r)
+            m0 = length(r0)
+            u = r
+            u0 = r0
+            if m > 0:
+                u = r / m
+            if m0 > 0:
+                u0 = r0 / m0
+            dot = u.dot(u0)
+            if m * m0 < real(1e-7):
+                dot = real(0.99999)
+            if dot > real(1.0):
+                dot = real(0.99999)
+            if dot < real(-1.0):
+                dot = real(-0.99999)
+            weighted += ti.acos(dot) * m0
+            total += m0
+            cross_sum += u[0] * u0[1] - u[1] * u0[0]
+        angle = weighted / total
+        if cross_sum > 0:
+            angle = real(2.0 * 3.1415926) - angle
+        row = (b * (n_objects + 1) + o) * N_READBACK
+        obj_state[row + RB_COM_X] = com[0]
+        obj_state[row + RB_COM_Y] = com[1]
+        obj_state[row + RB_VEL_X] = vel[0]
+        obj_state[row + RB_VEL_Y] = vel[1]
+        obj_state[row + RB_ORIENTATION] = angle
+
+    @ti.func
+    def objects_readback(pstate: ti.template(), r_pos0: ti.template(), t_pos0: ti.template(),
+                         t_objects: ti.template(), obj_state: ti.template(), d, b, nr):
+        """Read-back of the robot (object 0) and of every world object (t_objects: count, then
+        (first, end) terrain point indices per object)."""
+        n_objects = t_objects[0]
+        object_readback(pstate, r_pos0, t_pos0, obj_state, d, b, 0, n_objects, 0, nr)
+        for o in range(n_objects):
+            object_readback(pstate, r_pos0, t_pos0, obj_state, d, b, o + 1, n_objects,
+                            d.PR + t_objects[1 + 2 * o], d.PR + t_objects[2 + 2 * o])
+
+    @ti.func
+    def rigid_side_projection(pstate: ti.template(), d, b, ia, ib, L0):
+        """Keep a rigid cell's side within 3 % of its rest length (spec section 3.3, pass 2)."""
+        dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
+        L = length(dv)
+        lim = real(0.0)
+        if L / L0 >= real(1.03):
+            lim = real(1.03)
+        elif L / L0 <= real(0.97):
+            lim = real(0.97)
+        if lim != 0:
+            c2 = dv * (L - lim * L0) / (real(2.0) * L)
+            pstate[ip(d, b, POS, ia)] = pstate[ip(d, b, POS, ia)] - (c2 / real(2.0))
+            pstate[ip(d, b, POS, ib)] = pstate[ip(d, b, POS, ib)] + (c2 / real(2.0))
+
+    @ti.func
     def robot_corners(r_cell: ti.template(), d, b, c):
         """Point indices TL, TR, BR, BL of robot cell c."""
         return ti.Vector([r_cell[irc(d, b, c, C_CORNER + k)] for k in ti.static(range(4))], dt=ti.i32)
@@ -485,7 +580,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             cell_box(pstate, r_cell, t_cell, boxes, d, b, c, CR)
             n_s += 1
         istate[b * N_ISTATE + I_NTS] = n_s
-        istate[b * N_ISTATE + I_ACTIVE] = istate[b * N_ISTATE + I_ACTIVE] | (1 << g)
+        if g < MAX_GROUPS:  # (an eager run simulates every group, whatever their number)
+            istate[b * N_ISTATE + I_ACTIVE] = istate[b * N_ISTATE + I_ACTIVE] | (1 << g)
 
     @ti.func
     def part_count(part: ti.template(), n_robot, n_terrain):
@@ -630,7 +726,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
         t_count: nd_i, t_edge: nd_i, t_edgef: nd_f, t_cell: nd_i, t_fixed: nd_i,
         t_pos0: nd_v, t_dyn: nd_i, r_pos0: nd_v,
         deck_mode: ti.i32, act: nd_i, t_groups: nd_i, t_group: nd_i, trace_state: nd_v, trace_box: nd_f,
-        static_w: real,
+        static_w: real, readback: ti.i32, t_objects: nd_i, obj_state: nd_f,
     ):
         ti.loop_config(block_dim=block_dim)
         for slot in range(dims[D_N] * spread):
@@ -642,7 +738,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             GB = d.NB - G  # rows of `boxes` past the cells: group boxes
             GP, GE, GC, CL = group_offsets(G)
             n_static = t_groups[1]
-            SL = CL + t_groups[CL - 1]
+            n_trigid = t_groups[2]
+            SL = CL + t_groups[CL - 1]  # static surface cells, sorted by x
+            RL = SL + n_static  # rigid world cells
             margin = real(LAZY_MARGIN)
             PR = d.PR
             ER = d.ER
@@ -659,6 +757,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 reset_instance(deck_mode, d, b, pstate, estate, boxes, istate, com_trace, cand, act,
                                r_list, r_count, r_edgef, r_cell, r_pos0, t_count, t_edgef, t_cell,
                                t_pos0, t_groups, t_dyn)
+                if readback != 0:
+                    objects_readback(pstate, r_pos0, t_pos0, t_objects, obj_state, d, b, nr)
             for _ in range(n_steps):
                 if istate[b * N_ISTATE + I_DONE] != 0:
                     break
@@ -784,7 +884,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     if soft_terrain:  # boxes of the active groups' cells (static ones never change)
                         mask = istate[b * N_ISTATE + I_ACTIVE]
                         for g in range(G):
-                            if ((mask >> g) & 1) != 0:
+                            if deck_mode == DECK_EAGER or ((mask >> g) & 1) != 0:
                                 glo = ti.Vector([1e30, 1e30], dt=real)
                                 ghi = ti.Vector([-1e30, -1e30], dt=real)
                                 for q in range(t_groups[GC + g], t_groups[GC + g + 1]):
@@ -851,9 +951,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                             cand[icd(d, b, 1 + side, j + 1)] = key
                     # Cell pairs, in four phases: 0 robot self-contact (sweep; doubled, and
                     # counted for the instability rule), 1 robot vs terrain candidates (single
-                    # weight), 2 deformable terrain self-contact between group cells (sweep;
-                    # doubled), 3 group cells vs static terrain cells (doubled, as terrain
-                    # self-contact). Pairs of two static cells are skipped: they only push fixed
+                    # weight), 2 movable world cells among themselves (sweep), 3 movable world
+                    # cells vs static ones; in phases 2 and 3 a pair within one simulated object
+                    # is self-contact (doubled), a pair of two objects is visited once (spec
+                    # section 4). Pairs of two static cells are skipped: they only push fixed
                     # points, which never move. One loop for all phases keeps a single inlined
                     # copy of the contact resolution (each copy adds ~3 s of compile time).
                     close_pairs = 0
@@ -903,8 +1004,12 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                         if dr > 1 or dc > 1:
                                             close_pairs += 1
                                     k2 = cell_corners(r_cell, t_cell, d, b, c2, CR)
+                                    weight = factor
+                                    if phase >= 2 and (t_cell[(c1 - CR) * N_CELL_COLS + C_OBJECT]
+                                                       != t_cell[(c2 - CR) * N_CELL_COLS + C_OBJECT]):
+                                        weight = real(1.0)  # two world objects: one visit, not a self-pair
                                     contact_pair(pstate, r_cell, t_cell, istate, t_group, deck_mode, d, b, CR, PR,
-                                                 c1, c2, k1, k2, u, w, factor)
+                                                 c1, c2, k1, k2, u, w, weight)
                     # ---- 2.+3. RK4 with frozen FC and rest lengths. The rest lengths are re-based
                     # on the current lengths during the first stage (whose state is the current
                     # one). The stage state lives in POS/VEL; FRC accumulates spring forces and is
@@ -999,25 +1104,24 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                                 i = point_of(part, act, d, b, k)
                                 pstate[ip(d, b, POS, i)] = pstate[ip(d, b, POS, i)] + pstate[ip(d, b, FRC, i)]
                                 pstate[ip(d, b, FRC, i)] = ti.Vector([0.0, 0.0], dt=real)
-                    # ... then Gauss-Seidel on rigid robot cells' sides
+                    # ... then Gauss-Seidel on rigid cells' sides: the robot's, then the world's
+                    # (those of groups this instance simulates; two groups share no point, so
+                    # skipping one does not change the others)
                     for q in range(n_rigid):
                         c = r_list[irl(d, b, 1, q)]
                         for s in ti.static(range(4)):
                             e = r_cell[irc(d, b, c, C_SIDE_EDGE + s)]
-                            ia = r_edge[ire(d, b, e, E_A)]
-                            ib = r_edge[ire(d, b, e, E_B)]
-                            L0 = r_edgef[iref(d, b, e, 0)]
-                            dv = pstate[ip(d, b, POS, ia)] - pstate[ip(d, b, POS, ib)]
-                            L = length(dv)
-                            lim = real(0.0)
-                            if L / L0 >= real(1.03):
-                                lim = real(1.03)
-                            elif L / L0 <= real(0.97):
-                                lim = real(0.97)
-                            if lim != 0:
-                                c2 = dv * (L - lim * L0) / (real(2.0) * L)
-                                pstate[ip(d, b, POS, ia)] = pstate[ip(d, b, POS, ia)] - (c2 / real(2.0))
-                                pstate[ip(d, b, POS, ib)] = pstate[ip(d, b, POS, ib)] + (c2 / real(2.0))
+                            rigid_side_projection(pstate, d, b, r_edge[ire(d, b, e, E_A)],
+                                                  r_edge[ire(d, b, e, E_B)], r_edgef[iref(d, b, e, 0)])
+                    active_mask = istate[b * N_ISTATE + I_ACTIVE]
+                    for q in range(n_trigid):
+                        tc = t_groups[RL + q]
+                        g = t_cell[tc * N_CELL_COLS + C_GROUP]
+                        if deck_mode == DECK_EAGER or ((active_mask >> g) & 1) != 0:
+                            for s in ti.static(range(4)):
+                                te = t_cell[tc * N_CELL_COLS + C_SIDE_EDGE + s]
+                                rigid_side_projection(pstate, d, b, t_edge[te * 2 + 0], t_edge[te * 2 + 1],
+                                                      t_edgef[te * 2 + 0])
                     # ---- 5. finite-difference velocity for the next contacts
                     for part in ti.static(PARTS):
                         for k in range(part_count(part, nr, n_tp)):
@@ -1053,6 +1157,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                 com = s / ti.cast(nr, real)
                 istate[b * N_ISTATE + I_T] = t + 1
                 com_trace[b, t + 1] = com
+                if readback != 0:
+                    objects_readback(pstate, r_pos0, t_pos0, t_objects, obj_state, d, b, nr)
                 if com[0] > goal_x:
                     istate[b * N_ISTATE + I_GOAL] = 1
                     istate[b * N_ISTATE + I_DONE] = 1

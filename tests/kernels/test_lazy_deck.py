@@ -56,12 +56,12 @@ def test_bridge_deck_splits_into_its_six_spans():
 
 
 def test_untouched_deck_has_no_contact_between_spans():
-    deck = shared_deck("bridge", "f64", "cpu", 500)
+    deck = shared_deck(get_world("bridge"), "f64", "cpu", 500)
     assert deck is not None
     assert deck.state.shape == (501, 3, int(pack_terrain(get_world("bridge"), 0).count[P.TC_DYN_POINTS]), 2)
     assert np.isfinite(deck.boxes).all()
     assert (deck.boxes[:, :, 4] <= deck.boxes[:, :, 0]).all()  # activation box contains the cells' box
-    assert shared_deck("walker", "f64", "cpu", 500) is None  # nothing deforms
+    assert shared_deck(get_world("walker"), "f64", "cpu", 500) is None  # nothing deforms
 
 
 def test_lazy_deck_is_bit_identical_to_the_whole_deck():
