@@ -11,7 +11,7 @@ import torch
 from .controllers import get_controller
 from .envs.bodies import validate_bodies
 from .envs.voxel_object import VOXEL, build_voxel_object
-from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, get_world
+from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, get_world, task_world_model
 from .kernels import physics as P
 from .kernels.batch import RobotBatch, pack_robots, pack_terrain
 from .kernels.runtime import PRECISIONS, ensure_runtime
@@ -43,11 +43,15 @@ class EvaluationResult:
     actions: np.ndarray | None = None
 
 
-def resolve_world(env) -> World:
-    """A `World` as given, or the paper world of that short name."""
+def resolve_world(env, catcher_offsets=None) -> World:
+    """A `World` as given, or the world of that name: a paper world's short name or an
+    EvoGym task id (Catcher-v0's package and pegs at `catcher_offsets`)."""
     if isinstance(env, World):
         return env
-    return get_world(env)  # raises ValueError for an unknown env
+    if not isinstance(env, str):
+        raise ValueError(f"env must be a world name or a World (one world per batch: instances share its "
+                         f"static terrain), got {type(env).__name__}")
+    return task_world_model(env, catcher_offsets)  # raises ValueError for an unknown name
 
 
 def _check_options(env, steps, precision):
@@ -149,17 +153,19 @@ class Rollout:
     ``points[name]`` is (N, steps + 1, n_points, 2) in simulation units and the object's own
     point order ('robot' and each world object); a row past an instance's end is NaN, and the
     unstable step repeats the previous row (EvoGym keeps the last snapshot). ``objects`` is
-    the kernel's read-back (N, steps + 1, 1 + world objects, N_READBACK) in the same layout.
+    the kernel's read-back (N, steps + 1, 1 + world objects, N_READBACK) in the same layout;
+    ``simulation`` holds the state after the last step.
     """
 
     points: dict[str, np.ndarray]
     objects: np.ndarray
     unstable: np.ndarray
     steps: np.ndarray
+    simulation: "BatchSimulation"
 
 
 def rollout_points(bodies, world, actions, connections=None, arch="cpu", precision="f64",
-                   robot_origin=None) -> Rollout:
+                   robot_origin=None, catcher_offsets=None) -> Rollout:
     """Drive each body with its own target length multipliers (N, steps, A) in `world` (a
     `World` or a paper world's short name) and record every object's points and read-back
     after every env step. One kernel call per env step: for checks, not for speed."""
@@ -167,6 +173,7 @@ def rollout_points(bodies, world, actions, connections=None, arch="cpu", precisi
     if actions.ndim != 3:
         raise ValueError(f"actions must be (N, steps, actuators), got shape {actions.shape}")
     steps = actions.shape[1]
+    world = resolve_world(world, catcher_offsets)
     sim, plan = _prepare(bodies, world, actions, steps, arch, precision, robot_origin, None, False,
                          lazy_deck=False, connections=connections)
     N, w = sim.batch.size, sim.world
@@ -199,7 +206,7 @@ def rollout_points(bodies, world, actions, connections=None, arch="cpu", precisi
     for i in range(N):  # padding past a smaller robot's points
         points["robot"][i, :, n_r[i]:] = np.nan
     ist = sim.istate
-    return Rollout(points, obj_trace, ist[:, P.I_UNSTABLE] != 0, ist[:, P.I_T].astype(np.int64))
+    return Rollout(points, obj_trace, ist[:, P.I_UNSTABLE] != 0, ist[:, P.I_T].astype(np.int64), sim)
 
 
 @dataclass

@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 
-from .voxel_object import ACT_H, ACT_V, EMPTY, FIXED, SOFT, VOXEL, VoxelObject, build_voxel_object
+from .task_worlds import TASK_IDS, task_world
+from .voxel_object import ACT_H, ACT_V, VOXEL, VoxelObject, build_voxel_object
+from .world_file import WorldSpec
 
 EPISODE_STEPS = 500
 GOAL_BONUS = 1.0
@@ -157,35 +159,48 @@ def make_world(name: str, objects: Sequence[tuple[str, VoxelObject]], robot_orig
                  terrain, tuple(ranges), np.concatenate(comps).astype(np.int32))
 
 
-def _walker_grid() -> np.ndarray:
-    return np.full((1, 100), FIXED, dtype=np.int64)
+def world_from_spec(spec: WorldSpec, robot_origin: tuple[int, int], goal_x: float = math.inf) -> World:
+    """Build every object of a world description (its robot, if it holds one, is refused:
+    robots are given per instance)."""
+    robots = [o.name for o in spec.objects if o.is_robot]
+    if robots:
+        raise ValueError(f"world {spec.name!r}: object(s) {robots} have actuator cells; give the robot's "
+                         "body to the simulation instead of placing it in the world")
+    objects = [(o.name, build_voxel_object(o.grid, o.origin, o.connections)) for o in spec.objects]
+    return make_world(spec.name, objects, robot_origin, goal_x)
 
 
-BRIDGE_PILLARS = (0, 5, 10, 18, 29, 46, 58, 59)
-
-
-def _bridge_grid() -> np.ndarray:
-    """60x5 soft rope bridge; returned top row first (world y=4 is row 0)."""
-    rows_from_bottom = np.zeros((5, 60), dtype=np.int64)
-    rows_from_bottom[0, :] = FIXED
-    for y in (1, 2, 3, 4):
-        rows_from_bottom[y, list(BRIDGE_PILLARS)] = FIXED
-    for y in (3, 4):
-        for x in range(60):
-            if rows_from_bottom[y, x] == EMPTY:
-                rows_from_bottom[y, x] = SOFT
-    return rows_from_bottom[::-1].copy()
+PAPER_WORLDS = {  # short name -> (EvoGym task id, goal line on the robot's COM x)
+    "walker": ("Walker-v0", 99 * VOXEL),
+    "bridge": ("BridgeWalker-v0", 60 * VOXEL),
+}
 
 
 @lru_cache(maxsize=None)
 def get_world(name: str) -> World:
-    """The paper's two worlds by short name ('walker', 'bridge')."""
-    if name == "walker":
-        return make_world("walker", [("ground", build_voxel_object(_walker_grid(), (0, 0)))], (1, 1), 99 * VOXEL)
-    if name == "bridge":
-        return make_world("bridge", [("new_object_2", build_voxel_object(_bridge_grid(), (0, 0)))], (2, 5),
-                          60 * VOXEL)
-    raise ValueError(f"unknown env {name!r}: expected 'walker' or 'bridge'")
+    """A world by name: the paper's short names ('walker', 'bridge', with their goal lines)
+    or any EvoGym task id ('Carrier-v0', ...; Catcher-v0 with its default placement)."""
+    if name in PAPER_WORLDS:
+        task_id, goal_x = PAPER_WORLDS[name]
+        spec, origin = task_world(task_id)
+        world = world_from_spec(spec, origin, goal_x)
+        return replace(world, name=name)
+    if name in TASK_IDS:
+        return world_from_spec(*task_world(name))
+    raise ValueError(f"unknown env {name!r}: expected one of {', '.join(PAPER_WORLDS)} or an EvoGym task id "
+                     f"({', '.join(TASK_IDS)})")
+
+
+def task_world_model(task_id: str, catcher_offsets: tuple[int, int] | None = None) -> World:
+    """The world of an EvoGym task, with Catcher-v0's package and pegs at `catcher_offsets`."""
+    if catcher_offsets is None or task_id != "Catcher-v0":
+        return get_world(task_id)
+    return _catcher_world(tuple(int(v) for v in catcher_offsets))
+
+
+@lru_cache(maxsize=64)
+def _catcher_world(offsets: tuple[int, int]) -> World:
+    return world_from_spec(*task_world("Catcher-v0", catcher_offsets=offsets))
 
 
 WORLD_NAMES = ("walker", "bridge")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from taichi_vox.envs.voxel_object import BL, BR, LEFT, RIGHT, TL, TOP, TR, BOTTOM, build_voxel_object, full_connections
-from taichi_vox.envs.worlds import _bridge_grid, _walker_grid
+from paper_grids import bridge_grid as _bridge_grid, walker_grid as _walker_grid
 
 EXAMPLE = np.array([[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]])
 MIXED = np.array([[1, 2, 3, 4, 0], [4, 0, 2, 1, 3], [3, 3, 0, 0, 2], [0, 1, 4, 2, 2]])

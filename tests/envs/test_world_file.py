@@ -10,7 +10,8 @@ from taichi_vox.envs.voxel_object import FIXED, SOFT
 from taichi_vox.envs.world_file import (
     WORLD_FILE_NAMES, WorldFileError, WorldObjectSpec, WorldSpec, load_world_file, packaged_world,
 )
-from taichi_vox.envs.worlds import _bridge_grid, _walker_grid, get_world
+from taichi_vox.envs.worlds import get_world
+from paper_grids import bridge_grid as _bridge_grid, walker_grid as _walker_grid
 
 BODY = np.array([[3, 3, 3], [3, 0, 3]])
 
