@@ -41,7 +41,15 @@ JOB.npz (plain arrays only, no pickles: the two sides run different numpy versio
   * optional ``conn_counts`` (N,) int (-1: None, EvoGym's full connectivity; k >= 0: k
     connections) and ``connections`` (2, sum k) int: row i's (2, k) block in row order (EvoGym's
     format: indices into the flattened body);
-  * optional ``labels`` (N,) str.
+  * optional ``labels`` (N,) str;
+  * optional ``perturb_dx`` (N,) float and ``perturb_step`` (N,) int (the chaos check of
+    ``parity_worlds.py --chaos-check``): right after env step ``perturb_step`` (0: right after
+    ``reset``; -1 or ``perturb_dx`` 0: no perturbation) every *movable* object (one without a fixed
+    voxel, the robot included) is moved by ``perturb_dx`` in x with the simulator's own
+    ``Sim.translate_object`` (C++ ``Environment::translate_object``: adds to ``points_pos`` only,
+    not ``pos_last``, then re-saves the snapshot of that step, so the recorded row of step
+    ``perturb_step`` is the perturbed state). A shift below half an ulp of a coordinate (|x| >= 16
+    for 1e-15) leaves that coordinate unchanged; ``perturb_moved`` counts what really moved.
 
 RESULT.npz, per row i
   * ``status`` (N,) str: "ok", "error" (Python exception, e.g. the body overlaps the terrain),
@@ -60,6 +68,9 @@ RESULT.npz, per row i
     concatenated in creation order (this equals ``Sim.pos_at_time``; checked), at reset and after
     every env step; NaN after the rollout ended;
   * ``goals_{i}`` int: BidirectionalWalker-v0's goal x positions (voxels), else empty;
+  * ``perturb_applied`` (N,) bool (False also when the rollout ended before ``perturb_step``),
+    ``perturb_moved`` (N,) int: points whose position changed, ``perturb_movable`` (N,) int: points
+    of the movable objects, ``perturb_objects_{i}`` str: the objects moved;
   * scalars: ``wall_s`` (whole job), ``workers``, ``timeout_s``, ``evogym_version``.
 """
 from __future__ import annotations
@@ -93,7 +104,14 @@ def creation_order(world) -> list[str]:
     return [name for _, name in sorted(keyed)]
 
 
-def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.ndarray, seed: int) -> dict:
+def movable_objects(world, names: list[str]) -> list[str]:
+    """Objects without a fixed voxel (material 5), in creation order: the ones a position
+    perturbation may move (moving a fixed voxel would change the terrain, not the state)."""
+    return [n for n in names if not (np.asarray(world.objects[n].grid) == 5).any()]
+
+
+def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.ndarray, seed: int,
+            perturb_dx: float = 0.0, perturb_step: int = -1) -> dict:
     import gymnasium
     import evogym.envs  # noqa: F401  (registers the tasks)
     from evogym.envs.base import EvoGymBase
@@ -135,6 +153,32 @@ def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.nd
     env_diff = max(env_diff, env_unit_diff(t0, cat))
     unstable_step = -1
     n = 0
+    moved_objects = movable_objects(env.world, names) if perturb_dx != 0.0 and perturb_step >= 0 else []
+    perturb = dict(perturb_applied=False, perturb_moved=0, perturb_movable=0,
+                   perturb_objects=np.array(moved_objects))
+
+    def apply_perturbation(row: int) -> None:
+        now = sim.get_time()
+        before = np.asarray(Sim.pos_at_time(sim, now), dtype=np.float64).copy()
+        for name in moved_objects:
+            Sim.translate_object(sim, float(perturb_dx), 0.0, name)  # re-saves the snapshot at `now`
+        if sim.get_time() != now:
+            raise RuntimeError("translate_object moved the time")
+        cat_p = np.concatenate(raw_points(now), axis=1)
+        pts[row] = cat_p.T
+        changed = (cat_p != before).any(axis=0)
+        movable = np.zeros(changed.shape, dtype=bool)
+        off = 0
+        for name, k in zip(names, n_points):
+            if name in moved_objects:
+                movable[off:off + k] = True
+            off += k
+        if changed[~movable].any():
+            raise RuntimeError("translate_object moved points of an object it was not given")
+        perturb.update(perturb_applied=True, perturb_moved=int(changed.sum()), perturb_movable=int(movable.sum()))
+
+    if moved_objects and perturb_step == 0:
+        apply_perturbation(0)
     for t in range(steps):
         a = np.array(actions[t, :n_act], dtype=np.float64)
         time_before = sim.get_time()
@@ -152,6 +196,8 @@ def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.nd
         if done:
             unstable_step = n
             break
+        if moved_objects and n == perturb_step:
+            apply_perturbation(n)
 
     cells = []
     for name in names:
@@ -165,7 +211,7 @@ def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.nd
         object_names=np.array(names), object_n_points=np.array(n_points, dtype=np.int64),
         object_cells=np.array(cells, dtype=np.int64).reshape(-1, 4), points=pts,
         offsets=np.array([env.offsetx, env.offsety] if has_off else [0, 0], dtype=np.int64),
-        has_offsets=has_off, goals=np.array(goals, dtype=np.int64), env_unit_diff=env_diff,
+        has_offsets=has_off, goals=np.array(goals, dtype=np.int64), env_unit_diff=env_diff, **perturb,
     )
 
 
@@ -177,7 +223,8 @@ def _child(row: dict, out_path: str, log_path: str) -> None:
     os.dup2(log, 2)
     t0 = time.perf_counter()
     try:
-        rec = rollout(row["task"], row["body"], row["connections"], row["steps"], row["actions"], row["seed"])
+        rec = rollout(row["task"], row["body"], row["connections"], row["steps"], row["actions"], row["seed"],
+                      row["perturb_dx"], row["perturb_step"])
         rec["status"] = "ok"
         rec["message"] = ""
     except Exception as exc:  # reported, not fatal
@@ -203,6 +250,10 @@ def load_job(path: str) -> list[dict]:
     seeds = np.broadcast_to(np.asarray(job["seeds"], dtype=np.int64), (N,)) if "seeds" in job.files \
         else np.zeros(N, dtype=np.int64)
     labels = [str(x) for x in job["labels"]] if "labels" in job.files else [""] * N
+    pdx = np.broadcast_to(np.asarray(job["perturb_dx"], dtype=np.float64), (N,)) if "perturb_dx" in job.files \
+        else np.zeros(N)
+    pstep = np.broadcast_to(np.asarray(job["perturb_step"], dtype=np.int64), (N,)) if "perturb_step" in job.files \
+        else np.full(N, -1, dtype=np.int64)
     if bodies_raw.shape[0] != N or actions.shape[0] != N or shapes.shape != (N, 2):
         raise ValueError(f"job rows disagree: {N} tasks, bodies {bodies_raw.shape}, shapes {shapes.shape}, "
                          f"actions {actions.shape}")
@@ -224,7 +275,8 @@ def load_job(path: str) -> list[dict]:
         h, w = (int(v) for v in shapes[i])
         rows.append(dict(index=i, task=tasks[i], body=np.asarray(bodies_raw[i, :h, :w], dtype=np.int64),
                          connections=conns[i], steps=int(steps[i]), actions=actions[i, :int(steps[i])],
-                         seed=int(seeds[i]), label=labels[i]))
+                         seed=int(seeds[i]), label=labels[i], perturb_dx=float(pdx[i]),
+                         perturb_step=int(pstep[i])))
     return rows
 
 
@@ -300,6 +352,8 @@ def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False)
         unstable_step=col("unstable_step", -1, np.int64), n_actuators=col("n_actuators", -1, np.int64),
         row_wall_s=col("row_wall_s", np.nan, np.float64), env_unit_diff=col("env_unit_diff", np.nan, np.float64),
         has_offsets=col("has_offsets", False, bool),
+        perturb_applied=col("perturb_applied", False, bool), perturb_moved=col("perturb_moved", 0, np.int64),
+        perturb_movable=col("perturb_movable", 0, np.int64),
         offsets=np.array([r["offsets"] if "offsets" in r else [0, 0] for r in recs], dtype=np.int64).reshape(N, 2),
         wall_s=np.float64(wall), workers=np.int64(workers), timeout_s=np.float64(timeout),
     )
@@ -311,7 +365,7 @@ def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False)
     for i, r in enumerate(recs):
         if r["status"] != "ok":
             continue
-        for key in ("object_names", "object_n_points", "object_cells", "points", "goals"):
+        for key in ("object_names", "object_n_points", "object_cells", "points", "goals", "perturb_objects"):
             out[f"{key}_{i}"] = r[key]
     return out
 

@@ -6,6 +6,7 @@ Run with the project's Python::
                                   [--steps 50] [--seed 0] [--tol 1e-6] [--workers 2]
                                   [--timeout 120] [--custom-connections] [--no-probe]
                                   [--oracle-only] [--rerun-oracle] [--out bench/out/parity_worlds.md]
+                                  [--chaos-check [--chaos-delta 1e-15] [--chaos-step 1]]
 
 For every task in EvoGym's ``BASELINE_ENV_NAMES`` (the list is read from the venv and checked
 against the copy below): ``--bodies`` - 1 sampled 5x5 bodies (seeded, own sampler with the
@@ -35,6 +36,24 @@ agrees to ``--tol`` and every unstable flag / step agrees; ERROR means a side co
 The table is printed and written as markdown to ``--out``, per-body, per-object errors to
 ``parity_worlds_bodies.csv`` next to it. Exit code 0 only if every world passes.
 ``--oracle-only`` runs just EvoGym (no taichi_vox) and tabulates the worlds and rollouts.
+
+``--chaos-check`` runs EvoGym a second time on the same job, perturbed: right after env step
+``--chaos-step`` (default 1) every movable object (no fixed voxel; the robot included) is moved by
+``--chaos-delta`` (default 1e-15) in x with the simulator's own ``Sim.translate_object``. Every
+object of the perturbed rollout is compared with the unperturbed one exactly as taichi_vox is
+(same tolerance, same steps), giving the column "EvoGym vs itself (perturbed)". A failing world
+is marked ``FAIL (chaotic: EvoGym diverges from itself by X at step S)`` when EvoGym's own
+divergence is of the same order (max errors within ``--chaos-ratio``, default 10x, of each other)
+and timing (first env steps over the tolerance within ``--chaos-window``, default 5 steps), and
+every body whose unstable flag / step disagrees with taichi_vox also changes it under the
+perturbation; otherwise it stays a plain FAIL. Why step 1 and not the reset: EvoGym places
+objects exactly on the grid, so at reset corners meet other objects' corners and edges exactly
+and the ground's top exactly (evogym-physics.md, section 9); any shift at reset, 1e-15 included,
+changes which points count as inside a cell on the first substep, a discrete change of the
+contact forces, and 29 of the 32 worlds diverge from step 1 on (Walker-v0's robot by 2e-2; the
+port, which reproduces the placement bit-exactly, does not face that). After one
+env step the bodies have left those exact ties and a 1e-15 shift is what summation order does
+(``--chaos-step 0`` gives the shift at reset anyway).
 """
 from __future__ import annotations
 
@@ -361,7 +380,8 @@ def compare_world(task: str, idx: list[int], rows: list[dict], evo: dict, tol: f
     ok_idx = [i for i in idx if i not in bad_oracle]
     names = [str(x) for x in evo[f"object_names_{ok_idx[0]}"]] if ok_idx else []
     summary = dict(task=task, objects=names, n_bodies=len(idx), err=np.nan, worst="", agree=0, n_cmp=0,
-                   n_unstable_evo=int(sum(bool(evo["unstable"][i]) for i in ok_idx)), verdict="ERROR", note="")
+                   n_unstable_evo=int(sum(bool(evo["unstable"][i]) for i in ok_idx)), verdict="ERROR", note="",
+                   first=None, flag_bad=[], chaos=None)
     notes = [f"EvoGym {evo['status'][i]} on {rows[i]['label']}: {evo['message'][i]}" for i in bad_oracle]
     notes += [f"{rows[i]['label']} skipped (does not fit the world)" for i in skip]
     details = []
@@ -377,6 +397,8 @@ def compare_world(task: str, idx: list[int], rows: list[dict], evo: dict, tol: f
         evo_objs = oracle_objects(evo, i)
         e_unstable, e_steps = bool(evo["unstable"][i]), int(evo["steps_simulated"][i])
         flags_ok = tv_unstable == e_unstable and tv_steps == e_steps
+        if not flags_ok:
+            summary["flag_bad"].append(i)
         summary["agree"] += int(flags_ok)
         summary["n_cmp"] += 1
         failed |= not flags_ok
@@ -394,6 +416,8 @@ def compare_world(task: str, idx: list[int], rows: list[dict], evo: dict, tol: f
                 continue
             err, first, note = compare_object(e[:common], tv_pts[name][:common], tol)
             failed |= not err <= tol
+            if first is not None and (summary["first"] is None or first < summary["first"]):
+                summary["first"] = first
             if err > worst[0]:
                 worst = (err, f"{name} ({rows[i]['label']}" + (f", step {first}" if first is not None else "") + ")")
             details.append(dict(task=task, body=rows[i]["label"], cells="".join(map(str, rows[i]["body"].ravel())),
@@ -411,6 +435,78 @@ def compare_world(task: str, idx: list[int], rows: list[dict], evo: dict, tol: f
     return summary, details
 
 
+def compare_self(task: str, idx: list[int], rows: list[dict], evo: dict, evo_p: dict, tol: float,
+                 details: list[dict]) -> dict:
+    """EvoGym vs perturbed EvoGym (``--chaos-check``) for one world, compared like taichi_vox:
+    dict(err, first, worst, flag_bad (row indices whose unstable flag / step changed), n_cmp,
+    not_applied, partial (rows where part of the shift was below half an ulp)). Adds
+    ``evo_self_*`` columns to this world's ``details`` rows."""
+    ok = [i for i in idx if str(evo["status"][i]) == "ok" and str(evo_p["status"][i]) == "ok"]
+    out = dict(err=np.nan, first=None, worst="", flag_bad=[], n_cmp=len(ok),
+               failed_oracle=[i for i in idx if str(evo["status"][i]) == "ok" and str(evo_p["status"][i]) != "ok"],
+               not_applied=[i for i in ok if not bool(evo_p["perturb_applied"][i])],
+               partial=[i for i in ok if int(evo_p["perturb_moved"][i]) < int(evo_p["perturb_movable"][i])])
+    worst = -1.0
+    per: dict[tuple[str, str], tuple[float, int | None]] = {}
+    for i in ok:
+        a, b = oracle_objects(evo, i), oracle_objects(evo_p, i)
+        sa, sb = int(evo["steps_simulated"][i]), int(evo_p["steps_simulated"][i])
+        if bool(evo["unstable"][i]) != bool(evo_p["unstable"][i]) or sa != sb:
+            out["flag_bad"].append(i)
+        common = min(sa, sb) + 1
+        for name, e in a.items():
+            if name not in b:
+                continue
+            err, first, _ = compare_object(e[:common], b[name][:common], tol)
+            per[(rows[i]["label"], name)] = (err, first)
+            if first is not None and (out["first"] is None or first < out["first"]):
+                out["first"] = first
+            if err > worst:
+                worst = err
+                out["worst"] = f"{name} ({rows[i]['label']}" + (f", step {first}" if first is not None else "") + ")"
+    out["err"] = worst if worst >= 0 else np.nan
+    for d in details:
+        err, first = per.get((d["body"], d["object"]), (np.nan, None))
+        d["evo_self_max_err"] = err
+        d["evo_self_first_step_over_tol"] = "" if first is None else first
+    out["n_objects_over"] = sum(1 for err, _ in per.values() if err > tol)
+    return out
+
+
+def chaos_verdict(s: dict, tol: float, ratio: float, window: int) -> str:
+    """FAIL -> "FAIL (chaotic: ...)" when EvoGym's own divergence under the perturbation is of the
+    same order and timing as taichi_vox's (see the module docstring); else the verdict as is."""
+    c = s["chaos"]
+    if s["verdict"] != "FAIL" or c is None:
+        return s["verdict"]
+    if s["err"] > tol:  # points
+        if not (c["err"] > tol and np.isfinite(c["err"]) and np.isfinite(s["err"])):
+            return s["verdict"]
+        if not (s["err"] / ratio <= c["err"] <= s["err"] * ratio):
+            return s["verdict"]
+        if s["first"] is None or c["first"] is None or abs(c["first"] - s["first"]) > window:
+            return s["verdict"]
+    if not set(s["flag_bad"]) <= set(c["flag_bad"]):  # unstable flags
+        return s["verdict"]
+    if c["err"] > tol:
+        return f"FAIL (chaotic: EvoGym diverges from itself by {c['err']:.1e} at step {c['first']})"
+    return f"FAIL (chaotic: EvoGym's unstable flag changes under the perturbation)"
+
+
+def chaos_cell(s: dict, rows: list[dict], tol: float) -> str:
+    c = s.get("chaos")
+    if c is None:
+        return "-"
+    if np.isnan(c["err"]):
+        return "?"
+    cell = f"{c['err']:.2e}"
+    if c["err"] > tol:
+        cell += f" at {c['worst']}; over tol from step {c['first']} ({c['n_objects_over']} object-body pairs)"
+    if c["flag_bad"]:
+        cell += f"; unstable flag/step changes on {len(c['flag_bad'])}/{c['n_cmp']}"
+    return cell
+
+
 # ----------------------------------------------------------------------------- tables
 def objects_cell(names: list[str]) -> str:
     if not names:
@@ -419,13 +515,16 @@ def objects_cell(names: list[str]) -> str:
     return f"{len(names)}: " + ", ".join(shown)
 
 
-def parity_table(summaries: list[dict]) -> list[list[str]]:
-    head = ["task", "objects", "bodies", "max point error", "worst object", "unstable agree", "verdict"]
-    out = [head]
+def parity_table(summaries: list[dict], chaos: bool = False, rows=None, tol: float = 0.0) -> list[list[str]]:
+    head = ["task", "objects", "bodies", "max point error", "worst object", "unstable agree"]
+    head += ["EvoGym vs itself (perturbed)"] if chaos else []
+    out = [head + ["verdict"]]
     for s in summaries:
         err = "-" if np.isnan(s["err"]) else f"{s['err']:.2e}"
-        out.append([s["task"], objects_cell(s["objects"]), str(s["n_bodies"]), err, s["worst"] or "-",
-                    f"{s['agree']}/{s['n_cmp']} ({s['n_unstable_evo']} unstable)", s["verdict"]])
+        r = [s["task"], objects_cell(s["objects"]), str(s["n_bodies"]), err, s["worst"] or "-",
+             f"{s['agree']}/{s['n_cmp']} ({s['n_unstable_evo']} unstable)"]
+        r += [chaos_cell(s, rows, tol)] if chaos else []
+        out.append(r + [s["verdict"]])
     return out
 
 
@@ -487,10 +586,24 @@ def main(argv=None) -> int:
                     help="check the comparison without taichi_vox: replay EvoGym's traces shifted by DELTA "
                          "from step 10 (0: every world must pass with error 0; > tol: every world must fail)")
     ap.add_argument("--rerun-oracle", action="store_true", help="rerun EvoGym even if the cached result fits")
+    ap.add_argument("--chaos-check", action="store_true",
+                    help="also run EvoGym perturbed (every movable object moved by --chaos-delta in x after env "
+                         "step --chaos-step) and compare it with itself: column 'EvoGym vs itself (perturbed)', "
+                         "failing worlds whose failure EvoGym reproduces against itself marked chaotic")
+    ap.add_argument("--chaos-delta", type=float, default=1e-15,
+                    help="x shift of the chaos check, simulation units (default 1e-15)")
+    ap.add_argument("--chaos-step", type=int, default=1,
+                    help="env step after which the chaos check shifts (0: right after reset; default 1)")
+    ap.add_argument("--chaos-ratio", type=float, default=10.0,
+                    help="'same order': max errors within this factor of each other (default 10)")
+    ap.add_argument("--chaos-window", type=int, default=5,
+                    help="'same timing': first steps over tol at most this many env steps apart (default 5)")
     ap.add_argument("--out", default=str(OUT_DIR / "parity_worlds.md"), help="markdown table path")
     args = ap.parse_args(argv)
     if args.bodies < 1 or args.steps < 1:
         ap.error("--bodies and --steps must be >= 1")
+    if args.chaos_check and (args.chaos_delta == 0 or not 0 <= args.chaos_step < args.steps):
+        ap.error("--chaos-delta must be non-zero and 0 <= --chaos-step < --steps")
 
     py = venv_python(Path(args.venv))
     listed = venv_tasks(py)
@@ -509,6 +622,14 @@ def main(argv=None) -> int:
     by_task: dict[str, list[int]] = {}
     for i, r in enumerate(rows):
         by_task.setdefault(r["task"], []).append(i)
+    evo_p = None
+    if args.chaos_check:
+        n = len(rows)
+        job_p = dict(job, perturb_dx=np.full(n, args.chaos_delta, dtype=np.float64),
+                     perturb_step=np.full(n, args.chaos_step, dtype=np.int64))
+        print(f"[parity_worlds] chaos check: EvoGym again, every movable object moved by {args.chaos_delta:g} in x "
+              f"after env step {args.chaos_step}", flush=True)
+        evo_p, _ = run_oracle(py, job_p, max(1, args.workers), args.timeout, args.rerun_oracle, "parity_worlds_chaos")
 
     meta = [f"EvoGym {evo['evogym_version']} via {args.venv}; {len(tasks)} worlds, {args.bodies - 1} sampled 5x5 "
             f"bodies + biped{' + biped-cut' if args.custom_connections else ''} per world driven by seeded uniform "
@@ -550,12 +671,52 @@ def main(argv=None) -> int:
     for task in tasks:
         print(f"[parity_worlds] taichi_vox: {task} ...", flush=True)
         s, d = compare_world(task, by_task[task], rows, evo, args.tol)
+        if evo_p is not None:
+            s["chaos"] = compare_self(task, by_task[task], rows, evo, evo_p, args.tol, d)
+            s["verdict"] = chaos_verdict(s, args.tol, args.chaos_ratio, args.chaos_window)
+            c, extra = s["chaos"], []
+            if c["failed_oracle"]:
+                extra.append("perturbed EvoGym did not finish " + ", ".join(
+                    f"{rows[i]['label']} ({evo_p['status'][i]}: {evo_p['message'][i]})" for i in c["failed_oracle"]))
+            if c["not_applied"]:
+                extra.append("no perturbation (ended before the chaos step) on "
+                             + ", ".join(rows[i]["label"] for i in c["not_applied"]))
+            if c["partial"]:
+                extra.append("the shift rounded away on part of the movable points ("
+                             + ", ".join(f"{rows[i]['label']} {int(evo_p['perturb_moved'][i])}/"
+                                         f"{int(evo_p['perturb_movable'][i])}" for i in c["partial"]) + " moved)")
+            if extra:
+                s["note"] = "; ".join(([s["note"]] if s["note"] else []) + ["chaos check: " + "; ".join(extra)])
         summaries.append(s)
         details += d
     tv_wall = time.perf_counter() - t0
     meta[0] += f" taichi_vox (cpu, f64) {tv_wall:.1f} s in all (compiles included). Tolerance {args.tol:g}."
-    table = parity_table(summaries)
+    table = parity_table(summaries, evo_p is not None, rows, args.tol)
     notes = [f"{s['task']}: {s['note']}" for s in summaries if s["note"]]
+    if evo_p is not None:
+        n_chaotic = sum(s["verdict"].startswith("FAIL (chaotic") for s in summaries)
+        n_self = sum(1 for s in summaries if s["chaos"] and s["chaos"]["err"] > args.tol)
+        meta += ["", f"**EvoGym vs itself (perturbed)** (`--chaos-check`): EvoGym run a second time on the same job, "
+                 f"with every movable object (no fixed voxel; the robot included) moved by {args.chaos_delta:g} "
+                 f"(simulation units) in x right after env step {args.chaos_step} by the simulator's own "
+                 "`Sim.translate_object`, then compared with the unperturbed EvoGym run exactly as taichi_vox is "
+                 f"(every object, every body, the same {args.steps} steps, tolerance {args.tol:g}): the largest "
+                 "point error, the first env step over the tolerance and the object / body where it is largest. "
+                 "It measures how far EvoGym itself moves when its state changes by about one rounding error, "
+                 "which is all a different summation order (taichi_vox's atomics vs EvoGym's bounding-box-tree "
+                 "pair order) changes. A failing world is marked `FAIL (chaotic: ...)` when EvoGym's own "
+                 f"divergence is of the same order (max errors within {args.chaos_ratio:g}x) and timing (first "
+                 f"steps over the tolerance within {args.chaos_window} env steps) as taichi_vox's, i.e. when the "
+                 "failure is what discontinuous contact does to any two runs that differ by rounding, not evidence "
+                 "of a modelling error; a plain FAIL is not explained that way. The shift is applied after step "
+                 f"{args.chaos_step}, not at reset, because EvoGym's grid placement makes corners meet corners, "
+                 "edges and the ground's top exactly at reset, and any shift there (1e-15 included) changes the "
+                 "contact set on the first substep (with `--chaos-step 0`, 29 of the 32 worlds of the default job "
+                 "diverge beyond the tolerance from step 1 on, Walker-v0 included). A passing world can still "
+                 "diverge from itself (the shift moves every movable object against the fixed terrain at once, "
+                 "a coarser change than rounding spread over the state); that never changes a PASS. "
+                 f"{n_self} of {len(summaries)} worlds diverge from themselves beyond the tolerance; "
+                 f"{n_chaotic} failing world(s) marked chaotic."]
     print()
     print_table(table)
     for n in notes:
