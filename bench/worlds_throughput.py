@@ -271,7 +271,7 @@ def tv_memory_child(task: str, bodies, batch: int, steps: int) -> dict:
 
 def measure_tv(task: str, bodies, batch: int, steps: int, min_time: float) -> dict:
     from taichi_vox.evaluation import simulate
-    from taichi_vox.kernels import physics as P
+    from taichi_vox.kernels import layout as L
 
     bs = cycled(bodies, batch)
     simulate(bs, env=task, controller="fixed", steps=1, arch="cpu", precision="f64")  # warm-up
@@ -282,7 +282,7 @@ def measure_tv(task: str, bodies, batch: int, steps: int, min_time: float) -> di
         wall += time.perf_counter() - t0
         total_steps += int(np.sum(res.steps))
         unstable = int(np.sum(res.unstable))
-        modes.add("lazy" if sim.deck_mode == P.DECK_LAZY else "eager")
+        modes.add("lazy" if sim.deck_mode == L.DECK.lazy else "eager")
         reruns = max(reruns, int(sim.eager_reruns))
         reps += 1
         del sim
@@ -293,17 +293,17 @@ def measure_tv(task: str, bodies, batch: int, steps: int, min_time: float) -> di
 
 
 def world_info(task: str) -> dict:
-    from taichi_vox.evaluation import BatchSimulation, _probe_robot, shared_deck
+    from taichi_vox.kernels.simulation import BatchSimulation, _probe_robot, shared_deck
     from taichi_vox.envs.worlds import get_world
-    from taichi_vox.kernels import physics as P
+    from taichi_vox.kernels import layout as L
 
     w = get_world(task)
     t = BatchSimulation(_probe_robot(w), w, "f64", "cpu", lazy_deck=False).terrain
     movable_points = int((~w.terrain.fixed).sum())
     if not w.soft_terrain:
         lazy = "none (nothing movable)"
-    elif t.n_groups > P.MAX_GROUPS:
-        lazy = f"eager ({t.n_groups} groups > {P.MAX_GROUPS})"
+    elif t.n_groups > L.MAX_GROUPS:
+        lazy = f"eager ({t.n_groups} groups > {L.MAX_GROUPS})"
     elif shared_deck(w, "f64", "cpu", 500) is None:
         lazy = "eager (a contact couples two movable groups)"
     else:
@@ -481,7 +481,7 @@ def main(argv=None) -> int:
             print(text)
 
     import taichi_vox  # noqa: F401  -- imported before any timing
-    from taichi_vox.kernels import physics as P
+    from taichi_vox.kernels import layout as L
 
     for task in tasks:
         try:
@@ -538,7 +538,7 @@ def main(argv=None) -> int:
             m = run_child(["--_tv-mem", jf])
             live = (m["rss1"] - m["rss0"]) / m["batch"] / 1024
             tv_kib = (m["hwm1_kib"] * 1024 - m["rss0"]) / m["batch"] / 1024 if m["peak_reset"] else live
-            mode = ("lazy" if m["deck_mode"] == P.DECK_LAZY else "eager") if info["movable_points"] \
+            mode = ("lazy" if m["deck_mode"] == L.DECK.lazy else "eager") if info["movable_points"] \
                 else "nothing movable"
             tv_note = f"taichi_vox: batch {m['batch']}, live {live:.1f} KiB/instance, {mode}"
             if m["eager_reruns"]:

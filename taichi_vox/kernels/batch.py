@@ -7,7 +7,7 @@ import numpy as np
 
 from ..envs.voxel_object import RIGID, VoxelObject
 from ..envs.worlds import World
-from . import physics as P
+from .layout import CELL, WORLD_COUNT, group_table_offsets
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class TerrainArrays:
     pos0: np.ndarray  # (PT, 2)
     dynamic: np.ndarray  # (max(1, D),) unified indices of the terrain points to integrate, by group
     point_group: np.ndarray  # (PT,) deck group of a dynamic point, -1 for the others
-    groups: np.ndarray  # packed group table, see physics.TG_* (always at least the header)
+    groups: np.ndarray  # packed group table, see layout.group_table_offsets (always at least the header)
     n_groups: int
     influence_box: np.ndarray  # (G, 4) x0 x1 y0 y1 of the static cells touching a group's points
     static_width: float  # widest static surface cell's box (bound for the binary searches)
@@ -54,7 +54,7 @@ class TerrainArrays:
     def group_slices(self):
         """(dynamic-point ordinals, dynamic-edge indices, surface cells) of every group."""
         G, g = self.n_groups, self.groups
-        gp, ge, gc, cl = P.tg_offsets(G)
+        gp, ge, gc, cl = group_table_offsets(G)
         return [(np.arange(g[gp + k], g[gp + k + 1]), np.arange(g[ge + k], g[ge + k + 1]),
                  g[cl + g[gc + k]: cl + g[gc + k + 1]]) for k in range(G)]
 
@@ -79,16 +79,16 @@ def _components(n_points: int, edges: np.ndarray) -> np.ndarray:
 
 
 def _cell_table(obj: VoxelObject, point_offset: int, edge_index: np.ndarray | None = None) -> np.ndarray:
-    """Cell table rows (see physics.C_*); `edge_index` maps the object's edge numbers to the
+    """Cell table rows (see layout.CELL); `edge_index` maps the object's edge numbers to the
     kernel's edge order (identity when None)."""
-    table = np.zeros((obj.n_cells, P.N_CELL_COLS), dtype=np.int32)
-    table[:, P.C_CORNER:P.C_CORNER + 4] = obj.cell_corners + point_offset
-    table[:, P.C_SIDE_END:P.C_SIDE_END + 8] = obj.side_ends.reshape(obj.n_cells, 8) + point_offset
-    table[:, P.C_SURF] = (obj.side_surface * (1 << np.arange(4))).sum(axis=1)
-    table[:, P.C_ROW] = obj.cell_rc[:, 0]
-    table[:, P.C_COL] = obj.cell_rc[:, 1]
-    table[:, P.C_TYPE] = obj.cell_type
-    table[:, P.C_SIDE_EDGE:P.C_SIDE_EDGE + 4] = obj.cell_sides if edge_index is None else edge_index[obj.cell_sides]
+    table = np.zeros((obj.n_cells, CELL.count), dtype=np.int32)
+    table[:, CELL.tl:CELL.tl + 4] = obj.cell_corners + point_offset
+    table[:, CELL.top_a:CELL.top_a + 8] = obj.side_ends.reshape(obj.n_cells, 8) + point_offset
+    table[:, CELL.surface_sides] = (obj.side_surface * (1 << np.arange(4))).sum(axis=1)
+    table[:, CELL.row] = obj.cell_rc[:, 0]
+    table[:, CELL.col] = obj.cell_rc[:, 1]
+    table[:, CELL.material] = obj.cell_type
+    table[:, CELL.top_edge:CELL.top_edge + 4] = obj.cell_sides if edge_index is None else edge_index[obj.cell_sides]
     return table
 
 
@@ -104,7 +104,7 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
     ctrl = np.full((N, A + Hmax * Wmax), -1, dtype=np.int32)
     edge = np.full((N, ER, 4), -1, dtype=np.int32)
     edgef = np.ones((N, ER, 2), dtype=np.float64)
-    cell = np.zeros((N, CR, P.N_CELL_COLS), dtype=np.int32)
+    cell = np.zeros((N, CR, CELL.count), dtype=np.int32)
     lists = np.zeros((N, 2, CR), dtype=np.int32)
     pos0 = np.zeros((N, PR, 2), dtype=np.float64)
     n_act = np.zeros(N, dtype=np.int32)
@@ -122,8 +122,8 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
         edgef[b, :r.n_edges, 0] = r.rest_length
         edgef[b, :r.n_edges, 1] = r.stiffness
         cell[b, :r.n_cells] = _cell_table(r, 0)
-        cell[b, :, P.C_GROUP] = -1  # robot cells belong to no deck group
-        cell[b, :, P.C_OBJECT] = 0  # the robot is simulated object 0
+        cell[b, :, CELL.group] = -1  # robot cells belong to no deck group
+        cell[b, :, CELL.object] = 0  # the robot is simulated object 0
         lists[b, 0, :len(surf)] = surf
         lists[b, 1, :len(rigid)] = rigid
         pos0[b, :r.n_points] = r.positions
@@ -139,7 +139,7 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     exact no-ops for every movable point; fixed points' own increments are discarded anyway).
     Those points and edges fall into groups -- connected components through the sprung edges,
     e.g. the bridge's spans between two pillars -- that interact only by contact. The kernel
-    can then leave a group that no robot is near on a shared trajectory (see ``physics``).
+    can then leave a group that no robot is near on a shared trajectory (see ``deck``).
     Dynamic points and edges are ordered by group, keeping their order within a group.
     """
     t = world.terrain
@@ -168,11 +168,11 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     edge_index = np.empty(len(order), dtype=np.int64)
     edge_index[order] = np.arange(len(order))
     cell = _cell_table(t, point_offset, edge_index)
-    cell[:, P.C_OBJECT] = world.cell_component + 1  # simulated objects after the robot
+    cell[:, CELL.object] = world.cell_component + 1  # simulated objects after the robot
     corner_group = point_group[t.cell_corners]  # (CT, 4)
     movable_corner_group = np.where(movable[t.cell_corners], corner_group, -1)
     cell_group = movable_corner_group.max(axis=1).astype(np.int32)
-    cell[:, P.C_GROUP] = cell_group
+    cell[:, CELL.group] = cell_group
     surf_group = cell_group[surf]
     group_cells = [surf[surf_group == k] for k in range(G)]
     static_cells = surf[surf_group < 0]
@@ -204,8 +204,8 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     dynamic = dyn_idx.astype(np.int32) + point_offset
     count = np.zeros(6, dtype=np.int32)
     count[:4] = (t.n_points, t.n_edges, t.n_cells, len(surf))
-    count[P.TC_DYN_POINTS] = len(dynamic)
-    count[P.TC_DYN_EDGES] = int(edge_live.sum())
+    count[WORLD_COUNT.dynamic_points] = len(dynamic)
+    count[WORLD_COUNT.dynamic_edges] = int(edge_live.sum())
     edgef = np.stack([t.rest_length, t.stiffness], axis=1).astype(np.float64)[order]
     return TerrainArrays(
         count=count,

@@ -53,9 +53,10 @@ def ensure_runtime(arch: str = "auto") -> str:
             raise RuntimeError("arch='cuda' requested but no CUDA device is available")
         if _active:
             ti.reset()
-            from . import physics
+            from . import episode, simulation
 
-            physics.episode_kernels.cache_clear()
+            episode.episode_kernels.cache_clear()
+            simulation.shared_deck.cache_clear()
         ti_arch = ti.cuda if resolved == "cuda" else ti.cpu
         threads = os.environ.get("TVOX_CPU_THREADS")
         kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}

@@ -5,8 +5,8 @@ import torch
 
 from taichi_vox.controllers import get_controller
 from taichi_vox.envs import get_world
-from taichi_vox.evaluation import _prepare, shared_deck
-from taichi_vox.kernels import physics as P
+from taichi_vox.evaluation import _prepare, episode_result, shared_deck
+from taichi_vox.kernels.layout import CELL, INSTANCE, WORLD_COUNT, group_table_offsets
 from taichi_vox.kernels.batch import pack_terrain
 
 BODIES = [
@@ -23,7 +23,7 @@ def run(bodies, lazy, steps, controller="fixed", weights=None, origin=None, reco
     sim, plan = _prepare(bodies, "bridge", controller, steps, "cpu", "f64", origin, weights, record,
                          lazy_deck=lazy)
     sim.run(steps, plan)
-    return sim, sim.result()
+    return sim, episode_result(sim)
 
 
 def assert_same(a, b):
@@ -44,13 +44,13 @@ def test_bridge_deck_splits_into_its_six_spans():
     for k, (ordinals, edges, cells) in enumerate(groups):
         assert (t.point_group[dyn[ordinals]] == k).all()
         assert (t.point_group[t.edge[edges]] == k).all()  # an edge never joins two groups
-        assert (t.cell[cells, P.C_GROUP] == k).all()
+        assert (t.cell[cells, CELL.group] == k).all()
         # a span lies between two pillars
         x = world.terrain.positions[dyn[ordinals], 0]
         assert x.max() - x.min() < 1.8
-    _, _, _, cl = P.tg_offsets(t.n_groups)
+    _, _, _, cl = group_table_offsets(t.n_groups)
     static = t.groups[cl + t.groups[cl - 1]:]
-    assert len(static) == t.groups[1] and (t.cell[static, P.C_GROUP] == -1).all()
+    assert len(static) == t.groups[1] and (t.cell[static, CELL.group] == -1).all()
     x0 = world.terrain.positions[world.terrain.cell_corners[static]][:, :, 0].min(axis=1)
     assert (np.diff(x0) >= 0).all()  # sorted for the kernel's binary search
 
@@ -58,7 +58,7 @@ def test_bridge_deck_splits_into_its_six_spans():
 def test_untouched_deck_has_no_contact_between_spans():
     deck = shared_deck(get_world("bridge"), "f64", "cpu", 500)
     assert deck is not None
-    assert deck.state.shape == (501, 3, int(pack_terrain(get_world("bridge"), 0).count[P.TC_DYN_POINTS]), 2)
+    assert deck.state.shape == (501, 3, int(pack_terrain(get_world("bridge"), 0).count[WORLD_COUNT.dynamic_points]), 2)
     assert np.isfinite(deck.boxes).all()
     assert (deck.boxes[:, :, 4] <= deck.boxes[:, :, 0]).all()  # activation box contains the cells' box
     assert shared_deck(get_world("walker"), "f64", "cpu", 500) is None  # nothing deforms
@@ -68,10 +68,10 @@ def test_lazy_deck_is_bit_identical_to_the_whole_deck():
     lazy = run(BODIES, True, 60)
     eager = run(BODIES, False, 60)
     assert_same(lazy, eager)
-    active = lazy[0].istate[:, P.I_ACTIVE]
+    active = lazy[0].istate[:, INSTANCE.active_groups]
     assert (active != ALL_GROUPS).all()  # far spans stayed on the shared trajectory
     assert lazy[0].eager_reruns == 0
-    assert (eager[0].istate[:, P.I_ACTIVE] == ALL_GROUPS).all()
+    assert (eager[0].istate[:, INSTANCE.active_groups] == ALL_GROUPS).all()
 
 
 def test_lazy_deck_with_modular_controller_and_recorded_decisions():
@@ -98,7 +98,7 @@ def test_robot_falling_faster_than_foreseen_is_rerun_with_the_whole_deck(control
         sim, plan = _prepare([body, body], "bridge", ctrl, 200, "cpu", "f64", (34, 42), None, False,
                              lazy_deck=lazy)
         sim.run(200, plan)
-        results.append((sim, sim.result()))
+        results.append((sim, episode_result(sim)))
     assert results[0][0].eager_reruns == 2  # both fell from the height
     assert_same(*results)
     assert results[0][1].com[0, -1, 1] < 1.0  # it did land on the bridge

@@ -85,7 +85,7 @@ def test_mixed_batch_is_bit_identical_to_single_runs(env):
 
 def test_unstable_robot_is_flagged_and_leaves_batch_mates_alone():
     """Collapse one robot's points onto its centre: its cells all overlap, which is unstable."""
-    from taichi_vox.evaluation import BatchSimulation, _controller_plan
+    from taichi_vox.evaluation import BatchSimulation, _controller_plan, episode_result
     from taichi_vox.envs.voxel_object import build_voxel_object
     from taichi_vox.kernels.batch import pack_robots
     from taichi_vox.kernels.runtime import ensure_runtime
@@ -99,7 +99,7 @@ def test_unstable_robot_is_flagged_and_leaves_batch_mates_alone():
     ensure_runtime("cpu")
     sim = BatchSimulation(batch, world, "f64")
     sim.run(10, _controller_plan("fixed", None, batch, 10, False))
-    res = sim.result()
+    res = episode_result(sim)
     assert res.unstable.tolist() == [True, False]
     assert res.steps[0] == 1 and res.steps[1] == 10
     assert res.fitness[0] == pytest.approx(0.0 - 3.0 - 0.05 + 5.0)

@@ -7,7 +7,7 @@ import taichi_vox as tv
 from taichi_vox.envs.voxel_object import build_voxel_object
 from taichi_vox.envs.worlds import make_world
 from taichi_vox.evaluation import rollout_points, simulate
-from taichi_vox.kernels import physics as P
+from taichi_vox.kernels.layout import POINT, READBACK, ROBOT_COUNT
 
 GROUND = build_voxel_object(np.full((1, 40), 5), (0, 0))
 ONE_VOXEL = np.array([[3]])
@@ -112,15 +112,15 @@ def test_read_back_matches_numpy_from_the_points():
                 # a point whose offset has not turned has a dot product of 1 up to rounding,
                 # which EvoGym's clamp maps to 0 or to acos(0.99999) = 0.0045 (and the sum of
                 # crosses near 0 to either side of 2 pi): compare on the circle, within that
-                diff = abs(r.objects[i, t, k, P.RB_ORIENTATION] - numpy_orientation(pts[0], pts[t]))
+                diff = abs(r.objects[i, t, k, READBACK.orientation] - numpy_orientation(pts[0], pts[t]))
                 assert min(diff, 2 * 3.1415926 - diff) < 5e-3
     # velocities: the mean of the points' RK4 velocities after the last step
     sim = r.simulation
-    vel = sim.pstate_array()[:, P.VEL]
+    vel = sim.pstate_array()[:, POINT.vel]
     for k, (lo, hi) in enumerate([(0, None)] + [(sim.batch.pos0.shape[1] + a, sim.batch.pos0.shape[1] + b)
                                                for a, b in w.point_ranges]):
         for i in range(2):
-            stop = sim.batch.count[i, P.RC_POINTS] if k == 0 else hi
+            stop = sim.batch.count[i, ROBOT_COUNT.points] if k == 0 else hi
             np.testing.assert_allclose(r.objects[i, -1, k, 2:4], vel[i, lo:stop].mean(axis=0), atol=1e-12)
 
 

@@ -1,0 +1,212 @@
+"""The episode kernel: `advance` runs env steps for every instance, one instance per thread.
+
+Each instance goes through whole env steps with plain serial loops, so results never depend
+on the batch or on thread scheduling; no atomics. An env step (spec section 3) is a decision
+of the controller, then `substeps` substeps of: contact forces, RK4, edge projection,
+finite-difference velocity and the instability test. The phases live in their own modules
+as Taichi functions; this module only orders them. Everything is one compiled kernel per
+precision and arch: each kernel costs its own load time (~2 s warm on CPU), and the reset is
+folded in (the first call of an episode resets, even for 0 steps).
+"""
+from functools import lru_cache
+import inspect
+
+import taichi as ti
+
+from .cells import build_cells
+from .contacts import build_contacts
+from .controllers import build_controllers
+from .deck import build_deck
+from .geometry import build_geometry
+from .integrator import build_integrator
+from .layout import (CANDIDATES, CPU_SPREAD, DECK, EDGE, EDGE_PARAM, INSTANCE, KERNEL_ARGUMENTS, POINT, REAL_PARAMS,
+                     ROBOT_COUNT, ROBOT_LIST, WORLD_COUNT, build_indexing, group_table_offsets)
+from .projection import build_projection
+from .readback import build_readback
+
+
+@lru_cache(maxsize=None)
+def episode_kernels(precision: str, arch: str = "cpu"):
+    """The compile-once episode kernel ``advance`` for one float precision ('f64' or 'f32')
+    and arch. Its arguments are `layout.KERNEL_ARGUMENTS`, in that order."""
+    real = ti.f64 if precision == "f64" else ti.f32
+    # One instance per thread. Taichi's CPU backend splits a parallel range into one contiguous
+    # block per thread but never smaller than 512 iterations, so a batch below 513 robots would
+    # run on one thread: on CPU the parallel range is spread by CPU_SPREAD and only every
+    # CPU_SPREAD-th iteration does work (the idle ones cost nanoseconds).
+    spread = CPU_SPREAD if arch == "cpu" else 1
+    block_dim = 1 if arch == "cpu" else 64
+    vec2 = ti.types.vector(2, real)
+    nd = {"i": ti.types.ndarray(dtype=ti.i32), "r": ti.types.ndarray(dtype=real),
+          "v": ti.types.ndarray(dtype=vec2), "w": ti.types.ndarray(dtype=real)}
+    Reals = ti.types.struct(**{n: real for n in REAL_PARAMS})
+
+    ix = build_indexing()
+    geo = build_geometry(real)
+    cl = build_cells(real, ix)
+    deck = build_deck(real, ix, geo, cl)
+    contacts = build_contacts(real, ix, geo, cl, deck)
+    integrator = build_integrator(real, ix, geo, cl)
+    projection = build_projection(real, ix, geo, cl, deck)
+    controllers = build_controllers(real, ix)
+    readback_ = build_readback(real, ix, geo, cl)
+    group_offsets = ti.func(group_table_offsets)
+
+    @ti.func
+    def load_reals(reals: ti.template()):
+        """Physics constants and the call's real parameters as locals."""
+        return Reals(**{n: reals[i] for i, n in ti.static(enumerate(REAL_PARAMS))})
+
+    @ti.func
+    def reset_instance(point_state: ti.template(), edge_state: ti.template(), boxes: ti.template(),
+                       com_trace: ti.template(), instance_state: ti.template(), candidates: ti.template(),
+                       world_lists: ti.template(), robot_ints: ti.template(), robot_reals: ti.template(),
+                       world_ints: ti.template(), world_reals: ti.template(), d, b):
+        """Start state of instance b: robot and world at rest, goals at rest lengths (section 2)."""
+        n_robot = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.points)]
+        for i in range(n_robot):
+            point_state[ix.point(d, b, POINT.pos, i)] = cl.initial_position(robot_reals, world_reals, d, b, i)
+        for j in range(world_ints[d.world_table_count + WORLD_COUNT.points]):
+            i = d.robot_points + j
+            point_state[ix.point(d, b, POINT.pos, i)] = cl.initial_position(robot_reals, world_reals, d, b, i)
+        for i in range(d.points):
+            z = ti.Vector([0.0, 0.0], dt=real)
+            point_state[ix.point(d, b, POINT.vel, i)] = z
+            point_state[ix.point(d, b, POINT.vel_true, i)] = z
+            point_state[ix.point(d, b, POINT.contact_force, i)] = z
+            point_state[ix.point(d, b, POINT.force, i)] = z
+            point_state[ix.point(d, b, POINT.pos_last, i)] = point_state[ix.point(d, b, POINT.pos, i)]
+        for e in range(robot_ints[ix.robot_count(d, b, ROBOT_COUNT.edges)]):
+            L0 = robot_reals[ix.robot_edge_param(d, b, e, EDGE_PARAM.rest)]
+            edge_state[ix.edge(d, b, EDGE.goal_length, e)] = L0
+            edge_state[ix.edge(d, b, EDGE.rest_length, e)] = L0
+        for e in range(world_ints[d.world_table_count + WORLD_COUNT.edges]):
+            L0 = world_reals[ix.world_edge_param(d, e, EDGE_PARAM.rest)]
+            edge_state[ix.edge(d, b, EDGE.goal_length, d.robot_edges + e)] = L0
+            edge_state[ix.edge(d, b, EDGE.rest_length, d.robot_edges + e)] = L0
+        for c in range(world_ints[d.world_table_count + WORLD_COUNT.cells]):
+            cl.update_cell_box(point_state, robot_ints, world_ints, boxes, d, b, d.robot_cells + c)
+        for q in range(robot_ints[ix.robot_count(d, b, ROBOT_COUNT.surface)]):
+            candidates[ix.candidate(d, b, CANDIDATES.robot_sweep, q)] = \
+                robot_ints[ix.robot_list(d, b, ROBOT_LIST.surface, q)]
+        for k in ti.static(range(INSTANCE.count)):
+            instance_state[ix.instance(b, k)] = 0
+        deck.activate_all(point_state, instance_state, world_lists, candidates, boxes, robot_ints, world_ints, d, b)
+        com_trace[b, 0] = readback_.robot_com(point_state, d, b, n_robot)
+
+    @ti.func
+    def substep(point_state: ti.template(), edge_state: ti.template(), boxes: ti.template(),
+                instance_state: ti.template(), candidates: ti.template(), world_lists: ti.template(),
+                robot_ints: ti.template(), robot_reals: ti.template(), world_ints: ti.template(),
+                world_reals: ti.template(), trace_box: ti.template(), ph, d, b, t):
+        """One substep (section 3); returns whether the instability rule fired (section 6)."""
+        n_robot = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.points)]
+        n_robot_edges = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.edges)]
+        n_surf = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.surface)]
+        n_dynamic = world_ints[d.world_table_count + WORLD_COUNT.dynamic_points]
+        n_world_points = instance_state[ix.instance(b, INSTANCE.n_world_points)]
+        n_world_edges = instance_state[ix.instance(b, INSTANCE.n_world_edges)]
+        n_world_surf = instance_state[ix.instance(b, INSTANCE.n_world_surface)]
+        groups = d.world_table_groups
+        G = world_ints[groups]
+        GP, GE, GC, CL = group_offsets(G)
+        n_static = world_ints[groups + 1]
+        static_list = groups + CL + world_ints[groups + CL - 1]  # static surface cells, sorted by x
+        rigid_list = static_list + n_static
+        # 1. contact forces from the current positions and vel_true (the previous substep's
+        # last pass, or the reset, cleared them)
+        robot_box = contacts.robot_surface_boxes(point_state, robot_ints, world_ints, boxes, d, b)
+        if n_dynamic > 0:
+            deck.update_group_boxes(point_state, instance_state, robot_ints, world_ints, boxes, trace_box, d, b, t,
+                                    robot_box)
+        n_near = contacts.near_world_cells(boxes, world_ints, candidates, instance_state, ph, d, b, robot_box,
+                                           static_list, n_static)
+        contacts.sort_sweeps(boxes, candidates, d, b, n_surf, n_world_surf)
+        close_pairs = contacts.cell_pairs(point_state, robot_ints, world_ints, instance_state, boxes, candidates,
+                                          ph, d, b, n_surf, n_near, n_world_surf, static_list, n_static)
+        # 2.+3. rest lengths and RK4 with contact forces frozen
+        integrator.rk4_step(point_state, edge_state, robot_ints, robot_reals, world_ints, world_reals, world_lists,
+                            ph, d, b, n_robot, n_robot_edges, n_world_points, n_world_edges, n_dynamic)
+        # 4. edge-length projection
+        projection.project_edges(point_state, robot_ints, robot_reals, world_ints, world_reals, world_lists, ph,
+                                 d, b, n_robot, n_robot_edges, n_world_points, n_world_edges, n_dynamic)
+        projection.project_rigid_cells(point_state, instance_state, robot_ints, robot_reals, world_ints,
+                                       world_reals, ph, d, b, robot_ints[ix.robot_count(d, b, ROBOT_COUNT.rigid)],
+                                       rigid_list, world_ints[groups + 2])
+        # 5. finite-difference velocity for the next contacts
+        integrator.finite_difference_velocity(point_state, world_lists, ph, d, b, n_robot, n_world_points)
+        # 6. instability: too many overlapping non-neighbour surface pairs
+        return 2 * close_pairs > n_surf
+
+    def advance(
+        ints: nd["i"], reals: nd["r"],
+        point_state: nd["v"], edge_state: nd["r"], boxes: nd["r"], scratch: nd["r"], readback: nd["r"],
+        com_trace: nd["v"], instance_state: nd["i"], candidates: nd["i"], world_lists: nd["i"],
+        robot_ints: nd["i"], robot_reals: nd["r"], world_ints: nd["i"], world_reals: nd["r"],
+        actions: nd["r"], weights: nd["w"], rec_obs: nd["r"], rec_act: nd["r"],
+        trace_state: nd["v"], trace_box: nd["r"],
+    ):
+        ti.loop_config(block_dim=block_dim)
+        for slot in range(ints[0] * spread):
+            if slot % spread != 0:
+                continue
+            b = slot // spread
+            d = ix.load_ints(ints)
+            ph = load_reals(reals)
+            n_robot = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.points)]
+            if d.reset != 0:
+                reset_instance(point_state, edge_state, boxes, com_trace, instance_state, candidates, world_lists,
+                               robot_ints, robot_reals, world_ints, world_reals, d, b)
+                if d.readback != 0:
+                    readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d, b,
+                                               n_robot)
+            for _ in range(d.n_steps):
+                if instance_state[ix.instance(b, INSTANCE.done)] != 0:
+                    break
+                t = instance_state[ix.instance(b, INSTANCE.t)]
+                if d.deck_mode == DECK.lazy:
+                    deck.take_over_reached_groups(point_state, instance_state, world_lists, candidates, boxes,
+                                                  robot_ints, world_ints, trace_state, trace_box, d, b, t, n_robot)
+                elif d.deck_mode == DECK.record and t == 0:
+                    deck.record_state(point_state, world_ints, trace_state, d, b, 0)
+                # the controller's multipliers -> goals of the driven sides
+                controllers.decide(point_state, robot_ints, scratch, actions, weights, rec_obs, rec_act, d, b, t)
+                integrator.set_actuator_goals(robot_ints, robot_reals, scratch, edge_state, d, b,
+                                              robot_ints[ix.robot_count(d, b, ROBOT_COUNT.edges)],
+                                              controllers.multiplier_offset(d))
+                unstable = False
+                for _sub in range(d.substeps):
+                    unstable = substep(point_state, edge_state, boxes, instance_state, candidates, world_lists,
+                                       robot_ints, robot_reals, world_ints, world_reals, trace_box, ph, d, b, t)
+                    if unstable:
+                        break
+                    if d.deck_mode == DECK.lazy and instance_state[ix.instance(b, INSTANCE.violated)] != 0:
+                        break
+                if d.deck_mode == DECK.lazy and instance_state[ix.instance(b, INSTANCE.violated)] != 0:
+                    instance_state[ix.instance(b, INSTANCE.done)] = 1  # re-run with every group simulated
+                    break
+                if d.deck_mode == DECK.record:
+                    deck.record_state(point_state, world_ints, trace_state, d, b, t + 1)
+                if unstable:  # EvoGym keeps the last snapshot, and the step ends the episode
+                    instance_state[ix.instance(b, INSTANCE.unstable)] = 1
+                    instance_state[ix.instance(b, INSTANCE.done)] = 1
+                    instance_state[ix.instance(b, INSTANCE.t)] = t + 1
+                    com_trace[b, t + 1] = com_trace[b, t]
+                    break
+                com = readback_.robot_com(point_state, d, b, n_robot)
+                instance_state[ix.instance(b, INSTANCE.t)] = t + 1
+                com_trace[b, t + 1] = com
+                if d.readback != 0:
+                    readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d, b,
+                                               n_robot)
+                if com[0] > ph.goal_x:
+                    instance_state[ix.instance(b, INSTANCE.goal)] = 1
+                    instance_state[ix.instance(b, INSTANCE.done)] = 1
+                elif t + 1 >= d.episode_steps:
+                    instance_state[ix.instance(b, INSTANCE.done)] = 1
+
+    declared = [name for name, _ in KERNEL_ARGUMENTS]
+    params = list(inspect.signature(advance).parameters)
+    if params != declared:
+        raise RuntimeError(f"advance's arguments {params} differ from layout.KERNEL_ARGUMENTS {declared}")
+    return ti.kernel(advance)

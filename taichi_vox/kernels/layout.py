@@ -1,0 +1,259 @@
+"""The episode kernel's data, declared once: every slot, column, table and kernel argument.
+
+Everything per instance is indexed instance first and flattened to one dimension; the
+extents and table offsets travel in one int array (``ints``) and are read once per instance
+into a struct of locals (`Ints`), so they live in registers: indexing a multi-dimensional
+ndarray reloads its extents after every store (LLVM cannot rule out aliasing), which made the
+spring loop about 1.5x slower. Points of one instance form one index space -- the robot's
+points ``[0, robot_points)`` (padded to the batch's largest body), then the world's; edges and
+cells likewise. The world's topology is shared by all instances; its state is per instance.
+
+The Python side (`kernels.simulation`) builds every array from these declarations, and the
+kernel's signature is checked against `KERNEL_ARGUMENTS` when it is built.
+"""
+
+from types import SimpleNamespace
+
+import taichi as ti
+
+from ..physics_config import PhysicsConfig
+
+
+class Fields:
+    """Named positions 0..n-1 of a slot axis or a table's columns (``POINT.vel == 1``)."""
+
+    def __init__(self, *names: str):
+        object.__setattr__(self, "names", tuple(names))
+        for i, n in enumerate(names):
+            object.__setattr__(self, n, i)
+
+    @property
+    def count(self) -> int:
+        return len(self.names)
+
+    def __setattr__(self, name, value):
+        raise AttributeError("Fields are constant")
+
+    def __repr__(self) -> str:
+        return f"Fields{self.names}"
+
+
+# --- per-instance state ---------------------------------------------------------------
+# points: slot-major blocks of 2-vectors. stage_*: the RK4 stage's start state; rk_d*: the
+# running RK4 increments; force: spring forces of a stage, then the projection's corrections
+POINT = Fields("pos", "vel", "vel_true", "pos_last", "contact_force", "stage_pos", "stage_vel",
+               "rk_dpos", "rk_dvel", "force")
+EDGE = Fields("rest_length", "goal_length")
+# episode bookkeeping. active_groups: bit mask of the movable world groups this instance
+# simulates (lazy deck); violated: a lazy-deck assumption failed (the instance is re-run
+# eagerly); n_world_*: lengths of the instance's lists of simulated world points, edges and
+# surface cells
+INSTANCE = Fields("t", "done", "goal", "unstable", "active_groups", "violated", "n_world_points",
+                  "n_world_edges", "n_world_surface")
+# rows of the per-instance candidate lists: world cells near the robot this substep, the
+# robot's surface cells sorted by box left edge, the simulated world surface cells likewise
+CANDIDATES = Fields("near_world", "robot_sweep", "world_sweep")
+BOX = Fields("x0", "x1", "y0", "y1")
+# per-object read-back after every env step (object 0 the robot, then the world's objects)
+READBACK = Fields("com_x", "com_y", "vel_x", "vel_y", "orientation")
+
+# --- topology tables --------------------------------------------------------------------
+# a cell: corners, the ends of its four sides in stored (outward normal) order, surface bits
+# (bit s: side s has no connected neighbour), grid position, material, its sides' edge
+# indices, its movable world group (-1 static or robot) and its simulated object
+CELL = Fields("tl", "tr", "br", "bl", "top_a", "top_b", "right_a", "right_b", "bottom_a", "bottom_b",
+              "left_a", "left_b", "surface_sides", "row", "col", "material", "top_edge", "right_edge",
+              "bottom_edge", "left_edge", "group", "object")
+ROBOT_EDGE = Fields("a", "b", "driver0", "driver1")  # driver*: actuators driving the side, or -1
+EDGE_PARAM = Fields("rest", "stiffness")
+ROBOT_COUNT = Fields("points", "edges", "cells", "surface", "rigid", "actuators", "height", "width")
+ROBOT_LIST = Fields("surface", "rigid")
+# dynamic_points: world points that can influence a movable one (movable ones and fixed ones
+# sharing an edge with one); dynamic_edges: edges with a movable end (listed first, by group)
+WORLD_COUNT = Fields("points", "edges", "cells", "surface", "dynamic_points", "dynamic_edges")
+
+# tables concatenated per instance (robot) or once (world) into one int and one real array;
+# their offsets are `ints` fields named "<pool>_table_<table>"
+ROBOT_INT_TABLES = ("count", "edges", "cells", "lists", "controls")
+WORLD_INT_TABLES = ("count", "edges", "cells", "fixed", "dynamic", "groups", "point_group", "objects")
+ROBOT_REAL_TABLES = ("edge_params", "initial_positions")
+WORLD_REAL_TABLES = ("edge_params", "initial_positions")
+
+
+def group_table_offsets(n_groups: int):
+    """Offsets in the packed world group table: [G, n_static, n_rigid, point starts (G+1),
+    edge starts (G+1), cell starts (G+1), group surface cells..., static surface cells sorted
+    by x..., rigid cells...]."""
+    gp = 3
+    ge = gp + n_groups + 1
+    gc = ge + n_groups + 1
+    cl = gc + n_groups + 1
+    return gp, ge, gc, cl
+
+
+# --- modes ------------------------------------------------------------------------------
+CONTROLLER = Fields("open_loop", "fixed", "modular", "global_")
+# every group simulated per instance; untouched groups read from a shared trajectory; or
+# record that trajectory (and flag contacts coupling two groups)
+DECK = Fields("eager", "lazy", "record")
+LAZY_MARGIN = 0.05  # a group is taken over when a robot's box comes this close to its box
+MAX_GROUPS = 30  # groups a lazy deck can track in INSTANCE.active_groups
+DECISION_PERIOD = 5  # env steps a controller's decision is held (protocol: action skip 5)
+BOX_SLACK = 1e-9  # widening of a cell's box before the exact point-in-quad test
+CPU_SPREAD = 512  # Taichi's minimal CPU block range (make_cpu_multithreaded_range_for)
+
+# --- the scalar arguments ----------------------------------------------------------------
+# extents of the flattened arrays, table offsets and the call's modes, in one int array
+INT_PARAMS = (
+    "n_instances", "points", "edges", "box_rows", "robot_cells", "robot_points", "robot_edges",
+    "candidate_width", "world_list_width", "robot_list_width", "scratch_width", "weights_width",
+    "control_width", "trace_groups", "episode_steps",
+    *(f"robot_table_{t}" for t in ROBOT_INT_TABLES), "robot_int_stride",
+    *(f"world_table_{t}" for t in WORLD_INT_TABLES),
+    *(f"robot_real_table_{t}" for t in ROBOT_REAL_TABLES), "robot_real_stride",
+    *(f"world_real_table_{t}" for t in WORLD_REAL_TABLES),
+    "reset", "n_steps", "controller", "n_inputs", "global_height", "global_width", "max_height",
+    "max_width", "record", "deck_mode", "readback", "substeps",
+)
+Ints = ti.types.struct(**{n: ti.i32 for n in INT_PARAMS})
+# physics constants (PhysicsConfig, with the derived squared projection bands), the goal line
+# and the widest static cell, in one real array
+PHYSICS_PARAMS = tuple(n for n in PhysicsConfig.__dataclass_fields__ if n != "substeps")
+REAL_PARAMS = (*PHYSICS_PARAMS, "band_lo_sq", "band_hi_sq", "goal_x", "static_width")
+
+
+def int_params(**values) -> "list[int]":
+    """The `ints` argument in declaration order (every field must be given)."""
+    missing = [n for n in INT_PARAMS if n not in values]
+    extra = [n for n in values if n not in INT_PARAMS]
+    if missing or extra:
+        raise ValueError(f"int params: missing {missing}, unknown {extra}")
+    return [int(values[n]) for n in INT_PARAMS]
+
+
+def real_params(physics: PhysicsConfig, goal_x: float, static_width: float) -> "list[float]":
+    """The `reals` argument in declaration order."""
+    values = {n: float(getattr(physics, n)) for n in PHYSICS_PARAMS}
+    # squared band limits with a relative margin: an edge clearly inside the band needs no
+    # square root in the projection's pre-check
+    values["band_lo_sq"] = (1 - physics.band) ** 2 * (1 + 1e-9)
+    values["band_hi_sq"] = (1 + physics.band) ** 2 * (1 - 1e-9)
+    values["goal_x"] = goal_x
+    values["static_width"] = static_width
+    return [values[n] for n in REAL_PARAMS]
+
+
+# --- the kernel's arguments, in order ----------------------------------------------------
+# (name, element kind): "i" int32, "r" real, "v" 2-vector of reals, "w" weights (torch or
+# numpy, real)
+KERNEL_ARGUMENTS = (
+    ("ints", "i"), ("reals", "r"),
+    # per-instance state
+    ("point_state", "v"), ("edge_state", "r"), ("boxes", "r"), ("scratch", "r"), ("readback", "r"),
+    ("com_trace", "v"), ("instance_state", "i"), ("candidates", "i"), ("world_lists", "i"),
+    # topology
+    ("robot_ints", "i"), ("robot_reals", "r"), ("world_ints", "i"), ("world_reals", "r"),
+    # controller inputs and records
+    ("actions", "r"), ("weights", "w"), ("rec_obs", "r"), ("rec_act", "r"),
+    # the lazy deck's shared trajectory
+    ("trace_state", "v"), ("trace_box", "r"),
+)
+
+
+def build_indexing():
+    """Index functions of every flattened array (Taichi scope), named after what they index.
+
+    `d` is the instance's `Ints`, `b` the instance.
+    """
+    @ti.func
+    def load_ints(ints: ti.template()):
+        """The extents, offsets and modes as locals (registers), read once per instance."""
+        return Ints(**{n: ints[i] for i, n in ti.static(enumerate(INT_PARAMS))})
+
+    @ti.func
+    def point(d, b, slot, i):  # points[b, slot, i]
+        return (b * POINT.count + slot) * d.points + i
+
+    @ti.func
+    def edge(d, b, slot, e):  # edges[b, slot, e]
+        return (b * EDGE.count + slot) * d.edges + e
+
+    @ti.func
+    def box(d, b, c, k):  # boxes[b, c, k]: cell (or group) c's box
+        return (b * d.box_rows + c) * BOX.count + k
+
+    @ti.func
+    def instance(b, field):  # instance[b, field]
+        return b * INSTANCE.count + field
+
+    @ti.func
+    def candidate(d, b, row, q):  # candidates[b, row, q]
+        return (b * CANDIDATES.count + row) * d.candidate_width + q
+
+    @ti.func
+    def world_list(d, b, q):  # world_lists[b, q]: simulated world points, then edges
+        return b * d.world_list_width + q
+
+    @ti.func
+    def scratch_at(d, b, q):  # scratch[b, q]
+        return b * d.scratch_width + q
+
+    @ti.func
+    def readback_at(d, b, n_objects, o, field):  # readback[b, o, field]
+        return (b * (n_objects + 1) + o) * READBACK.count + field
+
+    @ti.func
+    def robot_count(d, b, field):  # robot tables: count[b, field]
+        return b * d.robot_int_stride + d.robot_table_count + field
+
+    @ti.func
+    def robot_edge(d, b, e, col):  # edges[b, e, col]
+        return b * d.robot_int_stride + d.robot_table_edges + e * ROBOT_EDGE.count + col
+
+    @ti.func
+    def robot_cell(d, b, c, col):  # cells[b, c, col]
+        return b * d.robot_int_stride + d.robot_table_cells + c * CELL.count + col
+
+    @ti.func
+    def robot_list(d, b, row, q):  # lists[b, row, q]
+        return b * d.robot_int_stride + d.robot_table_lists + row * d.robot_list_width + q
+
+    @ti.func
+    def robot_control(d, b, q):  # controls[b, q]: actuator cells, then the cell at each (r, c)
+        return b * d.robot_int_stride + d.robot_table_controls + q
+
+    @ti.func
+    def robot_edge_param(d, b, e, col):  # edge_params[b, e, col]
+        return b * d.robot_real_stride + d.robot_real_table_edge_params + e * EDGE_PARAM.count + col
+
+    @ti.func
+    def robot_initial(d, b, i, k):  # initial_positions[b, i, k]
+        return b * d.robot_real_stride + d.robot_real_table_initial_positions + i * 2 + k
+
+    @ti.func
+    def world_edge(d, e, k):  # world edges[e, end]
+        return d.world_table_edges + e * 2 + k
+
+    @ti.func
+    def world_cell(d, c, col):  # world cells[c, col] (c counted from the world's first cell)
+        return d.world_table_cells + c * CELL.count + col
+
+    @ti.func
+    def world_edge_param(d, e, col):
+        return d.world_real_table_edge_params + e * EDGE_PARAM.count + col
+
+    @ti.func
+    def world_initial(d, j, k):
+        return d.world_real_table_initial_positions + j * 2 + k
+
+    @ti.func
+    def trace_box_at(d, t, g, col):  # trace_box[t, g, col]
+        return (t * d.trace_groups + g) * 8 + col
+
+    return SimpleNamespace(
+        load_ints=load_ints, point=point, edge=edge, box=box, instance=instance, candidate=candidate,
+        world_list=world_list, scratch_at=scratch_at, readback_at=readback_at, robot_count=robot_count,
+        robot_edge=robot_edge, robot_cell=robot_cell, robot_list=robot_list, robot_control=robot_control,
+        robot_edge_param=robot_edge_param, robot_initial=robot_initial, world_edge=world_edge,
+        world_cell=world_cell, world_edge_param=world_edge_param, world_initial=world_initial,
+        trace_box_at=trace_box_at)

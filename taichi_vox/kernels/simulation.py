@@ -1,0 +1,307 @@
+"""Device state of one batch of episodes, and the one place that calls the episode kernel.
+
+`BatchSimulation` allocates every buffer the kernel declares (`layout.KERNEL_ARGUMENTS`) by
+name, packs the robots' and the world's topology tables into the four pooled arrays, and
+advances the batch in chunks of env steps. It also records and caches the lazy deck's shared
+trajectory (`shared_deck`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+import taichi as ti
+import torch
+
+from ..envs.voxel_object import VOXEL, build_voxel_object
+from ..envs.worlds import EPISODE_STEPS, World
+from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
+from .batch import RobotBatch, TerrainArrays, pack_robots, pack_terrain
+from .controllers import scratch_width as controller_scratch_width
+from .episode import episode_kernels
+from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS,
+                     MAX_GROUPS, POINT, READBACK, ROBOT_INT_TABLES, ROBOT_REAL_TABLES, WORLD_COUNT,
+                     WORLD_INT_TABLES, WORLD_REAL_TABLES, int_params, real_params)
+from .runtime import ensure_runtime
+
+
+@dataclass
+class ControllerPlan:
+    """What the kernel needs to know about the controller of one batch."""
+
+    kind: int  # layout.CONTROLLER
+    actions: np.ndarray  # open-loop multipliers (N, steps, A), or a dummy
+    weights: torch.Tensor | np.ndarray  # (N, P), or a dummy
+    n_inputs: int = 0
+    grid: tuple[int, int] = (1, 1)  # the global controller's grid
+    record: bool = False
+
+    def subset(self, idx: np.ndarray) -> "ControllerPlan":
+        """The plan of the robots `idx` of the batch."""
+        actions = self.actions if self.kind != CONTROLLER.open_loop else self.actions[idx]
+        weights = self.weights
+        if self.kind in (CONTROLLER.modular, CONTROLLER.global_):
+            weights = weights[torch.as_tensor(idx)] if isinstance(weights, torch.Tensor) else weights[idx]
+        return replace(self, actions=np.ascontiguousarray(actions), weights=weights)
+
+
+FIXED_PLAN = ControllerPlan(CONTROLLER.fixed, np.zeros((1, 1, 1)), np.zeros((1, 1)))
+
+
+@dataclass(frozen=True)
+class SharedDeck:
+    """The movable world's trajectory when no robot is near it, shared by a batch.
+
+    ``state`` (T+1, 3, D): position, velocity and finite-difference velocity of every dynamic
+    world point after each env step; ``boxes`` (T, G, 8): per group and env step, the union of
+    its surface cells' boxes over the step's substeps, then that box grown by the static cells
+    touching the group's points (the box a robot must stay away from).
+    """
+
+    state: np.ndarray
+    boxes: np.ndarray
+
+
+def _probe_robot(world: World):
+    """One rigid voxel far to the right of the world: it never touches it."""
+    x_cells = int(np.ceil(world.terrain.positions[:, 0].max() / VOXEL)) + 20
+    return pack_robots([build_voxel_object(np.array([[1]]), (x_cells, 1))])
+
+
+@lru_cache(maxsize=8)
+def shared_deck(world: World, precision: str, arch: str, steps: int,
+                physics: PhysicsConfig = EVOGYM_PHYSICS) -> SharedDeck | None:
+    """Record the untouched movable world of `world` for `steps` env steps (None when nothing
+    moves, when there are more groups than a lazy deck tracks, or when a contact couples two
+    groups: then every instance simulates all of them)."""
+    arch = ensure_runtime(arch)
+    probe = BatchSimulation(_probe_robot(world), world, precision, arch, lazy_deck=False, physics=physics)
+    t = probe.terrain
+    if not world.soft_terrain or t.n_groups == 0 or t.n_groups > MAX_GROUPS:
+        return None
+    real = ti.f64 if precision == "f64" else ti.f32
+    nt = int(t.count[WORLD_COUNT.dynamic_points])
+    state = ti.ndarray(dtype=ti.types.vector(2, real), shape=(steps + 1, 3, nt))
+    boxes = np.tile(np.array([np.inf, -np.inf, np.inf, -np.inf] * 2, dtype=probe.real_np), (steps, t.n_groups, 1))
+    probe.run(steps, FIXED_PLAN, deck_mode=DECK.record, trace=(state, boxes), goal_x=np.inf)
+    if probe.istate[0, INSTANCE.violated] != 0:
+        return None
+    infl = t.influence_box
+    boxes[:, :, 4] = np.minimum(boxes[:, :, 0], infl[:, 0])
+    boxes[:, :, 5] = np.maximum(boxes[:, :, 1], infl[:, 1])
+    boxes[:, :, 6] = np.minimum(boxes[:, :, 2], infl[:, 2])
+    boxes[:, :, 7] = np.maximum(boxes[:, :, 3], infl[:, 3])
+    return SharedDeck(state.to_numpy(), boxes)
+
+
+def _pool(tables: dict[str, np.ndarray], order: tuple[str, ...], per_instance: bool, dtype):
+    """Concatenate tables (in the declared order) into one array; their offsets by name.
+
+    Per instance: each table is (N, ...) and the pool (N, stride), instance-major."""
+    if per_instance:
+        n = len(next(iter(tables.values())))
+        parts = [np.asarray(tables[k], dtype=dtype).reshape(n, -1) for k in order]
+        sizes = [p.shape[1] for p in parts]
+        pooled = np.ascontiguousarray(np.concatenate(parts, axis=1)).reshape(-1)
+    else:
+        parts = [np.asarray(tables[k], dtype=dtype).reshape(-1) for k in order]
+        sizes = [len(p) for p in parts]
+        pooled = np.ascontiguousarray(np.concatenate(parts))
+    offsets = dict(zip(order, np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)))
+    return pooled, offsets, int(sum(sizes))
+
+
+class BatchSimulation:
+    """Device state of one batch of episodes in one world; the kernel advances it in chunks.
+
+    A batch shares its world's static topology, so every instance is in the same world:
+    instances in different worlds are different batches. With `lazy_deck` (the default) a
+    world's movable parts are split into groups (the bridge's spans between pillars, a
+    package) and an instance simulates a group only from the env step a robot comes near it;
+    until then the group follows the shared untouched trajectory, bit for bit. An instance
+    whose robot reaches a group faster than foreseen is flagged by the kernel and re-run with
+    every group simulated, so results never depend on the option.
+    """
+
+    def __init__(self, batch: RobotBatch, world: World, precision: str, arch: str = "cpu",
+                 lazy_deck: bool = True, physics: PhysicsConfig = EVOGYM_PHYSICS):
+        if not isinstance(world, World):
+            raise TypeError(f"a batch simulates one World, got {type(world).__name__}")
+        self.batch = batch
+        self.world = world
+        self.precision = precision
+        self.arch = arch
+        self.lazy_deck = lazy_deck
+        self.physics = physics
+        self.real_np = np.float64 if precision == "f64" else np.float32
+        self.real_torch = torch.float64 if precision == "f64" else torch.float32
+        self.terrain: TerrainArrays = pack_terrain(world, batch.pos0.shape[1])
+        self.advance_kernel = episode_kernels(precision, arch)
+        self.deck: SharedDeck | None = None
+        self.deck_mode = DECK.eager
+        self.eager_reruns = 0  # instances re-run with the whole deck (lazy assumption failed)
+        self._pack_topology()
+
+    def _pack_topology(self):
+        b, t = self.batch, self.terrain
+        self.robot_ints, robot_off, self.robot_int_stride = _pool(
+            {"count": b.count, "edges": b.edge, "cells": b.cell, "lists": b.lists, "controls": b.ctrl},
+            ROBOT_INT_TABLES, True, np.int32)
+        self.world_ints, world_off, _ = _pool(
+            {"count": t.count, "edges": t.edge, "cells": t.cell, "fixed": t.fixed, "dynamic": t.dynamic,
+             "groups": t.groups, "point_group": t.point_group, "objects": t.objects}, WORLD_INT_TABLES, False,
+            np.int32)
+        self.robot_reals, robot_real_off, self.robot_real_stride = _pool(
+            {"edge_params": b.edgef, "initial_positions": b.pos0}, ROBOT_REAL_TABLES, True, self.real_np)
+        self.world_reals, world_real_off, _ = _pool(
+            {"edge_params": t.edgef, "initial_positions": t.pos0}, WORLD_REAL_TABLES, False, self.real_np)
+        self.table_offsets = {**{f"robot_table_{k}": v for k, v in robot_off.items()},
+                              **{f"world_table_{k}": v for k, v in world_off.items()},
+                              **{f"robot_real_table_{k}": v for k, v in robot_real_off.items()},
+                              **{f"world_real_table_{k}": v for k, v in world_real_off.items()}}
+
+    def _f(self, a):
+        return np.ascontiguousarray(a, dtype=self.real_np)
+
+    def run(self, steps: int, plan: ControllerPlan, chunk: int | None = None, on_chunk=None,
+            deck_mode: int | None = None, trace=None, goal_x: float | None = None, readback: bool = False):
+        """Reset, then advance `steps` env steps in kernel calls of `chunk` steps each.
+
+        `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames);
+        the whole deck is then simulated, so that it sees the world's true state. With
+        `readback`, every object's COM, COM velocity and orientation are written at reset and
+        after every env step (``object_state()``); the whole deck is simulated then too.
+        """
+        b, t = self.batch, self.terrain
+        N = b.size
+        if deck_mode is None:
+            deck_mode = DECK.eager
+            if self.lazy_deck and self.world.soft_terrain and on_chunk is None and not readback:
+                self.deck = shared_deck(self.world, self.precision, self.arch, max(steps, EPISODE_STEPS),
+                                        self.physics)
+                if self.deck is not None:
+                    deck_mode = DECK.lazy
+        self.deck_mode = deck_mode
+        real = ti.f64 if self.precision == "f64" else ti.f32
+        CR, PR, ER = b.cell.shape[1], b.pos0.shape[1], b.edge.shape[1]
+        A = b.ctrl.shape[1] - b.max_shape[0] * b.max_shape[1]
+        n_points = PR + len(t.pos0)
+        n_edges = ER + len(t.edge)
+        n_box_rows = CR + len(t.cell) + t.n_groups
+        cand_width = max(CR, len(t.cell))
+        act_width = max(1, int(t.count[WORLD_COUNT.dynamic_points] + t.count[WORLD_COUNT.dynamic_edges]))
+        scratch_width = controller_scratch_width(CR, A, plan.n_inputs)
+        n_objects = len(self.world.objects)
+        vec2 = ti.types.vector(2, real)
+        # state, flattened (see kernels.layout); numpy arrays are written through by the kernel
+        self.pstate_shape = (N, POINT.count, n_points)
+        self.pstate = ti.ndarray(dtype=vec2, shape=(int(np.prod(self.pstate_shape)),))
+        self.obj_state = ti.ndarray(dtype=real, shape=(N * (n_objects + 1) * READBACK.count if readback else 1,))
+        self.istate = np.zeros((N, INSTANCE.count), dtype=np.int32)
+        self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
+        buffers = {
+            "point_state": self.pstate,
+            "edge_state": ti.ndarray(dtype=real, shape=(N * EDGE.count * n_edges,)),
+            "boxes": ti.ndarray(dtype=real, shape=(N * n_box_rows * BOX.count,)),
+            "scratch": ti.ndarray(dtype=real, shape=(N * scratch_width,)),
+            "readback": self.obj_state,
+            "com_trace": self.com_trace,
+            "instance_state": self.istate.reshape(-1),
+            "candidates": ti.ndarray(dtype=ti.i32, shape=(N * CANDIDATES.count * cand_width,)),
+            "world_lists": ti.ndarray(dtype=ti.i32, shape=(N * act_width,)),
+            "robot_ints": self.robot_ints, "robot_reals": self.robot_reals,
+            "world_ints": self.world_ints, "world_reals": self.world_reals,
+        }
+        if deck_mode == DECK.lazy:
+            trace_state, trace_box = self.deck.state, self.deck.boxes  # recorded in this precision
+        elif deck_mode == DECK.record:
+            trace_state, trace_box = trace
+        else:
+            trace_state = np.zeros((1, 3, 1, 2), dtype=self.real_np)
+            trace_box = np.zeros((1, 1, 8), dtype=self.real_np)
+        buffers["trace_state"], buffers["trace_box"] = trace_state, trace_box.reshape(-1)
+        D = -(-steps // DECISION_PERIOD)
+        if plan.record:
+            rows = A if plan.kind == CONTROLLER.modular else 1
+            self.rec_obs = np.full((N, D, rows, max(1, plan.n_inputs)), np.nan, dtype=self.real_np)
+            self.rec_act = np.full((N, D, A), np.nan, dtype=self.real_np)
+        else:
+            self.rec_obs = np.zeros((1, 1, 1, 1), dtype=self.real_np)
+            self.rec_act = np.zeros((1, 1, 1), dtype=self.real_np)
+        self.record = plan.record
+        buffers["rec_obs"], buffers["rec_act"] = self.rec_obs, self.rec_act
+        weights = plan.weights
+        if isinstance(weights, torch.Tensor):
+            device = "cuda" if self.arch == "cuda" else "cpu"
+            weights = weights.to(device=device, dtype=self.real_torch).contiguous()
+        else:
+            weights = self._f(weights)
+        weights_width = weights.shape[1]
+        buffers["weights"] = weights.reshape(-1)
+        buffers["actions"] = self._f(plan.actions)
+        shape = dict(
+            n_instances=N, points=n_points, edges=n_edges, box_rows=n_box_rows, robot_cells=CR,
+            robot_points=PR, robot_edges=ER, candidate_width=cand_width, world_list_width=act_width,
+            robot_list_width=b.lists.shape[2], scratch_width=scratch_width, weights_width=weights_width,
+            control_width=b.ctrl.shape[1], trace_groups=trace_box.shape[1], episode_steps=steps,
+            robot_int_stride=self.robot_int_stride, robot_real_stride=self.robot_real_stride,
+            **self.table_offsets, controller=plan.kind, n_inputs=plan.n_inputs, global_height=plan.grid[0],
+            global_width=plan.grid[1], max_height=b.max_shape[0], max_width=b.max_shape[1],
+            record=int(plan.record), deck_mode=deck_mode, readback=int(readback), substeps=self.physics.substeps)
+        goal = self.world.goal_x if goal_x is None else goal_x
+        buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width), dtype=self.real_np)
+        chunk = chunk or steps
+        done_steps = 0
+        first = True  # the first call also resets every instance (even for 0 steps)
+        while first or done_steps < steps:
+            n = min(chunk, steps - done_steps)
+            buffers["ints"] = np.asarray(int_params(**shape, reset=int(first), n_steps=n), dtype=np.int32)
+            self.advance_kernel(*(buffers[name] for name, _ in KERNEL_ARGUMENTS))
+            first = False
+            done_steps += n
+            if on_chunk is not None:
+                on_chunk(self, done_steps)
+            if self.istate[:, INSTANCE.done].all():
+                break
+        if deck_mode == DECK.lazy:
+            self._rerun_flagged(steps, plan)
+
+    def _rerun_flagged(self, steps: int, plan: ControllerPlan):
+        """Re-run, with the whole deck simulated, the instances the kernel flagged."""
+        idx = np.flatnonzero(self.istate[:, INSTANCE.violated])
+        if len(idx) == 0:
+            return
+        self.eager_reruns = len(idx)
+        sub = BatchSimulation(self.batch.subset(idx), self.world, self.precision, self.arch, lazy_deck=False,
+                              physics=self.physics)
+        sub.run(steps, plan.subset(idx))
+        self.istate[idx] = sub.istate
+        self.com_trace[idx] = sub.com_trace
+        if self.record:
+            self.rec_obs[idx] = sub.rec_obs
+            self.rec_act[idx] = sub.rec_act
+        pstate = self.pstate_array()
+        pstate[idx] = sub.pstate_array()
+        self.pstate.from_numpy(pstate.reshape(-1, 2))
+
+    def object_state(self) -> np.ndarray:
+        """(N, 1 + world objects, READBACK.count) read-back after the last env step (robot
+        first, then the world objects in ``world.objects`` order; columns layout.READBACK)."""
+        n = len(self.world.objects) + 1
+        return self.obj_state.to_numpy().reshape(self.batch.size, n, READBACK.count).astype(np.float64)
+
+    def pstate_array(self) -> np.ndarray:
+        """The per-point state as (N, POINT.count, points, 2)."""
+        return self.pstate.to_numpy().reshape(*self.pstate_shape, 2)
+
+    def positions(self) -> np.ndarray:
+        """Current point positions (N, PR + PT, 2): robot points first, then the world's
+        (groups an instance left on the shared trajectory are read from it)."""
+        pos = self.pstate_array()[:, POINT.pos].astype(np.float64)
+        if self.deck_mode == DECK.lazy:
+            dyn = self.terrain.dynamic
+            for k, (ordinals, _, _) in enumerate(self.terrain.group_slices()):
+                for i in np.flatnonzero(((self.istate[:, INSTANCE.active_groups] >> k) & 1) == 0):
+                    pos[i, dyn[ordinals]] = self.deck.state[self.istate[i, INSTANCE.t], 0, ordinals]
+        return pos
