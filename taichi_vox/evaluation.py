@@ -12,14 +12,13 @@ from .envs.bodies import validate_bodies
 from .envs.voxel_object import build_voxel_object
 from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, task_world_model
 from .kernels.batch import RobotBatch, pack_robots
-from .kernels.layout import CONTROLLER, DECISION_PERIOD, INSTANCE, READBACK, ROBOT_COUNT
+from .kernels.layout import CONTROLLER, CONTROLLER_KIND, DECISION_PERIOD, INSTANCE, READBACK, ROBOT_COUNT
 from .kernels.runtime import PRECISIONS, ensure_runtime
 from .kernels.simulation import BatchSimulation, ControllerPlan, shared_deck  # noqa: F401 (re-exported)
 from .physics_config import EVOGYM_PHYSICS, PhysicsConfig
 
 DECISION_COST = 0.05  # protocol: each decision costs 0.05 (spec section 8)
 FITNESS_SHIFT = 5.0  # the paper's R = the code's fitness + 5 (spec section 8)
-CONTROLLER_KINDS = {"fixed": CONTROLLER.fixed, "modular": CONTROLLER.modular, "global": CONTROLLER.global_}
 
 
 @dataclass
@@ -72,6 +71,7 @@ def evaluate(
     weights=None,
     record_decisions: bool = False,
     physics: PhysicsConfig = EVOGYM_PHYSICS,
+    connections=None,
 ) -> EvaluationResult:
     """Simulate every body for one episode (at most `steps` env steps) and score it.
 
@@ -80,10 +80,12 @@ def evaluate(
     contracted); "modular" or "global" with `weights` (N, P) (torch tensor or array, one flat
     `parameters_to_vector` row per robot); or an array (N, steps, max_actuators) of target
     length multipliers per env step in actuator scan order (clipped to [0.6, 1.6]).
-    `physics`: the simulator's constants (EvoGym's by default).
+    `physics`: the simulator's constants (EvoGym's by default). `connections`: None (every
+    body fully 4-connected) or one entry per body, None or EvoGym's (2, k) array of connected
+    local cell-index pairs.
     """
     result, _ = simulate(bodies, env, controller, steps, arch, precision, weights=weights,
-                         record_decisions=record_decisions, physics=physics)
+                         record_decisions=record_decisions, physics=physics, connections=connections)
     if not record_com:
         result.com = None
     return result
@@ -91,13 +93,13 @@ def evaluate(
 
 def simulate(bodies, env="walker", controller="fixed", steps=EPISODE_STEPS, arch="auto",
              precision="f64", robot_origin: tuple[int, int] | None = None, weights=None,
-             record_decisions: bool = False, physics: PhysicsConfig = EVOGYM_PHYSICS):
+             record_decisions: bool = False, physics: PhysicsConfig = EVOGYM_PHYSICS, connections=None):
     """`evaluate` that also returns the final `BatchSimulation` (for tests and tools).
 
     `robot_origin` overrides the world's start cell (e.g. to drop a robot from a height).
     """
     sim, plan = _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights,
-                         record_decisions, physics=physics)
+                         record_decisions, physics=physics, connections=connections)
     sim.run(steps, plan)
     return episode_result(sim), sim
 
@@ -217,11 +219,11 @@ def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record:
     N = batch.size
     dummy_w = np.zeros((1, 1))
     if isinstance(controller, str):
-        if controller not in CONTROLLER_KINDS:
+        if controller not in CONTROLLER_KIND:
             raise ValueError(
-                f"unknown controller {controller!r}: expected one of {', '.join(CONTROLLER_KINDS)} "
+                f"unknown controller {controller!r}: expected one of {', '.join(CONTROLLER_KIND)} "
                 "or an action array")
-        kind = CONTROLLER_KINDS[controller]
+        kind = CONTROLLER_KIND[controller]
         if kind == CONTROLLER.fixed:
             if weights is not None and np.prod(np.shape(weights)) > 0:
                 raise ValueError("the fixed controller takes no weights")

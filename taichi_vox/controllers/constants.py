@@ -1,8 +1,7 @@
 """Names and sizes shared by every controller user, with no heavy imports (the CLI reads them).
 
-`controllers`, `evo`, `analysis` and the CLI import these. The kernel (`kernels/physics.py`:
-N_HIDDEN, N_FEATURES) and `evaluation.py` (MIN_ACTION, MAX_ACTION, CONTROLLER_KINDS) still
-hold their own copies until the kernel's constants move.
+`controllers`, `evo`, `analysis`, the CLI and the kernel (`kernels.controllers`,
+`kernels.layout`) import these.
 """
 CONTROLLER_NAMES = ("fixed", "modular", "global")
 LEARNABLE_CONTROLLERS = ("modular", "global")  # the ones with a network to optimise

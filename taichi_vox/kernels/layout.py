@@ -16,6 +16,7 @@ from types import SimpleNamespace
 
 import taichi as ti
 
+from ..controllers.constants import CONTROLLER_NAMES
 from ..physics_config import PhysicsConfig
 
 
@@ -92,7 +93,9 @@ def group_table_offsets(n_groups: int):
 
 
 # --- modes ------------------------------------------------------------------------------
-CONTROLLER = Fields("open_loop", "fixed", "modular", "global_")
+# (the controller names are controllers.constants'; "global" is spelt global_ in Python)
+CONTROLLER = Fields("open_loop", *(n if n != "global" else "global_" for n in CONTROLLER_NAMES))
+CONTROLLER_KIND = {name: 1 + i for i, name in enumerate(CONTROLLER_NAMES)}  # name -> CONTROLLER value
 # every group simulated per instance; untouched groups read from a shared trajectory; or
 # record that trajectory (and flag contacts coupling two groups)
 DECK = Fields("eager", "lazy", "record")

@@ -149,3 +149,29 @@ def test_one_world_per_batch():
     batches, and asking for several at once is an error, not a silent mix."""
     with pytest.raises(ValueError):
         tv.evaluate([ONE_VOXEL], env=["walker", "bridge"], steps=5, arch="cpu")
+
+
+def test_a_missing_connection_splits_the_body_there():
+    """Cells 0 and 1 (the top row) are not connected: their common side is two coincident
+    sides with their own points, and actuation opens the slit (spec section 1)."""
+    from taichi_vox.envs.voxel_object import full_connections
+
+    body = np.array([[3, 3], [3, 3]])
+    full = full_connections(body)
+    cut = full[:, [not ({int(a), int(b)} == {0, 1}) for a, b in full.T]]
+    split = build_voxel_object(body, (20, 1), connections=cut)
+    pos0 = split.positions
+    twins = [(i, j) for i in range(len(pos0)) for j in range(i + 1, len(pos0)) if np.array_equal(pos0[i], pos0[j])]
+    # the top-middle corner, and (through EvoGym's corner-candidate order) the centre, doubled
+    assert len(twins) == 2 and build_voxel_object(body, (20, 1)).n_points == len(pos0) - len(twins)
+    w = world_with(robot_origin=(20, 1))
+    acts = np.tile(np.array([[1.6, 0.6, 1.6, 0.6]]), (1, 40, 1))
+    r = rollout_points([body], w, acts, connections=[cut])
+    i, j = twins[0]
+    gap = np.linalg.norm(r.points["robot"][0, :, i] - r.points["robot"][0, :, j], axis=1)
+    assert gap[0] == 0 and gap.max() > 1e-3
+    whole = rollout_points([body], w, acts)
+    assert not np.allclose(whole.points["robot"][0, -1].mean(axis=0), r.points["robot"][0, -1].mean(axis=0))
+    # the public API takes the same connection lists
+    res = tv.evaluate([body, body], env="walker", steps=20, arch="cpu", connections=[cut, None])
+    assert res.steps.tolist() == [20, 20] and res.fitness[0] != res.fitness[1]
