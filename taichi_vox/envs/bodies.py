@@ -27,6 +27,11 @@ def is_connected(body: np.ndarray) -> bool:
     return len(seen) == len(cells)
 
 
+def has_actuator(body: np.ndarray) -> bool:
+    """True when some cell holds an actuator (material 3, horizontal, or 4, vertical)."""
+    return bool(np.isin(np.asarray(body), (3, 4)).any())
+
+
 def body_problem(body) -> str | None:
     """Describe why `body` cannot be simulated, or return None when it can."""
     arr = np.asarray(body)
@@ -49,7 +54,7 @@ def body_problem(body) -> str | None:
         return "is empty (no non-empty voxel)"
     if not is_connected(arr):
         return "is not 4-connected"
-    if not np.isin(arr, (3, 4)).any():
+    if not has_actuator(arr):
         return "has no actuator (material 3 or 4)"
     return None
 
