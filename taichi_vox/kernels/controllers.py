@@ -89,7 +89,8 @@ def build_controllers(real, ix):
         H_OFF = hidden_offset(d)
         if d.controller == CONTROLLER.open_loop:
             for a in range(n_act):
-                scratch[ix.scratch_at(d, b, A_OFF + a)] = clip(actions[b, t, a])
+                # one row per env step of the episode, or a single row (stepping one step a call)
+                scratch[ix.scratch_at(d, b, A_OFF + a)] = clip(actions[b, ti.min(t, d.action_rows - 1), a])
         elif t % DECISION_PERIOD == 0:
             k = t // DECISION_PERIOD
             s_time = real(k % 2)  # the research time signal: 0 at even decisions, 1 at odd

@@ -154,13 +154,17 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             d = ix.load_ints(ints)
             ph = load_reals(reals)
             n_robot = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.points)]
-            if d.reset != 0:
+            n_steps = d.n_steps
+            requested = instance_state[ix.instance(b, INSTANCE.reset_request)] != 0
+            if requested:
+                n_steps = 0  # reset alone: the next call steps it
+            if d.reset != 0 or requested:
                 reset_instance(point_state, edge_state, boxes, com_trace, instance_state, candidates, world_lists,
                                robot_ints, robot_reals, world_ints, world_reals, d, b)
                 if d.readback != 0:
                     readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d, b,
                                                n_robot)
-            for _ in range(d.n_steps):
+            for _ in range(n_steps):
                 if instance_state[ix.instance(b, INSTANCE.done)] != 0:
                     break
                 t = instance_state[ix.instance(b, INSTANCE.t)]

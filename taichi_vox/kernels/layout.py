@@ -48,9 +48,10 @@ EDGE = Fields("rest_length", "goal_length")
 # episode bookkeeping. active_groups: bit mask of the movable world groups this instance
 # simulates (lazy deck); violated: a lazy-deck assumption failed (the instance is re-run
 # eagerly); n_world_*: lengths of the instance's lists of simulated world points, edges and
-# surface cells
+# surface cells; reset_request: the host asks for this instance alone to be reset at the next
+# call (which then does not step it: gymnasium's autoreset)
 INSTANCE = Fields("t", "done", "goal", "unstable", "active_groups", "violated", "n_world_points",
-                  "n_world_edges", "n_world_surface")
+                  "n_world_edges", "n_world_surface", "reset_request")
 # rows of the per-instance candidate lists: world cells near the robot this substep, the
 # robot's surface cells sorted by box left edge, the simulated world surface cells likewise
 CANDIDATES = Fields("near_world", "robot_sweep", "world_sweep")
@@ -116,7 +117,7 @@ INT_PARAMS = (
     *(f"robot_real_table_{t}" for t in ROBOT_REAL_TABLES), "robot_real_stride",
     *(f"world_real_table_{t}" for t in WORLD_REAL_TABLES),
     "reset", "n_steps", "controller", "n_inputs", "global_height", "global_width", "max_height",
-    "max_width", "record", "deck_mode", "readback", "substeps",
+    "max_width", "record", "deck_mode", "readback", "substeps", "action_rows",
 )
 Ints = ti.types.struct(**{n: ti.i32 for n in INT_PARAMS})
 # physics constants (PhysicsConfig, with the derived squared projection bands), the goal line

@@ -173,8 +173,6 @@ class BatchSimulation:
         `readback`, every object's COM, COM velocity and orientation are written at reset and
         after every env step (``object_state()``); the whole deck is simulated then too.
         """
-        b, t = self.batch, self.terrain
-        N = b.size
         if deck_mode is None:
             deck_mode = DECK.eager
             if self.lazy_deck and self.world.soft_terrain and on_chunk is None and not readback:
@@ -182,6 +180,58 @@ class BatchSimulation:
                                         self.physics)
                 if self.deck is not None:
                     deck_mode = DECK.lazy
+        self._allocate(steps, plan, deck_mode, trace, goal_x, readback)
+        chunk = chunk or steps
+        done_steps = 0
+        first = True  # the first call also resets every instance (even for 0 steps)
+        while first or done_steps < steps:
+            n = min(chunk, steps - done_steps)
+            self._call(reset=first, n_steps=n)
+            first = False
+            done_steps += n
+            if on_chunk is not None:
+                on_chunk(self, done_steps)
+            if self.istate[:, INSTANCE.done].all():
+                break
+        if deck_mode == DECK.lazy:
+            self._rerun_flagged(steps, plan)
+
+    # --- stepping one env step per call (the gymnasium API) ------------------------------
+    def start(self, episode_steps: int, readback: bool = False):
+        """Allocate for stepping with per-step actions (`step`) and reset every instance.
+
+        Episodes end in the kernel only at `episode_steps` (no goal line); the whole movable
+        world is simulated. Actions are given per call: (N, actuators) multipliers.
+        """
+        A = max(1, int(self.batch.n_actuators.max()))
+        self._actions = np.ones((self.batch.size, 1, A), dtype=self.real_np)
+        plan = ControllerPlan(CONTROLLER.open_loop, self._actions, np.zeros((1, 1)))
+        self._allocate(episode_steps, plan, DECK.eager, None, np.inf, readback)
+        self._call(reset=True, n_steps=0)
+
+    def step(self, actions: np.ndarray, reset: np.ndarray | None = None):
+        """One env step of every running instance with `actions` (N, actuators) (clipped to
+        the action limits in the kernel); instances with `reset` set are reset instead of
+        stepped (gymnasium's next-step autoreset). One kernel call."""
+        self._actions[:, 0, :actions.shape[1]] = actions
+        if reset is not None:
+            self.istate[:, INSTANCE.reset_request] = np.asarray(reset, dtype=bool)
+        self._call(reset=False, n_steps=1)
+
+    def reset_instances(self, mask: np.ndarray):
+        """Reset the instances in `mask` now, without stepping the others."""
+        self.istate[:, INSTANCE.reset_request] = np.asarray(mask, dtype=bool)
+        self._call(reset=False, n_steps=0)
+
+    def point_state(self, slots=(POINT.pos, POINT.vel)) -> np.ndarray:
+        """(N, len(slots), points, 2) float64 copy of the given per-point slots."""
+        return self.pstate_array()[:, list(slots)].astype(np.float64)
+
+    # --- the kernel call -------------------------------------------------------------------
+    def _allocate(self, steps: int, plan: ControllerPlan, deck_mode: int, trace, goal_x, readback: bool):
+        """Every buffer of `layout.KERNEL_ARGUMENTS`, by name, and the call's int params."""
+        b, t = self.batch, self.terrain
+        N = b.size
         self.deck_mode = deck_mode
         real = ti.f64 if self.precision == "f64" else ti.f32
         CR, PR, ER = b.cell.shape[1], b.pos0.shape[1], b.edge.shape[1]
@@ -239,8 +289,11 @@ class BatchSimulation:
             weights = self._f(weights)
         weights_width = weights.shape[1]
         buffers["weights"] = weights.reshape(-1)
-        buffers["actions"] = self._f(plan.actions)
-        shape = dict(
+        actions = plan.actions
+        if not (isinstance(actions, np.ndarray) and actions.dtype == self.real_np and actions.flags.c_contiguous):
+            actions = self._f(actions)
+        buffers["actions"] = actions  # (the stepping API writes its actions through this array)
+        self._shape = dict(
             n_instances=N, points=n_points, edges=n_edges, box_rows=n_box_rows, robot_cells=CR,
             robot_points=PR, robot_edges=ER, candidate_width=cand_width, world_list_width=act_width,
             robot_list_width=b.lists.shape[2], scratch_width=scratch_width, weights_width=weights_width,
@@ -248,24 +301,16 @@ class BatchSimulation:
             robot_int_stride=self.robot_int_stride, robot_real_stride=self.robot_real_stride,
             **self.table_offsets, controller=plan.kind, n_inputs=plan.n_inputs, global_height=plan.grid[0],
             global_width=plan.grid[1], max_height=b.max_shape[0], max_width=b.max_shape[1],
-            record=int(plan.record), deck_mode=deck_mode, readback=int(readback), substeps=self.physics.substeps)
+            record=int(plan.record), deck_mode=deck_mode, readback=int(readback), substeps=self.physics.substeps,
+            action_rows=actions.shape[1])
         goal = self.world.goal_x if goal_x is None else goal_x
         buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width), dtype=self.real_np)
-        chunk = chunk or steps
-        done_steps = 0
-        first = True  # the first call also resets every instance (even for 0 steps)
-        while first or done_steps < steps:
-            n = min(chunk, steps - done_steps)
-            buffers["ints"] = np.asarray(int_params(**shape, reset=int(first), n_steps=n), dtype=np.int32)
-            self.advance_kernel(*(buffers[name] for name, _ in KERNEL_ARGUMENTS))
-            first = False
-            done_steps += n
-            if on_chunk is not None:
-                on_chunk(self, done_steps)
-            if self.istate[:, INSTANCE.done].all():
-                break
-        if deck_mode == DECK.lazy:
-            self._rerun_flagged(steps, plan)
+        self._buffers = buffers
+
+    def _call(self, reset: bool, n_steps: int):
+        self._buffers["ints"] = np.asarray(int_params(**self._shape, reset=int(reset), n_steps=n_steps),
+                                           dtype=np.int32)
+        self.advance_kernel(*(self._buffers[name] for name, _ in KERNEL_ARGUMENTS))
 
     def _rerun_flagged(self, steps: int, plan: ControllerPlan):
         """Re-run, with the whole deck simulated, the instances the kernel flagged."""

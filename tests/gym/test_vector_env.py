@@ -1,0 +1,95 @@
+"""The gymnasium layer on a hand-written task: one kernel call per step for every environment,
+gymnasium 1.x next-step autoreset, truncation, padding masks for different bodies, rendering."""
+import numpy as np
+import pytest
+
+from taichi_vox.envs.tasks import Observation, Task
+from taichi_vox.gym.vector import VoxelVectorEnv
+
+BIPED = np.array([[3, 3, 3], [3, 0, 3]])
+SMALL = np.array([[4, 4]])
+
+
+def com_x(snapshot):
+    return np.nanmean(snapshot.pos["robot"][:, :, 0], axis=1)
+
+
+def observe(view):
+    rel = view.after.pos["robot"] - np.nanmean(view.after.pos["robot"], axis=1, keepdims=True)
+    flat = rel.reshape(len(rel), -1)
+    valid = ~np.isnan(flat)
+    return Observation(np.where(valid, flat, 0.0), valid)
+
+
+def outcome(view):
+    reward = com_x(view.after) - com_x(view.before) - 3.0 * view.unstable
+    return reward, view.unstable | (com_x(view.after) > 0.6)
+
+
+DX_TASK = Task("Walker-v0", observe, outcome, lambda n_points, n_act: 2 * n_points)
+
+
+def test_step_reward_is_the_com_displacement_and_masks_pad_smaller_bodies():
+    env = VoxelVectorEnv(DX_TASK, 2, bodies=[BIPED, SMALL], arch="cpu", max_episode_steps=50)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (2, 2 * 12) and env.action_space.shape == (2, 5)
+    assert info["observation_mask"][1].sum() == 2 * 6 and info["action_mask"][1].tolist() == [1, 1, 0, 0, 0]
+    x0 = com_x(env._before)
+    obs, reward, term, trunc, info = env.step(np.full((2, 5), 1.6))
+    np.testing.assert_allclose(reward, com_x(env._before) - x0, atol=1e-15)
+    assert not term.any() and not trunc.any() and (obs[1, 12:] == 0).all()
+
+
+def test_truncation_then_next_step_autoreset():
+    env = VoxelVectorEnv(DX_TASK, 2, body=BIPED, arch="cpu", max_episode_steps=3)
+    first, _ = env.reset(seed=0)
+    for k in range(3):
+        obs, reward, term, trunc, _ = env.step(np.full((2, 5), 1.2))
+    assert trunc.all() and not term.any()
+    obs, reward, term, trunc, _ = env.step(np.full((2, 5), 1.2))  # resets, ignoring the action
+    np.testing.assert_array_equal(obs, first)
+    assert (reward == 0).all() and not term.any() and not trunc.any()
+    obs, reward, term, trunc, _ = env.step(np.full((2, 5), 1.2))
+    assert not np.array_equal(obs, first)
+
+
+def test_batched_environments_match_single_ones_and_clip_actions():
+    rng = np.random.default_rng(1)
+    acts = rng.uniform(0.0, 2.0, size=(20, 3, 5))  # out of range: clipped to [0.6, 1.6]
+    batch = VoxelVectorEnv(DX_TASK, 3, bodies=[BIPED, SMALL, BIPED], arch="cpu")
+    batch.reset()
+    rewards = np.array([batch.step(a)[1] for a in acts])
+    final = batch._before.pos["robot"]
+    for i, body in enumerate([BIPED, SMALL, BIPED]):
+        single = VoxelVectorEnv(DX_TASK, 1, body=body, arch="cpu")
+        single.reset()
+        n_act = single.action_space.shape[1]
+        mine = np.array([single.step(np.clip(a[i:i + 1, :n_act], 0.6, 1.6))[1][0] for a in acts])
+        n = single._robot_points[0]
+        np.testing.assert_array_equal(single._before.pos["robot"][0], final[i, :n])  # the same physics, bit for bit
+        np.testing.assert_allclose(mine, rewards[:, i], rtol=0, atol=1e-15)  # (NaN padding changes the mean's sum order)
+
+
+def test_bad_input_is_refused_with_a_clear_message():
+    with pytest.raises(ValueError, match="either body"):
+        VoxelVectorEnv(DX_TASK, 2, arch="cpu")
+    with pytest.raises(ValueError, match="unknown task"):
+        VoxelVectorEnv("Walker-v9", 2, body=BIPED, arch="cpu")
+    with pytest.raises(ValueError, match="render_mode"):
+        VoxelVectorEnv(DX_TASK, 1, body=BIPED, render_mode="human", arch="cpu")
+    env = VoxelVectorEnv(DX_TASK, 2, body=BIPED, arch="cpu")
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.ones((2, 5)))
+    env.reset()
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.ones((2, 4)))
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.full((2, 5), np.nan))
+
+
+def test_rgb_frames_are_drawn_headless():
+    env = VoxelVectorEnv(DX_TASK, 1, body=BIPED, render_mode="rgb_array", arch="cpu")
+    env.reset()
+    frame = env.render()
+    assert frame.shape == (320, 640, 3) and frame.dtype == np.uint8
+    assert (frame < 100).any() and (frame == 255).any()  # dark ground and robot cells on white
