@@ -45,9 +45,12 @@ RESULT.npz, per row i (T = steps recorded, snapshot 0 = after reset)
   * ``object_names_{i}`` (n_obj,) str, every object of the world in EvoGym's simulator order;
     ``object_n_points_{i}`` (n_obj,) int;
   * ``pos_{i}`` / ``vel_{i}`` (T+1, sum n_points, 2) float64: every point of every object
-    (objects concatenated in ``object_names`` order) in SIMULATION units (0.1 per voxel), taken
-    as the tasks take them: ``env.object_pos_at_time(t, name)`` / ``object_vel_at_time``
-    (BenchmarkBase: EvoSim's voxel units times 0.1) at ``t = time_{i}[k]``;
+    (objects concatenated in ``object_names`` order) in SIMULATION units (0.1 per voxel) at
+    ``t = time_{i}[k]``, as the simulator holds them: the C++ ``Sim.object_pos_at_time`` /
+    ``object_vel_at_time`` (what ``Environment::object_orientation_at_time`` reads, and what
+    taichi_vox's kernel holds). The tasks' Python code reads ``env.object_pos_at_time``
+    (BenchmarkBase: EvoSim's voxel units, raw / 0.1, times 0.1), which can differ in the last
+    bit: ``env_unit_diff`` (N,) is the largest such difference (positions and velocities);
   * ``orientation_{i}`` (T+1,) float64: ``env.object_orientation_at_time(t, "robot")``;
   * ``offsets_{i}`` (2,) int: Catcher-v0's (offsetx, offsety) of the simulated world (the draw
     of ``reset``), empty for other tasks;
@@ -76,6 +79,7 @@ def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.nd
             keep_going: bool = False) -> dict:
     import gymnasium
     import evogym.envs  # noqa: F401  (registers the tasks)
+    from evogym.simulator_cpp import Sim
 
     random.seed(seed)
     wrapped = gymnasium.make(task, body=body, connections=connections)
@@ -92,10 +96,17 @@ def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.nd
     spec = getattr(wrapped, "spec", None)
     max_steps = int(spec.max_episode_steps) if spec is not None and spec.max_episode_steps else -1
 
+    env_diff = [0.0]
+
     def state(t):
         t = int(t)
-        pos = np.concatenate([np.asarray(env.object_pos_at_time(t, n), dtype=np.float64) for n in names], axis=1)
-        vel = np.concatenate([np.asarray(env.object_vel_at_time(t, n), dtype=np.float64) for n in names], axis=1)
+        # the simulator's own values (C++ Sim, simulation units); the env's (EvoSim / 0.1, then
+        # BenchmarkBase * 0.1) can differ from them in the last bit
+        pos = np.concatenate([np.asarray(Sim.object_pos_at_time(sim, t, n), dtype=np.float64) for n in names], axis=1)
+        vel = np.concatenate([np.asarray(Sim.object_vel_at_time(sim, t, n), dtype=np.float64) for n in names], axis=1)
+        env_pos = np.concatenate([np.asarray(env.object_pos_at_time(t, n), dtype=np.float64) for n in names], axis=1)
+        env_vel = np.concatenate([np.asarray(env.object_vel_at_time(t, n), dtype=np.float64) for n in names], axis=1)
+        env_diff[0] = max(env_diff[0], float(np.abs(env_pos - pos).max()), float(np.abs(env_vel - vel).max()))
         return pos.T, vel.T, float(env.object_orientation_at_time(t, "robot"))
 
     n_points = [int(np.asarray(env.object_pos_at_time(env.get_time(), n)).shape[1]) for n in names]
@@ -137,7 +148,7 @@ def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.nd
     goals = np.array([int(g.x_goal) for g in env.goals], dtype=np.int64) if has_goals else np.zeros(0, np.int64)
     wrapped.close()
     return dict(
-        steps_done=T, n_actuators=n_act, obs_dim=obs_dim, max_episode_steps=max_steps,
+        steps_done=T, n_actuators=n_act, env_unit_diff=env_diff[0], obs_dim=obs_dim, max_episode_steps=max_steps,
         obs=obs[:T + 1], reward=rew[:T], terminated=term[:T], truncated=trunc[:T], unstable=unstable[:T],
         time=times[:T + 1], object_names=np.array(names), object_n_points=np.array(n_points, dtype=np.int64),
         pos=pos[:T + 1], vel=vel[:T + 1], orientation=ort[:T + 1], offsets=offsets, goals=goals,
@@ -301,6 +312,7 @@ def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False,
     )
     for key in SCALARS:
         out[key] = np.array([int(r.get(key, -1)) for r in recs], dtype=np.int64)
+    out["env_unit_diff"] = np.array([float(r.get("env_unit_diff", np.nan)) for r in recs])
     try:
         import importlib.metadata as md
         out["evogym_version"] = np.array(md.version("evogym"))
