@@ -1,0 +1,289 @@
+"""EvoGym 2.0.0's locomotion, climbing, jumping, flipping and balancing tasks as batched `Task`s.
+
+Eighteen tasks, defined in EvoGym's ``evogym/envs/`` as:
+
+=====================  ==============  ==================
+task id                EvoGym class    file
+=====================  ==============  ==================
+Walker-v0              WalkingFlat     walk.py
+BridgeWalker-v0        SoftBridge      walk.py
+CaveCrawler-v0         Duck            walk.py
+UpStepper-v0           StepsUp         traverse.py
+DownStepper-v0         StepsDown       traverse.py
+ObstacleTraverser-v0   WalkingBumpy    traverse.py
+ObstacleTraverser-v1   WalkingBumpy2   traverse.py
+Hurdler-v0             VerticalBarrier traverse.py
+PlatformJumper-v0      FloatingPlatform traverse.py
+GapJumper-v0           Gaps            traverse.py
+Traverser-v0           BlockSoup       traverse.py
+Climber-v0/v1/v2       Climb0/1/2      climb.py
+Jumper-v0              StationaryJump  jump.py
+Flipper-v0             Flipping        flip.py
+Balancer-v0            Balance         balance.py
+Balancer-v1            BalanceJump     balance.py
+=====================  ==============  ==================
+
+Conventions (all tasks): units are simulation units (0.1 per voxel); ``com`` is the mean of
+the robot's points, ``c0`` at the step's start (``view.before``) and ``c1`` at its end
+(``view.after``); ``ort`` is EvoGym's orientation estimate of the robot at the step's end
+(`sensing.orientation`, relative to the reset state); ``rel`` is the robot's points minus
+its COM, all x offsets then all y offsets (2 n entries for n points). On a step where the
+simulator is unstable EvoGym keeps the previous state (c1 == c0), subtracts 3 from the reward
+and terminates; the other rules below then still apply, in EvoGym's order. Thresholds are
+written as EvoGym writes them (e.g. ``99 * 0.1``, a float slightly above 9.9).
+
+Each task's ``description`` holds its table (observation layout, reward, termination).
+Flipper-v0 keeps a per-environment flip counter in ``view.state["num_flips"]`` (from its
+``init_state``; zero it when an environment resets): its ``outcome`` updates it in place.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from .base import Observation, StepView, Task
+from .sensing import (
+    VOXEL_SIZE, assemble_observation, ceiling_distances, com, com_velocity, floor_distances, orientation,
+    relative_positions,
+)
+
+ROBOT = "robot"
+UNSTABLE_PENALTY = 3.0  # EvoGym: reward -= 3.0 and terminate when sim.step() reports instability
+
+# the flip rules: orientation strictly inside (lo, hi) terminates with -3
+FLIP_WIDE = (math.pi / 2 - math.pi / 12, 3 * math.pi / 2 + math.pi / 12)  # UpStepper-v0
+FLIP = (math.pi / 2, 3 * math.pi / 2)  # DownStepper-v0, ObstacleTraverser-v0, Hurdler-v0, PlatformJumper-v0
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A floor or ceiling sensing part of the observation (`sensing.floor_distances`)."""
+
+    kind: str  # "floor" | "ceil"
+    terrain: tuple[str, ...]  # EvoGym's terrain_list, in its order
+    sight_dist: int
+
+    @property
+    def size(self) -> int:
+        return 2 * self.sight_dist + 1
+
+
+@dataclass(frozen=True)
+class LocomotionSpec:
+    """One task's definition as data: observation parts, reward, termination rules."""
+
+    task_id: str
+    evogym_class: str
+    parts: tuple  # of "vel", "ort", "rel" and Sensor, in EvoGym's order
+    reward: str  # "dx" | "dy" | "climb2" | "jump" | "flip" | "balance"
+    goal_x: float | None = None  # c1.x > goal_x: terminate, reward += goal_bonus
+    goal_y: float | None = None  # c1.y > goal_y: terminate, reward += goal_bonus
+    goal_bonus: float = 0.0
+    fall_y: float | None = None  # c1.y < fall_y: reward -= 3, terminate (before the flip rule)
+    flip: tuple[float, float] | None = None  # lo < ort < hi: terminate, reward -= 3
+    min_x: float | None = None  # c1.x < min_x: terminate (Flipper-v0, no penalty)
+    balance_target: tuple[float, float] | None = None  # (x, y) of Balancer's reward
+
+    def observation_size(self, robot_points: int, n_actuators: int = 0) -> int:
+        size = 0
+        for part in self.parts:
+            size += 2 * int(robot_points) if part == "rel" else 1 if part == "ort" else 2 if part == "vel" \
+                else part.size
+        return size
+
+
+def _v(k: float) -> float:
+    return k * VOXEL_SIZE  # EvoGym's `k*self.VOXEL_SIZE`
+
+
+_G = ("ground",)
+SPECS = (
+    LocomotionSpec("Walker-v0", "WalkingFlat", ("vel", "rel"), "dx", goal_x=_v(99), goal_bonus=1.0),
+    LocomotionSpec("BridgeWalker-v0", "SoftBridge", ("vel", "ort", "rel"), "dx", goal_x=_v(60), goal_bonus=1.0),
+    LocomotionSpec("UpStepper-v0", "StepsUp", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+                   goal_x=_v(69), goal_bonus=2.0, flip=FLIP_WIDE),
+    LocomotionSpec("DownStepper-v0", "StepsDown", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+                   goal_x=_v(74), goal_bonus=2.0, flip=FLIP),
+    LocomotionSpec("ObstacleTraverser-v0", "WalkingBumpy", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+                   goal_x=_v(79), goal_bonus=2.0, flip=FLIP),
+    LocomotionSpec("ObstacleTraverser-v1", "WalkingBumpy2", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+                   goal_x=_v(59), goal_bonus=2.0),
+    LocomotionSpec("Hurdler-v0", "VerticalBarrier", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+                   flip=FLIP),
+    LocomotionSpec("PlatformJumper-v0", "FloatingPlatform",
+                   ("vel", "ort", "rel", Sensor("floor", tuple(f"platform_{i}" for i in range(1, 8)), 5)), "dx",
+                   fall_y=0.4, flip=FLIP),
+    LocomotionSpec("GapJumper-v0", "Gaps",
+                   ("vel", "ort", "rel", Sensor("floor", tuple(f"platform_{i}" for i in range(1, 6)), 5)), "dx",
+                   fall_y=_v(4)),
+    LocomotionSpec("Traverser-v0", "BlockSoup",
+                   ("vel", "ort", "rel", Sensor("floor", ("ground",) + tuple(f"block_{i}" for i in range(27)), 5)),
+                   "dx", goal_x=_v(59), goal_bonus=2.0),
+    LocomotionSpec("CaveCrawler-v0", "Duck",
+                   ("vel", "rel", Sensor("floor", ("terrain",), 5), Sensor("ceil", ("terrain",), 5)), "dx",
+                   goal_x=_v(69), goal_bonus=1.0),
+    LocomotionSpec("Climber-v0", "Climb0", ("vel", "rel"), "dy", goal_y=_v(86), goal_bonus=1.0),
+    LocomotionSpec("Climber-v1", "Climb1", ("vel", "rel"), "dy", goal_y=_v(65), goal_bonus=1.0),
+    LocomotionSpec("Climber-v2", "Climb2", ("vel", "ort", "rel", Sensor("ceil", ("pipe",), 3)), "climb2"),
+    LocomotionSpec("Jumper-v0", "StationaryJump", ("vel", "rel", Sensor("floor", _G, 2)), "jump"),
+    LocomotionSpec("Flipper-v0", "Flipping", ("ort", "rel"), "flip", min_x=_v(1)),
+    LocomotionSpec("Balancer-v0", "Balance", ("ort", "rel"), "balance", balance_target=(_v(17), _v(5.0))),
+    LocomotionSpec("Balancer-v1", "BalanceJump", ("ort", "rel"), "balance", balance_target=(_v(17.5), _v(6))),
+)
+
+
+# ----------------------------------------------------------------------------- the functions
+def _robot(snap) -> np.ndarray:
+    return snap.pos[ROBOT]
+
+
+def observe(spec: LocomotionSpec, view: StepView) -> Observation:
+    """EvoGym's observation of `spec`'s task after the step (or at reset) in `view`."""
+    after = _robot(view.after)
+    parts = []
+    for part in spec.parts:
+        if part == "vel":
+            parts.append(com_velocity(view.after.vel[ROBOT]))
+        elif part == "ort":
+            parts.append(orientation(after, _robot(view.initial))[:, None])
+        elif part == "rel":
+            parts.append(relative_positions(after))
+        else:
+            terrain = [view.after.pos[name] for name in part.terrain]
+            fn = floor_distances if part.kind == "floor" else ceiling_distances
+            parts.append(fn(after, terrain, part.sight_dist))
+    values, valid = assemble_observation(*parts)
+    return Observation(values=values, valid=valid)
+
+
+def outcome(spec: LocomotionSpec, view: StepView) -> tuple[np.ndarray, np.ndarray]:
+    """EvoGym's (reward, terminated) of `spec`'s task for the step in `view`, term by term in
+    EvoGym's order. Flipper-v0 updates ``view.state["num_flips"]`` in place."""
+    c0 = com(_robot(view.before))
+    c1 = com(_robot(view.after))
+    if spec.reward == "dx":
+        reward = c1[:, 0] - c0[:, 0]
+    elif spec.reward == "dy":
+        reward = c1[:, 1] - c0[:, 1]
+    elif spec.reward == "climb2":
+        reward = (c1[:, 1] - c0[:, 1]) + (c1[:, 0] - c0[:, 0]) * 0.2
+    elif spec.reward == "jump":
+        reward = (c1[:, 1] - c0[:, 1]) * 10 - np.abs(c1[:, 0] - c0[:, 0]) * 5
+    elif spec.reward == "balance":
+        tx, ty = spec.balance_target
+        reward = np.abs(tx - c0[:, 0]) - np.abs(tx - c1[:, 0])
+        reward = reward + (np.abs(ty - c0[:, 1]) - np.abs(ty - c1[:, 1]))
+    elif spec.reward == "flip":
+        init = _robot(view.initial)
+        o0 = orientation(_robot(view.before), init)
+        o1 = orientation(_robot(view.after), init)
+        flips = np.asarray(view.state["num_flips"])
+        unrolled0 = flips * 2 * math.pi + o0
+        new_flips = flips - ((o0 < math.pi / 3) & (o1 > 5 * math.pi / 3)) \
+            + ((o0 > 5 * math.pi / 3) & (o1 < math.pi / 3))
+        unrolled1 = new_flips * 2 * math.pi + o1
+        reward = unrolled1 - unrolled0
+        view.state["num_flips"][...] = new_flips
+    else:  # pragma: no cover - specs are fixed above
+        raise ValueError(spec.reward)
+    unstable = np.asarray(view.unstable, dtype=bool)
+    reward = np.where(unstable, reward - UNSTABLE_PENALTY, reward)
+    done = unstable.copy()
+    if spec.goal_x is not None:
+        hit = c1[:, 0] > spec.goal_x
+        done |= hit
+        reward = np.where(hit, reward + spec.goal_bonus, reward)
+    if spec.goal_y is not None:
+        hit = c1[:, 1] > spec.goal_y
+        done |= hit
+        reward = np.where(hit, reward + spec.goal_bonus, reward)
+    if spec.fall_y is not None:
+        fell = c1[:, 1] < spec.fall_y
+        done |= fell
+        reward = np.where(fell, reward - 3.0, reward)
+    if spec.flip is not None:
+        ort = orientation(_robot(view.after), _robot(view.initial))
+        lo, hi = spec.flip
+        flipped = (ort > lo) & (ort < hi)
+        done |= flipped
+        reward = np.where(flipped, reward - 3.0, reward)
+    if spec.min_x is not None:
+        done |= c1[:, 0] < spec.min_x
+    return reward, done
+
+
+# ----------------------------------------------------------------------------- descriptions
+_REWARD_TEXT = {
+    "dx": "c1.x - c0.x",
+    "dy": "c1.y - c0.y",
+    "climb2": "(c1.y - c0.y) + 0.2 (c1.x - c0.x)",
+    "jump": "10 (c1.y - c0.y) - 5 |c1.x - c0.x|",
+    "flip": "unrolled orientation gained: (k1 2pi + ort1) - (k0 2pi + ort0), k counting full turns "
+            "(k -= 1 when ort goes from < pi/3 to > 5pi/3, += 1 the other way)",
+}
+
+
+def _describe(spec: LocomotionSpec) -> str:
+    rows, start = [], 0
+    for part in spec.parts:
+        if part == "vel":
+            rows.append((f"{start}:{start + 2}", "robot COM velocity (x, y)"))
+            start += 2
+        elif part == "ort":
+            rows.append((f"{start}", "robot orientation estimate (rad, [0, 2 x 3.1415926))"))
+            start += 1
+        elif part == "rel":
+            rows.append((f"{start}:{start}+2n", "robot points minus COM: n x offsets, then n y offsets"))
+            start = f"{start}+2n"
+        else:
+            what = "below (floor)" if part.kind == "floor" else "above (ceiling)"
+            rows.append((f"{start}:+{part.size}", f"distance {what} to {', '.join(part.terrain[:3])}"
+                         f"{', ...' if len(part.terrain) > 3 else ''} in {part.size} voxel columns "
+                         f"(sight_dist {part.sight_dist}), clipped to 0.5"))
+            start = f"{start}+{part.size}"
+    if spec.reward == "balance":
+        tx, ty = spec.balance_target
+        reward = f"(|{tx:g} - c0.x| - |{tx:g} - c1.x|) + (|{ty:g} - c0.y| - |{ty:g} - c1.y|)"
+    else:
+        reward = _REWARD_TEXT[spec.reward]
+    term = ["unstable simulation: reward -3"]
+    if spec.goal_x is not None:
+        term.append(f"c1.x > {spec.goal_x!r}: reward +{spec.goal_bonus:g}")
+    if spec.goal_y is not None:
+        term.append(f"c1.y > {spec.goal_y!r}: reward +{spec.goal_bonus:g}")
+    if spec.fall_y is not None:
+        term.append(f"c1.y < {spec.fall_y!r}: reward -3")
+    if spec.flip is not None:
+        term.append(f"{spec.flip[0]:.6f} < ort < {spec.flip[1]:.6f}: reward -3")
+    if spec.min_x is not None:
+        term.append(f"c1.x < {spec.min_x!r} (no penalty)")
+    lines = [f"{spec.task_id} (EvoGym {spec.evogym_class}); observation size "
+             f"{spec.observation_size(0) if 'rel' not in spec.parts else str(spec.observation_size(0)) + ' + 2n'}",
+             "", "| observation | entries |", "|---|---|"]
+    lines += [f"| {what} | {where} |" for where, what in rows]
+    lines += ["", f"reward: {reward}", "terminated when any of: " + "; ".join(term) + " (rules add up)"]
+    return "\n".join(lines)
+
+
+def _task(spec: LocomotionSpec) -> Task:
+    init_state = None
+    if spec.reward == "flip":
+        def init_state(rng, n):  # noqa: ARG001 - Flipper's counter, not random
+            return {"num_flips": np.zeros(n, dtype=np.int64)}
+    return Task(
+        task_id=spec.task_id,
+        observe=lambda view, spec=spec: observe(spec, view),
+        outcome=lambda view, spec=spec: outcome(spec, view),
+        observation_size=spec.observation_size,
+        init_state=init_state,
+        description=_describe(spec),
+    )
+
+
+LOCOMOTION_SPECS: MappingProxyType = MappingProxyType({s.task_id: s for s in SPECS})
+LOCOMOTION_TASKS: dict[str, Task] = {s.task_id: _task(s) for s in SPECS}
+
+__all__ = ["LOCOMOTION_SPECS", "LOCOMOTION_TASKS", "LocomotionSpec", "Sensor", "observe", "outcome"]
