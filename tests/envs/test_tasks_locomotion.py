@@ -334,6 +334,9 @@ BODIES = {
     "biped": np.array([[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]]),
     "mixed": np.array([[0, 1, 2, 4, 0], [3, 3, 4, 2, 1], [1, 0, 3, 0, 4], [4, 2, 1, 3, 3], [3, 0, 0, 0, 4]]),
     "small": np.array([[1, 3, 4], [3, 0, 4]]),
+    "tall": np.array([[3, 3], [3, 3], [3, 3], [4, 4], [4, 4]]),
+    "thin": np.array([[3], [3], [3], [3], [4]]),
+    "square": np.array([[3, 3], [3, 3]]),
 }
 COLUMN = np.array([[2, 4]] * 7)  # goes unstable under a 0.6/1.6 wave on Walker-v0 (step ~45)
 
@@ -363,7 +366,23 @@ def _job_rows():
         b = BODIES[label]
         rows.append(dict(task=task, body=b, steps=steps, actions=_wave(steps, _actuators(b), 8),
                          label=label + "-wave", keep="events"))
+    # flip terminations (a tall body tips over under an alternating wave), an unstable step in
+    # UpStepper-v0, and a 2x2 square (its centre point sits at the COM: the orientation's NaN case)
+    for task in ("Hurdler-v0", "DownStepper-v0", "ObstacleTraverser-v0", "PlatformJumper-v0", "UpStepper-v0"):
+        rows.append(dict(task=task, body=BODIES["tall"], steps=400, actions=_alternating(400, 10, 15),
+                         label="tall-tip", keep="events"))
+    rows.append(dict(task="UpStepper-v0", body=BODIES["thin"], steps=400, actions=_alternating(400, 5, 15),
+                     label="thin-unstable", keep="events"))
+    rows.append(dict(task="Balancer-v0", body=BODIES["square"], steps=12, actions=np.ones((12, 4)),
+                     label="square", keep=None))
     return rows
+
+
+def _alternating(steps, n_act, period):
+    """The 0.6/1.6 wave, every other actuator in counter-phase."""
+    a = _wave(steps, n_act, period)
+    a[:, ::2] = 2.2 - a[:, ::2]
+    return a
 
 
 def _keep_snaps(res, i, keep, T):
