@@ -1,8 +1,8 @@
 """gymnasium API: ``taichi_vox/<EvoGym id>`` for every task, single (`VoxelEnv`) and batched
 (`VoxelVectorEnv`, through ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``).
 
-`register_envs` runs on ``import taichi_vox``; it only names entry points, so it imports
-neither Taichi nor the task modules.
+`register_envs` runs on ``import taichi_vox``; it only names entry points and reads the task
+registry (NumPy-only modules), so it does not import Taichi.
 """
 from __future__ import annotations
 
@@ -14,8 +14,10 @@ def register_envs() -> None:
     from gymnasium.envs.registration import register, registry
 
     from ..envs.task_worlds import TASK_WORLDS
+    from ..envs.tasks.registry import TASKS
 
-    for task_id, info in TASK_WORLDS.items():
+    for task_id in TASKS:
+        info = TASK_WORLDS[task_id]
         env_id = f"{NAMESPACE}/{task_id}"
         if env_id in registry:
             continue

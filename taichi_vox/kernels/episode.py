@@ -214,3 +214,20 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     if params != declared:
         raise RuntimeError(f"advance's arguments {params} differ from layout.KERNEL_ARGUMENTS {declared}")
     return ti.kernel(advance)
+
+
+@lru_cache(maxsize=None)
+def snapshot_kernel(precision: str, arch: str = "cpu"):
+    """A small kernel of its own: every point's position and velocity into a compact
+    (N, 2, points) array, the snapshot a gymnasium step reads, so that the rest of the state
+    stays on the device."""
+    real = ti.f64 if precision == "f64" else ti.f32
+    vec = ti.types.ndarray(dtype=ti.types.vector(2, real))
+
+    @ti.kernel
+    def copy_positions_velocities(point_state: vec, out: vec, n_instances: ti.i32, n_points: ti.i32):
+        for b, i in ti.ndrange(n_instances, n_points):
+            out[(b * 2 + 0) * n_points + i] = point_state[(b * POINT.count + POINT.pos) * n_points + i]
+            out[(b * 2 + 1) * n_points + i] = point_state[(b * POINT.count + POINT.vel) * n_points + i]
+
+    return copy_positions_velocities

@@ -56,6 +56,7 @@ def ensure_runtime(arch: str = "auto") -> str:
             from . import episode, simulation
 
             episode.episode_kernels.cache_clear()
+            episode.snapshot_kernel.cache_clear()
             simulation.shared_deck.cache_clear()
         ti_arch = ti.cuda if resolved == "cuda" else ti.cpu
         threads = os.environ.get("TVOX_CPU_THREADS")

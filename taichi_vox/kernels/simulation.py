@@ -19,7 +19,7 @@ from ..envs.worlds import EPISODE_STEPS, World
 from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
 from .batch import RobotBatch, TerrainArrays, pack_robots, pack_terrain
 from .controllers import scratch_width as controller_scratch_width
-from .episode import episode_kernels
+from .episode import episode_kernels, snapshot_kernel
 from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS,
                      MAX_GROUPS, POINT, READBACK, ROBOT_INT_TABLES, ROBOT_REAL_TABLES, WORLD_COUNT,
                      WORLD_INT_TABLES, WORLD_REAL_TABLES, int_params, real_params)
@@ -156,6 +156,14 @@ class BatchSimulation:
             {"edge_params": b.edgef, "initial_positions": b.pos0}, ROBOT_REAL_TABLES, True, self.real_np)
         self.world_reals, world_real_off, _ = _pool(
             {"edge_params": t.edgef, "initial_positions": t.pos0}, WORLD_REAL_TABLES, False, self.real_np)
+        # the topology never changes during a run: keep it on the device (on CUDA a numpy
+        # argument is copied to the device at every call)
+        for name in ("robot_ints", "world_ints", "robot_reals", "world_reals"):
+            table = getattr(self, name)
+            dev = ti.ndarray(dtype=ti.i32 if table.dtype == np.int32 else (ti.f64 if self.precision == "f64" else ti.f32),
+                             shape=table.shape)
+            dev.from_numpy(table)
+            setattr(self, name, dev)
         self.table_offsets = {**{f"robot_table_{k}": v for k, v in robot_off.items()},
                               **{f"world_table_{k}": v for k, v in world_off.items()},
                               **{f"robot_real_table_{k}": v for k, v in robot_real_off.items()},
@@ -223,9 +231,15 @@ class BatchSimulation:
         self.istate[:, INSTANCE.reset_request] = np.asarray(mask, dtype=bool)
         self._call(reset=False, n_steps=0)
 
-    def point_state(self, slots=(POINT.pos, POINT.vel)) -> np.ndarray:
-        """(N, len(slots), points, 2) float64 copy of the given per-point slots."""
-        return self.pstate_array()[:, list(slots)].astype(np.float64)
+    def point_state(self) -> np.ndarray:
+        """(N, 2, points, 2) float64: every point's position and velocity (RK4 state), copied
+        on the device into a compact buffer first (one host transfer of just these)."""
+        N, _, n_points = self.pstate_shape
+        if getattr(self, "_snapshot_buffer", None) is None or self._snapshot_buffer.shape[0] != N * 2 * n_points:
+            real = ti.f64 if self.precision == "f64" else ti.f32
+            self._snapshot_buffer = ti.ndarray(dtype=ti.types.vector(2, real), shape=(N * 2 * n_points,))
+        snapshot_kernel(self.precision, self.arch)(self.pstate, self._snapshot_buffer, N, n_points)
+        return self._snapshot_buffer.to_numpy().reshape(N, 2, n_points, 2).astype(np.float64)
 
     # --- the kernel call -------------------------------------------------------------------
     def _allocate(self, steps: int, plan: ControllerPlan, deck_mode: int, trace, goal_x, readback: bool):
