@@ -24,7 +24,7 @@ def _quads(sim, i: int) -> tuple[np.ndarray, np.ndarray]:
     return corners, materials
 
 
-def render_frame(sim, i: int, slices: dict, mode: str = "rgb_array") -> np.ndarray:
+def render_frame(sim, i: int, mode: str = "rgb_array") -> np.ndarray:
     """An (H, W, 3) uint8 frame of environment i, centred on its robot."""
     if mode not in RENDER_MODES:
         raise ValueError(f"unknown render mode {mode!r}: expected one of {RENDER_MODES}")

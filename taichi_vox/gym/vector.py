@@ -73,14 +73,16 @@ class VoxelVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.max_episode_steps = int(max_episode_steps or info.max_episode_steps)
         self.as_torch = as_torch
-        self._catcher_offsets = catcher_offsets
+        self._arch, self._precision, self._physics = ensure_runtime(arch), precision, physics
+        # Catcher-v0 redraws where its package and pegs stand at every reset, which changes the
+        # world: each of its environments is then a batch of its own, rebuilt at its resets.
+        # Every other task runs all environments as one batch (one kernel call per step).
+        self._world_per_env = task_id == "Catcher-v0" and catcher_offsets is None
         world = task_world_model(task_id, catcher_offsets)
-        robots = [build_voxel_object(b, world.robot_origin, connections=c) for b, c in zip(bodies, connections)]
-        self._bodies = bodies
-        self.batch = pack_robots(robots)
-        self.sim = BatchSimulation(self.batch, world, precision, ensure_runtime(arch), lazy_deck=False,
-                                   physics=physics)
-        self._robot_points = np.array([r.n_points for r in robots])
+        self._task_id = task_id
+        self._robots = [build_voxel_object(b, world.robot_origin, connections=c) for b, c in zip(bodies, connections)]
+        self.batch = pack_robots(self._robots)
+        self._robot_points = np.array([r.n_points for r in self._robots])
         self._n_actuators = self.batch.n_actuators.astype(int)
         A, P = int(self._n_actuators.max()), int(self._robot_points.max())
         D = max(self.task.observation_size(int(n), int(a)) for n, a in zip(self._robot_points, self._n_actuators))
@@ -89,25 +91,53 @@ class VoxelVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._action_mask = np.arange(A)[None, :] < self._n_actuators[:, None]
-        PR = self.batch.pos0.shape[1]
-        self._slices = {"robot": slice(0, P)}
-        for o, (lo, hi) in zip(world.objects, world.point_ranges):
-            self._slices[o.name] = slice(PR + lo, PR + hi)
         self._robot_pad = np.arange(P)[None, :] >= self._robot_points[:, None]
+        self._object_points = {"robot": P, **{o.name: hi - lo for o, (lo, hi) in zip(world.objects, world.point_ranges)}}
+        self._parts: list[tuple[BatchSimulation, np.ndarray]] = []
+        if not self._world_per_env:
+            self._parts = [(self._simulation(world, np.arange(self.num_envs)), np.arange(self.num_envs))]
         self._rng = np.random.default_rng()
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
 
+    def _simulation(self, world, idx: np.ndarray) -> BatchSimulation:
+        batch = self.batch if len(idx) == self.num_envs else pack_robots([self._robots[i] for i in idx])
+        return BatchSimulation(batch, world, self._precision, self._arch, lazy_deck=False, physics=self._physics)
+
+    def _catcher_world(self, i: int):
+        dx, dy = self._state["offsets"][i]
+        return task_world_model(self._task_id, (int(dx), int(dy)))
+
     # --- snapshots -------------------------------------------------------------------------
+    @property
+    def sim(self) -> BatchSimulation:
+        """The simulation holding environment 0."""
+        return self._parts[self._part_of(0)][0]
+
+    def _part_of(self, i: int) -> int:
+        return next(k for k, (_, idx) in enumerate(self._parts) if i in idx)
+
     def _snapshot(self) -> Snapshot:
-        state = self.sim.point_state()  # (N, 2, points, 2): one host copy per step
-        pos, vel = {}, {}
-        for name, sl in self._slices.items():
-            pos[name] = state[:, 0, sl]
-            vel[name] = state[:, 1, sl]
+        """Every object's points now, one compact host copy per batch."""
+        N = self.num_envs
+        pos = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items()}
+        vel = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items()}
+        for sim, idx in self._parts:
+            state = sim.point_state()  # (n, 2, points, 2)
+            PR = sim.batch.pos0.shape[1]
+            P = min(PR, self._object_points["robot"])
+            pos["robot"][idx, :P], vel["robot"][idx, :P] = state[:, 0, :P], state[:, 1, :P]
+            for o, (lo, hi) in zip(sim.world.objects, sim.world.point_ranges):
+                pos[o.name][idx], vel[o.name][idx] = state[:, 0, PR + lo:PR + hi], state[:, 1, PR + lo:PR + hi]
         pos["robot"] = np.where(self._robot_pad[:, :, None], np.nan, pos["robot"])
         vel["robot"] = np.where(self._robot_pad[:, :, None], np.nan, vel["robot"])
         return Snapshot(pos, vel)
+
+    def _instance_field(self, field: int) -> np.ndarray:
+        out = np.zeros(self.num_envs, dtype=np.int64)
+        for sim, idx in self._parts:
+            out[idx] = sim.istate[:, field]
+        return out
 
     @staticmethod
     def _select(mask: np.ndarray, a: Snapshot, b: Snapshot) -> Snapshot:
@@ -118,7 +148,7 @@ class VoxelVectorEnv(VectorEnv):
 
     def _view(self, before, after, unstable) -> StepView:
         return StepView(before=before, after=after, initial=self._initial, robot_points=self._robot_points,
-                        time=self.sim.istate[:, INSTANCE.t].astype(np.int64), unstable=unstable, state=self._state)
+                        time=self._instance_field(INSTANCE.t), unstable=unstable, state=self._state)
 
     def _out(self, x):
         if self.as_torch:
@@ -134,14 +164,18 @@ class VoxelVectorEnv(VectorEnv):
             seed = seed[0]
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        self.sim.start(self.max_episode_steps)
+        self._state = self.task.init_state(self._rng, self.num_envs) if self.task.init_state else {}
+        if self._world_per_env:
+            self._parts = [(self._simulation(self._catcher_world(i), np.array([i])), np.array([i]))
+                           for i in range(self.num_envs)]
+        for sim, _ in self._parts:
+            sim.start(self.max_episode_steps)
         self._started = True
         self._initial = self._snapshot()
-        self._state = self.task.init_state(self._rng, self.num_envs) if self.task.init_state else {}
         self._before = self._initial
         self._needs_reset[:] = False
         obs = self.task.observe(self._view(self._initial, self._initial, np.zeros(self.num_envs, dtype=bool)))
-        return self._out(obs.values), {"observation_mask": obs.valid, "action_mask": self._action_mask}
+        return self._out(obs.values), {"observation_mask": obs.valid, "action_mask": self._action_mask.copy()}
 
     def step(self, actions):
         if not self._started:
@@ -152,14 +186,22 @@ class VoxelVectorEnv(VectorEnv):
         if not np.all(np.isfinite(actions)):
             raise ValueError("actions contain NaN or infinite values")
         resetting = self._needs_reset.copy()
-        self.sim.step(np.clip(actions, MIN_MULTIPLIER, MAX_MULTIPLIER), reset=resetting)
-        now = self._snapshot()
-        unstable = (self.sim.istate[:, INSTANCE.unstable] != 0) & ~resetting
-        after = self._select(unstable, self._before, now)  # EvoGym keeps its last snapshot
-        if resetting.any():
-            fresh = self.task.init_state(self._rng, self.num_envs) if self.task.init_state else {}
+        if resetting.any() and self.task.init_state:  # the task's draws for the new episodes
+            fresh = self.task.init_state(self._rng, self.num_envs)
             for k, v in fresh.items():
                 self._state[k][resetting] = v[resetting]
+        actions = np.clip(actions, MIN_MULTIPLIER, MAX_MULTIPLIER)
+        for k, (sim, idx) in enumerate(self._parts):
+            if self._world_per_env and resetting[idx[0]]:  # a new placement: a new batch
+                sim = self._simulation(self._catcher_world(int(idx[0])), idx)
+                sim.start(self.max_episode_steps)
+                self._parts[k] = (sim, idx)
+            else:
+                sim.step(actions[idx, :sim.batch.n_actuators.max()], reset=resetting[idx])
+        now = self._snapshot()
+        unstable = (self._instance_field(INSTANCE.unstable) != 0) & ~resetting
+        after = self._select(unstable, self._before, now)  # EvoGym keeps its last snapshot
+        if resetting.any():
             self._initial = self._select(resetting, now, self._initial)
         view = self._view(self._before, after, unstable)
         obs = self.task.observe(view)
@@ -173,14 +215,15 @@ class VoxelVectorEnv(VectorEnv):
         truncated = (view.time >= self.max_episode_steps) & ~terminated & ~resetting
         self._needs_reset = terminated | truncated
         self._before = after
-        infos = {"observation_mask": obs.valid, "action_mask": self._action_mask}
+        infos = {"observation_mask": obs.valid, "action_mask": self._action_mask.copy()}
         return (self._out(obs.values), self._out(reward.astype(np.float64)), self._out(terminated),
                 self._out(truncated), infos)
 
     def render(self):
         if self.render_mode is None:
             return None
-        return render_frame(self.sim, 0, self._slices, mode=self.render_mode)
+        return render_frame(self.sim, int(np.flatnonzero(self._parts[self._part_of(0)][1] == 0)[0]),
+                            mode=self.render_mode)
 
     def close_extras(self, **kwargs):
         self._started = False
