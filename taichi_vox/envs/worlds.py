@@ -203,4 +203,4 @@ def _catcher_world(offsets: tuple[int, int]) -> World:
     return world_from_spec(*task_world("Catcher-v0", catcher_offsets=offsets))
 
 
-WORLD_NAMES = ("walker", "bridge")
+WORLD_NAMES = tuple(PAPER_WORLDS)  # the paper's short names
