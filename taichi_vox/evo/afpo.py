@@ -7,7 +7,8 @@ Generation 0 evaluates the random initial population (ages 0). All runs' new ind
 generation go to the evaluator in ONE call. Each run owns its numpy Generator (bodies, coins,
 selection) and torch Generator (weights), both seeded from the run's seed only, and the order
 in which a run draws from them does not depend on the other runs: R runs in lockstep give the
-same results as the same seeds run one by one.
+same results as the same seeds run one by one. Each generation's history row also records the
+survivors' morphological diversity (`diversity.population_diversity`; it draws no random numbers).
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import pandas as pd
 import torch
 
 from .config import EvolutionConfig
+from .diversity import population_diversity
 from .genome import mutate_body, mutate_weights, random_body
 from .selection import afpo_select, best_order
 from .settings import experiment_controller
@@ -237,6 +239,7 @@ class _Run:
             "best_id": int(self.ids[best]),
             "evaluations": int(self.evaluations),
             "wall_time": float(self.wall_time),
+            **population_diversity(self.bodies, self.fitness, self.ages, self.ids),
         })
 
     def result(self) -> RunResult:

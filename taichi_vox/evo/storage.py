@@ -4,7 +4,8 @@ Layout of one run directory (format 1)::
 
     config.json         every parameter of the run (seed, body for retrain) + taichi_vox version
     history.parquet     one row per generation 0..g: generation, best_fitness, median_fitness,
-                        best_age, best_id, evaluations (cumulative), wall_time (cumulative s)
+                        best_age, best_id, evaluations (cumulative), wall_time (cumulative s),
+                        then the population's diversity (DIVERSITY_COLUMNS, see below)
     champion.json       best individual ever evaluated: body, fitness, generation, id, seed and
                         experiment ('walker5-fixed'; files written before RunDir name it 'setting')
     champion.pt         its weight row (1-D float64 tensor; shape (0,) for the fixed controller)
@@ -20,6 +21,14 @@ Every file is written to a temporary name and renamed into place. The checkpoint
 written whole as checkpoint.tmp/, then swapped in (checkpoint -> checkpoint.old,
 checkpoint.tmp -> checkpoint, checkpoint.old deleted), so a complete checkpoint always exists
 under checkpoint/ or checkpoint.old/.
+
+Diversity columns (`taichi_vox.evo.diversity` defines them): mean_hamming, distinct_bodies,
+material_entropy, oldest_front_age, all float64 so that NaN can mean "not recorded". Runs
+written before they existed (taichi_vox <= 0.1.x, same format 1) have no such columns:
+`read_history` returns them as NaN, so such runs load, resume and draw as before. A resumed
+old run keeps NaN in the rows it had and records the columns from the first generation it
+computes after resuming (the populations of the earlier generations are not stored, so they
+are not back-filled).
 
 A file that is missing, unreadable or inconsistent raises `RunDirError` (a ValueError) whose
 message names the file; nothing is read as None in its place.
@@ -50,6 +59,14 @@ HISTORY_COLUMNS = {
     "evaluations": "int64",
     "wall_time": "float64",
 }
+# Optional: absent from runs written before diversity tracking (read back as NaN there).
+DIVERSITY_COLUMNS = {
+    "mean_hamming": "float64",
+    "distinct_bodies": "float64",
+    "material_entropy": "float64",
+    "oldest_front_age": "float64",
+}
+ALL_HISTORY_COLUMNS = {**HISTORY_COLUMNS, **DIVERSITY_COLUMNS}
 CHECKPOINT_FILES = ("population.npz", "weights.pt", "torch_rng.pt", "champion_weights.pt")
 
 
@@ -87,9 +104,12 @@ class RunState:
 
 
 def history_frame(rows) -> pd.DataFrame:
-    """History rows (dicts or a DataFrame) as a frame with the format's columns and dtypes."""
-    df = pd.DataFrame(rows, columns=list(HISTORY_COLUMNS))
-    return df.astype(HISTORY_COLUMNS)
+    """History rows (dicts or a DataFrame) as a frame with the format's columns and dtypes.
+
+    Every column of HISTORY_COLUMNS must be there; a diversity column a row lacks is NaN.
+    """
+    df = pd.DataFrame(rows, columns=list(ALL_HISTORY_COLUMNS))
+    return df.astype(ALL_HISTORY_COLUMNS)
 
 
 def config_differences(stored: dict, wanted: dict) -> list[str]:
@@ -308,8 +328,11 @@ class RunDir:
         last = len(df) - 1 if upto_generation is None else upto_generation
         if df["generation"].tolist() != list(range(last + 1)):
             raise RunDirError(f"corrupt history file {path}: expected one row for each generation 0..{last}")
-        extra = [c for c in df.columns if c not in HISTORY_COLUMNS]  # kept for readers that know them
-        return df[list(HISTORY_COLUMNS) + extra].astype(HISTORY_COLUMNS).reset_index(drop=True)
+        for c in DIVERSITY_COLUMNS:  # a run written before diversity tracking: not recorded
+            if c not in df.columns:
+                df[c] = np.nan
+        extra = [c for c in df.columns if c not in ALL_HISTORY_COLUMNS]  # kept for readers that know them
+        return df[list(ALL_HISTORY_COLUMNS) + extra].astype(ALL_HISTORY_COLUMNS).reset_index(drop=True)
 
     def write_history(self, rows) -> None:
         _atomic_write(self.file(self.HISTORY), _parquet_bytes(history_frame(rows)))
@@ -424,4 +447,4 @@ class RunDir:
 
 
 __all__ = ["RunDir", "RunDirError", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
-           "history_frame", "config_differences"]
+           "DIVERSITY_COLUMNS", "ALL_HISTORY_COLUMNS", "history_frame", "config_differences"]

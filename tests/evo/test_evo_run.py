@@ -82,7 +82,8 @@ def test_run_files_and_counts(tmp_path, fake_evaluate, fake_spec, fixed_spec):
         assert r.run_dir == d and r.generation == 10
         h = pd.read_parquet(d / "history.parquet")
         assert list(h.columns) == ["generation", "best_fitness", "median_fitness", "best_age",
-                                   "best_id", "evaluations", "wall_time"]
+                                   "best_id", "evaluations", "wall_time", "mean_hamming",
+                                   "distinct_bodies", "material_entropy", "oldest_front_age"]
         assert h["generation"].tolist() == list(range(11))
         assert h["evaluations"].tolist() == [16 + 17 * g for g in range(11)]
         assert np.all(np.diff(h["best_fitness"]) >= 0)  # AFPO keeps the best
