@@ -62,16 +62,13 @@ RESULT.npz, per row i (T = steps recorded, snapshot 0 = after reset)
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
-import os
 import random
-import signal
 import sys
-import tempfile
-import time
-import traceback
 
 import numpy as np
+
+import evogym_runner as runner
+from evogym_runner import load_job, write_job  # noqa: F401  (write_job: parity_tasks.py, tests import it)
 
 
 # ----------------------------------------------------------------------------- one rollout
@@ -161,189 +158,38 @@ PER_ROW = ("obs", "reward", "terminated", "truncated", "unstable", "time", "obje
 SCALARS = ("steps_done", "n_actuators", "obs_dim", "max_episode_steps")
 
 
-def _child(row: dict, out_path: str, log_path: str, keep_going: bool) -> None:
-    """Child process: silence stdout (EvoGym prints), log stderr, write the row's result."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    os.dup2(log, 2)
-    t0 = time.perf_counter()
-    try:
-        rec = rollout(row["task"], row["body"], row["connections"], row["steps"], row["actions"], row["seed"],
-                      keep_going)
-        rec.update(status="ok", message="")
-    except Exception as exc:  # reported per row
-        rec = dict(status="error", message=f"{type(exc).__name__}: {exc}")
-        traceback.print_exc()
-    rec["row_wall_s"] = time.perf_counter() - t0
-    tmp = out_path + ".tmp.npz"
-    np.savez(tmp, **rec)
-    os.replace(tmp, out_path)
-    sys.stderr.flush()
-    os._exit(0)  # skip interpreter teardown (EvoGym's destructors)
-
-
-# ----------------------------------------------------------------------------- job I/O
-def write_job(path: str, rows: list[dict]) -> None:
-    """Write a JOB.npz from dicts with keys task, body (h, w), steps, actions (steps, n_act) and
-    optional seed, connections ((2, k) or None), label."""
-    N = len(rows)
-    H = max(np.asarray(r["body"]).shape[0] for r in rows)
-    W = max(np.asarray(r["body"]).shape[1] for r in rows)
-    S = max(int(r["steps"]) for r in rows)
-    A = max(max(np.asarray(r["actions"]).shape[1] for r in rows), 1)
-    bodies = np.zeros((N, H, W), dtype=np.int64)
-    actions = np.ones((N, S, A))
-    conns, counts = [], []
-    for i, r in enumerate(rows):
-        b = np.asarray(r["body"], dtype=np.int64)
-        bodies[i, :b.shape[0], :b.shape[1]] = b
-        a = np.asarray(r["actions"], dtype=np.float64)
-        actions[i, :a.shape[0], :a.shape[1]] = a
-        c = r.get("connections")
-        if c is None:
-            counts.append(-1)
-        else:
-            c = np.asarray(c, dtype=np.int64).reshape(2, -1)
-            counts.append(c.shape[1])
-            conns.append(c)
-    np.savez(path, tasks=np.array([r["task"] for r in rows]), bodies=bodies,
-             body_shapes=np.array([np.asarray(r["body"]).shape for r in rows], dtype=np.int64),
-             steps=np.array([int(r["steps"]) for r in rows], dtype=np.int64), actions=actions,
-             seeds=np.array([int(r.get("seed", 0)) for r in rows], dtype=np.int64),
-             labels=np.array([str(r.get("label", "")) for r in rows]),
-             conn_counts=np.array(counts, dtype=np.int64),
-             connections=np.concatenate(conns, axis=1) if conns else np.zeros((2, 0), dtype=np.int64))
-
-
-def load_job(path: str) -> list[dict]:
-    job = np.load(path, allow_pickle=False)
-    tasks = [str(t) for t in job["tasks"]]
-    N = len(tasks)
-    bodies = np.asarray(job["bodies"])
-    shapes = np.asarray(job["body_shapes"]) if "body_shapes" in job.files else np.tile(bodies.shape[1:], (N, 1))
-    steps = np.broadcast_to(np.asarray(job["steps"], dtype=np.int64), (N,))
-    actions = np.asarray(job["actions"], dtype=np.float64)
-    seeds = np.broadcast_to(np.asarray(job["seeds"], dtype=np.int64), (N,)) if "seeds" in job.files \
-        else np.zeros(N, dtype=np.int64)
-    labels = [str(x) for x in job["labels"]] if "labels" in job.files else [""] * N
-    if bodies.shape[0] != N or actions.shape[0] != N or shapes.shape != (N, 2) or actions.shape[1] < steps.max():
-        raise ValueError(f"job rows disagree: {N} tasks, bodies {bodies.shape}, shapes {shapes.shape}, "
-                         f"actions {actions.shape}, steps up to {steps.max()}")
-    conns = [None] * N
-    if "conn_counts" in job.files:
-        counts = np.asarray(job["conn_counts"], dtype=np.int64)
-        flat = np.asarray(job["connections"], dtype=np.int64).reshape(2, -1)
-        off = 0
-        for i, k in enumerate(counts):
-            if k >= 0:
-                conns[i] = flat[:, off:off + k].copy()
-                off += k
-        if off != flat.shape[1]:
-            raise ValueError(f"conn_counts sum to {off}, connections has {flat.shape[1]} columns")
-    return [dict(index=i, task=tasks[i], body=np.asarray(bodies[i, :shapes[i, 0], :shapes[i, 1]], dtype=np.int64),
-                 connections=conns[i], steps=int(steps[i]), actions=actions[i, :int(steps[i])],
-                 seed=int(seeds[i]), label=labels[i]) for i in range(N)]
-
-
-def _signal_name(code: int) -> str:
-    try:
-        return signal.Signals(-code).name
-    except ValueError:
-        return f"signal {-code}"
+def _rollout_row(row: dict, keep_going: bool) -> dict:
+    return rollout(row["task"], row["body"], row["connections"], row["steps"], row["actions"], row["seed"],
+                   keep_going)
 
 
 def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False, keep_going: bool = False) -> dict:
-    import gymnasium  # noqa: F401  (imported before forking: children start warm)
-    import evogym.envs  # noqa: F401
-
-    ctx = mp.get_context("fork")
-    N = len(rows)
-    recs: list[dict | None] = [None] * N
-    pending, running = list(range(N)), {}
-    t_start = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="evogym_task_oracle_") as tmp:
-        while pending or running:
-            while pending and len(running) < workers:
-                i = pending.pop(0)
-                out, log = os.path.join(tmp, f"row{i}.npz"), os.path.join(tmp, f"row{i}.log")
-                p = ctx.Process(target=_child, args=(rows[i], out, log, keep_going), daemon=True)
-                p.start()
-                running[i] = (p, time.perf_counter(), out, log)
-            time.sleep(0.01)
-            for i in list(running):
-                p, t0, out, log = running[i]
-                elapsed = time.perf_counter() - t0
-                if p.is_alive() and elapsed <= timeout:
-                    continue
-                if p.is_alive():
-                    p.kill()
-                    p.join()
-                    rec = dict(status="timeout", message=f"killed after {timeout:g} s", row_wall_s=elapsed)
-                else:
-                    p.join()
-                    if os.path.exists(out):
-                        with np.load(out, allow_pickle=False) as z:
-                            rec = {k: z[k] for k in z.files}
-                        rec["status"], rec["message"] = str(rec["status"]), str(rec["message"])
-                    else:
-                        why = _signal_name(p.exitcode) if p.exitcode < 0 else f"exit code {p.exitcode}"
-                        tail = ""
-                        if os.path.exists(log):
-                            with open(log, errors="replace") as f:
-                                tail = " | ".join(f.read().strip().splitlines()[-3:])
-                        rec = dict(status="crash", message=f"child died ({why}) without a result"
-                                   + (f"; stderr: {tail}" if tail else ""), row_wall_s=elapsed)
-                rec["exitcode"] = p.exitcode if p.exitcode is not None else -9
-                recs[i] = rec
-                del running[i]
-                if not quiet or rec["status"] != "ok":
-                    r = rows[i]
-                    extra = f"{int(rec['steps_done'])} steps" if rec["status"] == "ok" else rec["message"]
-                    print(f"[task-oracle] row {i:3d} {r['task']:22s} {r['label']:12s} {rec['status']:7s} "
-                          f"{float(rec['row_wall_s']):6.2f} s  {extra}", file=sys.stderr, flush=True)
-    out = dict(
-        status=np.array([r["status"] for r in recs]), message=np.array([r["message"] for r in recs]),
-        exitcode=np.array([int(r["exitcode"]) for r in recs], dtype=np.int64),
-        row_wall_s=np.array([float(r["row_wall_s"]) for r in recs]),
-        tasks=np.array([r["task"] for r in rows]), labels=np.array([r["label"] for r in rows]),
-        seeds=np.array([r["seed"] for r in rows], dtype=np.int64),
-        wall_s=np.float64(time.perf_counter() - t_start), workers=np.int64(workers), timeout_s=np.float64(timeout),
-    )
+    recs, wall = runner.run_rows(
+        rows, lambda row: _rollout_row(row, keep_going), workers, timeout, tag="task-oracle", label_width=12,
+        describe_ok=lambda rec: f"{int(rec['steps_done'])} steps", quiet=quiet, tmp_prefix="evogym_task_oracle_")
+    out = runner.result_columns(recs, wall, workers, timeout)
+    out.update(tasks=np.array([r["task"] for r in rows]), labels=np.array([r["label"] for r in rows]),
+               seeds=np.array([r["seed"] for r in rows], dtype=np.int64))
     for key in SCALARS:
         out[key] = np.array([int(r.get(key, -1)) for r in recs], dtype=np.int64)
     out["env_unit_diff"] = np.array([float(r.get("env_unit_diff", np.nan)) for r in recs])
-    try:
-        import importlib.metadata as md
-        out["evogym_version"] = np.array(md.version("evogym"))
-    except Exception:
-        out["evogym_version"] = np.array("unknown")
-    for i, r in enumerate(recs):
-        if r["status"] == "ok":
-            for key in PER_ROW:
-                out[f"{key}_{i}"] = r[key]
+    runner.add_per_row(out, recs, PER_ROW)
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("job", help="input .npz (tasks, bodies, body_shapes, steps, actions, seeds, ...)")
-    ap.add_argument("result", help="output .npz")
-    ap.add_argument("--workers", type=int, default=1, help="child processes at a time (default 1)")
-    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per rollout (default 120)")
-    ap.add_argument("--quiet", action="store_true", help="report only rows that did not finish ok")
+    runner.add_job_arguments(ap)
     ap.add_argument("--keep-going", action="store_true",
                     help="keep stepping after terminated/truncated (default: stop at the first)")
     args = ap.parse_args(argv)
     rows = load_job(args.job)
     out = run_job(rows, max(1, min(args.workers, len(rows))), args.timeout, args.quiet, args.keep_going)
-    tmp = args.result + ".tmp.npz"
-    np.savez_compressed(tmp, **out)
-    os.replace(tmp, args.result)
-    st = out["status"]
-    print(f"[task-oracle] {len(rows)} rows: " + ", ".join(f"{s} {int((st == s).sum())}"
-          for s in ("ok", "error", "crash", "timeout")) + f"; {float(out['wall_s']):.1f} s", file=sys.stderr)
-    return 0 if (st == "ok").all() else 1
+    runner.write_result(args.result, out)
+    counts = runner.status_counts(out["status"])
+    print(f"[task-oracle] {len(rows)} rows: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+          + f"; {float(out['wall_s']):.1f} s", file=sys.stderr)
+    return 0 if counts["ok"] == len(rows) else 1
 
 
 if __name__ == "__main__":

@@ -77,16 +77,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
-import os
 import random
-import signal
 import sys
-import tempfile
-import time
-import traceback
 
 import numpy as np
+
+import evogym_runner as runner
 
 ACTION_LO, ACTION_HI = 0.6, 1.6
 
@@ -215,158 +211,41 @@ def rollout(task: str, body: np.ndarray, connections, steps: int, actions: np.nd
     )
 
 
-def _child(row: dict, out_path: str, log_path: str) -> None:
-    """Child process body: silence stdout (the C++ side prints), log stderr, write a result."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    os.dup2(log, 2)
-    t0 = time.perf_counter()
-    try:
-        rec = rollout(row["task"], row["body"], row["connections"], row["steps"], row["actions"], row["seed"],
-                      row["perturb_dx"], row["perturb_step"])
-        rec["status"] = "ok"
-        rec["message"] = ""
-    except Exception as exc:  # reported, not fatal
-        rec = dict(status="error", message=f"{type(exc).__name__}: {exc}")
-        traceback.print_exc()
-    rec["row_wall_s"] = time.perf_counter() - t0
-    tmp = out_path + ".tmp.npz"
-    np.savez(tmp, **rec)
-    os.replace(tmp, out_path)
-    sys.stderr.flush()
-    os._exit(0)  # skip interpreter teardown (EvoGym objects' destructors)
+def _rollout_row(row: dict) -> dict:
+    return rollout(row["task"], row["body"], row["connections"], row["steps"], row["actions"], row["seed"],
+                   row["perturb_dx"], row["perturb_step"])
 
 
 # ----------------------------------------------------------------------------- job I/O
 def load_job(path: str) -> list[dict]:
-    job = np.load(path, allow_pickle=False)
-    tasks = [str(t) for t in job["tasks"]]
-    N = len(tasks)
-    bodies_raw = np.asarray(job["bodies"])
-    shapes = np.asarray(job["body_shapes"]) if "body_shapes" in job.files else np.tile(bodies_raw.shape[1:], (N, 1))
-    steps = np.broadcast_to(np.asarray(job["steps"], dtype=np.int64), (N,))
-    actions = np.asarray(job["actions"], dtype=np.float64)
-    seeds = np.broadcast_to(np.asarray(job["seeds"], dtype=np.int64), (N,)) if "seeds" in job.files \
-        else np.zeros(N, dtype=np.int64)
-    labels = [str(x) for x in job["labels"]] if "labels" in job.files else [""] * N
-    pdx = np.broadcast_to(np.asarray(job["perturb_dx"], dtype=np.float64), (N,)) if "perturb_dx" in job.files \
-        else np.zeros(N)
-    pstep = np.broadcast_to(np.asarray(job["perturb_step"], dtype=np.int64), (N,)) if "perturb_step" in job.files \
-        else np.full(N, -1, dtype=np.int64)
-    if bodies_raw.shape[0] != N or actions.shape[0] != N or shapes.shape != (N, 2):
-        raise ValueError(f"job rows disagree: {N} tasks, bodies {bodies_raw.shape}, shapes {shapes.shape}, "
-                         f"actions {actions.shape}")
-    if actions.shape[1] < steps.max():
-        raise ValueError(f"actions hold {actions.shape[1]} steps, the job asks for {steps.max()}")
-    conns = [None] * N
-    if "conn_counts" in job.files:
-        counts = np.asarray(job["conn_counts"], dtype=np.int64)
-        flat = np.asarray(job["connections"], dtype=np.int64).reshape(2, -1)
-        off = 0
-        for i, k in enumerate(counts):
-            if k >= 0:
-                conns[i] = flat[:, off:off + k].copy()
-                off += k
-        if off != flat.shape[1]:
-            raise ValueError(f"conn_counts sum to {off}, connections has {flat.shape[1]} columns")
-    rows = []
-    for i in range(N):
-        h, w = (int(v) for v in shapes[i])
-        rows.append(dict(index=i, task=tasks[i], body=np.asarray(bodies_raw[i, :h, :w], dtype=np.int64),
-                         connections=conns[i], steps=int(steps[i]), actions=actions[i, :int(steps[i])],
-                         seed=int(seeds[i]), label=labels[i], perturb_dx=float(pdx[i]),
-                         perturb_step=int(pstep[i])))
-    return rows
+    return runner.load_job(path, perturb_dx=(float, 0.0), perturb_step=(int, -1))
 
 
-def _signal_name(code: int) -> str:
-    try:
-        return signal.Signals(-code).name
-    except ValueError:
-        return f"signal {-code}"
+def _describe_ok(rec: dict) -> str:
+    if bool(rec["unstable"]):
+        return f"{int(rec['steps_simulated'])} steps, unstable at {int(rec['unstable_step'])}"
+    return f"{int(rec['steps_simulated'])} steps"
 
 
 def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False) -> dict:
-    # import in the parent before forking so that every child starts warm (no simulator is built)
-    import gymnasium  # noqa: F401
-    import evogym.envs  # noqa: F401
-
-    ctx = mp.get_context("fork")
+    recs, wall = runner.run_rows(rows, _rollout_row, workers, timeout, tag="oracle", label_width=10,
+                                 describe_ok=_describe_ok, quiet=quiet, tmp_prefix="evogym_world_oracle_")
     N = len(rows)
-    recs: list[dict | None] = [None] * N
-    pending = list(range(N))
-    running: dict[int, tuple] = {}
-    t_start = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="evogym_world_oracle_") as tmp:
-        while pending or running:
-            while pending and len(running) < workers:
-                i = pending.pop(0)
-                out, log = os.path.join(tmp, f"row{i}.npz"), os.path.join(tmp, f"row{i}.log")
-                p = ctx.Process(target=_child, args=(rows[i], out, log), daemon=True)
-                p.start()
-                running[i] = (p, time.perf_counter(), out, log)
-            time.sleep(0.01)
-            for i in list(running):
-                p, t0, out, log = running[i]
-                elapsed = time.perf_counter() - t0
-                if p.is_alive() and elapsed <= timeout:
-                    continue
-                if p.is_alive():
-                    p.kill()
-                    p.join()
-                    rec = dict(status="timeout", message=f"killed after {timeout:g} s", row_wall_s=elapsed)
-                else:
-                    p.join()
-                    if os.path.exists(out):
-                        with np.load(out, allow_pickle=False) as z:
-                            rec = {k: z[k] for k in z.files}
-                        rec["status"], rec["message"] = str(rec["status"]), str(rec["message"])
-                    else:
-                        why = _signal_name(p.exitcode) if p.exitcode < 0 else f"exit code {p.exitcode}"
-                        tail = ""
-                        if os.path.exists(log):
-                            with open(log, errors="replace") as f:
-                                tail = " | ".join(f.read().strip().splitlines()[-3:])
-                        rec = dict(status="crash", message=f"child died ({why}) without a result"
-                                   + (f"; stderr: {tail}" if tail else ""), row_wall_s=elapsed)
-                rec["exitcode"] = p.exitcode if p.exitcode is not None else -9
-                recs[i] = rec
-                del running[i]
-                r = rows[i]
-                if not quiet or rec["status"] != "ok":
-                    extra = (f"{int(rec['steps_simulated'])} steps, unstable at {int(rec['unstable_step'])}"
-                             if rec["status"] == "ok" and bool(rec["unstable"]) else
-                             f"{int(rec['steps_simulated'])} steps" if rec["status"] == "ok" else rec["message"])
-                    print(f"[oracle] row {i:3d} {r['task']:22s} {r['label']:10s} {rec['status']:7s} "
-                          f"{float(rec['row_wall_s']):6.2f} s  {extra}", file=sys.stderr, flush=True)
-    wall = time.perf_counter() - t_start
 
     def col(key, default, dtype):
         return np.array([r.get(key, default) for r in recs], dtype=dtype)
 
-    out = dict(
-        status=np.array([r["status"] for r in recs]), message=np.array([r["message"] for r in recs]),
-        exitcode=np.array([int(r["exitcode"]) for r in recs], dtype=np.int64),
+    out = runner.result_columns(recs, wall, workers, timeout)
+    out.update(
         steps_simulated=col("steps_simulated", 0, np.int64), unstable=col("unstable", False, bool),
         unstable_step=col("unstable_step", -1, np.int64), n_actuators=col("n_actuators", -1, np.int64),
-        row_wall_s=col("row_wall_s", np.nan, np.float64), env_unit_diff=col("env_unit_diff", np.nan, np.float64),
-        has_offsets=col("has_offsets", False, bool),
+        env_unit_diff=col("env_unit_diff", np.nan, np.float64), has_offsets=col("has_offsets", False, bool),
         perturb_applied=col("perturb_applied", False, bool), perturb_moved=col("perturb_moved", 0, np.int64),
         perturb_movable=col("perturb_movable", 0, np.int64),
         offsets=np.array([r["offsets"] if "offsets" in r else [0, 0] for r in recs], dtype=np.int64).reshape(N, 2),
-        wall_s=np.float64(wall), workers=np.int64(workers), timeout_s=np.float64(timeout),
     )
-    try:
-        import importlib.metadata as md
-        out["evogym_version"] = np.array(md.version("evogym"))
-    except Exception:
-        out["evogym_version"] = np.array("unknown")
-    for i, r in enumerate(recs):
-        if r["status"] != "ok":
-            continue
-        for key in ("object_names", "object_n_points", "object_cells", "points", "goals", "perturb_objects"):
-            out[f"{key}_{i}"] = r[key]
+    runner.add_per_row(out, recs, ("object_names", "object_n_points", "object_cells", "points", "goals",
+                                   "perturb_objects"))
     return out
 
 
@@ -377,12 +256,7 @@ def list_tasks() -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("job", nargs="?", help="input .npz (tasks, bodies, body_shapes, steps, actions, seeds, ...)")
-    ap.add_argument("result", nargs="?", help="output .npz")
-    ap.add_argument("--workers", type=int, default=1, help="child processes at a time (default 1)")
-    ap.add_argument("--timeout", type=float, default=120.0, help="seconds per rollout before the child is "
-                    "killed (default 120)")
-    ap.add_argument("--quiet", action="store_true", help="report only rows that did not finish ok")
+    runner.add_job_arguments(ap, optional=True)
     ap.add_argument("--list-tasks", action="store_true", help="print EvoGym's BASELINE_ENV_NAMES as JSON and exit")
     args = ap.parse_args(argv)
     if args.list_tasks:
@@ -393,11 +267,8 @@ def main(argv=None) -> int:
     rows = load_job(args.job)
     workers = max(1, min(args.workers, len(rows)))
     out = run_job(rows, workers, args.timeout, args.quiet)
-    tmp = args.result + ".tmp.npz"
-    np.savez_compressed(tmp, **out)
-    os.replace(tmp, args.result)
-    st = out["status"]
-    counts = {s: int((st == s).sum()) for s in ("ok", "error", "crash", "timeout")}
+    runner.write_result(args.result, out)
+    counts = runner.status_counts(out["status"])
     print(f"evogym_world_oracle: {len(rows)} rollouts, {int(out['steps_simulated'].sum())} env steps in "
           f"{float(out['wall_s']):.1f} s with {workers} worker(s); "
           + ", ".join(f"{k} {v}" for k, v in counts.items()), file=sys.stderr)

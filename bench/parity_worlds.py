@@ -73,6 +73,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 ORACLE = HERE / "evogym_world_oracle.py"
+RUNNER = HERE / "evogym_runner.py"
 OUT_DIR = HERE / "out"
 DEFAULT_VENV = os.environ.get("TVOX_EVOGYM_VENV", "/work/evogym_venv")
 
@@ -220,6 +221,7 @@ def job_digest(job: dict) -> str:
         h.update(f"{key}|{a.dtype.str}|{a.shape}|".encode())
         h.update(a.tobytes())
     h.update(ORACLE.read_bytes())  # a changed oracle invalidates the cached result
+    h.update(RUNNER.read_bytes())  # and so does a changed runner (the oracle's child processes, job I/O)
     return h.hexdigest()
 
 

@@ -142,12 +142,13 @@ def parse_batches(spec: str, default_steps: int) -> list[tuple[int, int]]:
 
 
 # ----------------------------------------------------------------------------- proc readers
-def _statm_rss_bytes() -> int:
+# (also used by bench/worlds_throughput.py, in both Pythons: stdlib only)
+def statm_rss_bytes() -> int:
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
-def _status_kib(key: str) -> int | None:
+def status_kib(key: str) -> int | None:
     try:
         with open("/proc/self/status") as f:
             for line in f:
@@ -158,7 +159,7 @@ def _status_kib(key: str) -> int | None:
     return None
 
 
-def _reset_peak_rss() -> bool:
+def reset_peak_rss() -> bool:
     try:
         with open("/proc/self/clear_refs", "w") as f:
             f.write("5")
@@ -222,9 +223,9 @@ def child_memory(args) -> dict:
         torch.cuda.synchronize()
         cuda_free0 = torch.cuda.mem_get_info()[0]
     gc.collect()
-    cleared = _reset_peak_rss()
-    rss0 = _statm_rss_bytes()
-    hwm0 = _status_kib("VmHWM")
+    cleared = reset_peak_rss()
+    rss0 = statm_rss_bytes()
+    hwm0 = status_kib("VmHWM")
     simulate = getattr(evaluation, "simulate", None)
     t0 = time.perf_counter()
     if simulate is not None:
@@ -235,8 +236,8 @@ def child_memory(args) -> dict:
                                arch=args.arch, precision=args.precision_one, weights=w), None
     _sync(args.arch)
     wall = time.perf_counter() - t0
-    rss1 = _statm_rss_bytes()
-    hwm1 = _status_kib("VmHWM")
+    rss1 = statm_rss_bytes()
+    hwm1 = status_kib("VmHWM")
     cuda_free1 = None
     if args.arch == "cuda":
         import torch

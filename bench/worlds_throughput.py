@@ -65,6 +65,9 @@ from pathlib import Path
 
 import numpy as np
 
+# numpy/stdlib only (this file also runs in the EvoGym venv); bench/ is on sys.path as the script's folder
+from throughput import cycled, reset_peak_rss, statm_rss_bytes, status_kib
+
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 DEFAULT_VENV = Path(os.environ.get("TVOX_EVOGYM_VENV", "/work/evogym_venv"))
@@ -77,32 +80,6 @@ def fixed_action(t: int, n_act: int) -> np.ndarray:
     return np.full(n_act, LO if (t // DECISION_PERIOD) % 2 == 0 else HI, dtype=np.float64)
 
 
-# ----------------------------------------------------------------------------- proc readers
-def statm_rss_bytes() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-
-
-def status_kib(key: str) -> int | None:
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith(key + ":"):
-                    return int(line.split()[1])
-    except OSError:
-        pass
-    return None
-
-
-def reset_peak_rss() -> bool:
-    try:
-        with open("/proc/self/clear_refs", "w") as f:
-            f.write("5")
-        return True
-    except OSError:
-        return False
-
-
 # ----------------------------------------------------------------------------- bodies
 def sample_bodies(n: int, seed: int) -> list[np.ndarray]:
     """``n`` 5x5 bodies from bench/parity_worlds.py's sampler (EvoGym's sample_robot weights)."""
@@ -113,10 +90,6 @@ def sample_bodies(n: int, seed: int) -> list[np.ndarray]:
         sys.path.remove(str(HERE))
     rng = np.random.default_rng([seed, 13])
     return [sample_body(rng) for _ in range(n)]
-
-
-def cycled(bodies, n):
-    return [bodies[i % len(bodies)] for i in range(n)]
 
 
 # ============================================================================= EvoGym side
