@@ -269,7 +269,9 @@ def world_info(task: str) -> dict:
     from taichi_vox.kernels.simulation import BatchSimulation, _probe_robot, shared_deck
     from taichi_vox.envs.worlds import get_world
     from taichi_vox.kernels import layout as L
+    from taichi_vox.kernels.runtime import ensure_runtime
 
+    ensure_runtime("cpu")  # a BatchSimulation holds device arrays: Taichi must be initialised
     w = get_world(task)
     t = BatchSimulation(_probe_robot(w), w, "f64", "cpu", lazy_deck=False).terrain
     movable_points = int((~w.terrain.fixed).sum())
