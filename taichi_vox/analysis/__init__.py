@@ -1,14 +1,15 @@
 """Analysis of run directories: loading, statistics, the paper's figures, behaviour rendering.
 
 Pure library (no CLI): ``runs`` (discover and load run directories), ``stats`` (bootstrap
-CIs, rank-sum tests, time to 85%, t-SNE), ``figures`` (PNG + PDF figures and summary.csv),
-and ``render`` (robot drawing, timelapses, GIFs). Run directories are read through
-`taichi_vox.evo.storage.RunDir`.
+CIs, rank-sum tests, time to 85%, t-SNE), ``figures`` (PNG + PDF figures and summary.csv;
+fitness and morphological diversity over time among them), and ``render`` (robot drawing,
+timelapses, GIFs). Run directories are read through `taichi_vox.evo.storage.RunDir`.
 Fitness is always the stored, +5-shifted fitness.
 """
 from .figures import (
     FigureSkipped,
     fig_champion_bodies,
+    fig_diversity_over_time,
     fig_final_fitness,
     fig_fitness_over_time,
     fig_generations_to_85,
@@ -37,6 +38,6 @@ __all__ = [
     "best_so_far", "bootstrap_ci", "mean_curves", "significance_mark", "ranksum_test",
     "pairwise_ranksums", "generations_to_fraction", "generations_to_85", "one_hot_bodies",
     "tsne_embedding", "intra_cluster_distances", "tsne_bodies",
-    "FigureSkipped", "fig_fitness_over_time", "fig_final_fitness", "fig_generations_to_85",
-    "fig_tsne", "fig_champion_bodies", "fig_retrain", "make_all_figures",
+    "FigureSkipped", "fig_fitness_over_time", "fig_diversity_over_time", "fig_final_fitness",
+    "fig_generations_to_85", "fig_tsne", "fig_champion_bodies", "fig_retrain", "make_all_figures",
 ]

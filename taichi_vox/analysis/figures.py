@@ -13,6 +13,13 @@ Figures (file names):
   fitness_over_time    mean best-so-far fitness across seeds with a 95% bootstrap CI per
                        co-optimisation controller, one panel per setting (full curves also in
                        fitness_over_time_curves.csv)
+  diversity_over_time  per setting (rows): best-so-far fitness and the population's
+                       morphological diversity per generation (mean pairwise Hamming distance,
+                       distinct bodies, material entropy per cell, age of the oldest Pareto-front
+                       member; see `taichi_vox.evo.diversity`), mean across seeds with a 95%
+                       bootstrap CI per co-optimisation controller, on the runs that recorded
+                       diversity (curves also in diversity_over_time_curves.csv); skipped when
+                       no run did (runs written before diversity tracking)
   final_fitness        final champions' fitness: box + strip, mean in dark red, Wilcoxon
                        rank-sum brackets between controllers
   generations_to_85    generations to reach 85% of the run's final best-so-far fitness
@@ -39,13 +46,14 @@ import pandas as pd
 
 from . import stats as S
 from .render import draw_body, material_legend_handles, new_figure
+from ..evo.storage import DIVERSITY_COLUMNS
 from .runs import COOPT_GROUPS, RunData, as_run_data, order_groups, order_settings
 
 log = logging.getLogger(__name__)
 
 SUMMARY_COLUMNS = ["figure", "setting", "group", "group_b", "statistic", "value", "low", "high",
                    "n", "p_value", "mark", "seed"]
-FIGURE_NAMES = ("fitness_over_time", "final_fitness", "generations_to_85", "tsne",
+FIGURE_NAMES = ("fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
                 "champion_bodies", "retrain")
 SETTING_TITLES = {"W5": "W5 (Walker-v0, 5×5)", "W7": "W7 (Walker-v0, 7×7)",
                   "B5": "B5 (BridgeWalker-v0, 5×5)", "B7": "B7 (BridgeWalker-v0, 7×7)"}
@@ -216,6 +224,75 @@ def fig_fitness_over_time(data, out_dir, *, groups: Sequence[str] | None = None,
         ax.set_ylabel("best fitness so far")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    curves.to_csv(Path(out_dir) / f"{name}_curves.csv", index=False)
+    return rows
+
+
+# ---------------------------------------------------------------- (1b) diversity over time
+
+DIVERSITY_PANELS = {  # history column -> y label, left to right after best-so-far fitness
+    "mean_hamming": "mean pairwise Hamming\n(fraction of cells)",
+    "distinct_bodies": "distinct bodies",
+    "material_entropy": "material entropy\nper cell (bits)",
+    "oldest_front_age": "age of oldest\nPareto-front member",
+}
+assert set(DIVERSITY_PANELS) == set(DIVERSITY_COLUMNS)
+
+
+def _diversity_history(data: RunData) -> pd.DataFrame:
+    """History rows of the runs that recorded diversity, from their first recorded generation
+    (a run resumed from before diversity tracking has NaN in its earlier rows)."""
+    h = data.history
+    if not set(DIVERSITY_COLUMNS) <= set(h.columns):
+        return h.iloc[0:0]
+    return h[h[list(DIVERSITY_COLUMNS)].notna().all(axis=1)]
+
+
+def fig_diversity_over_time(data, out_dir, *, groups: Sequence[str] | None = None, n_boot: int = 1000,
+                            seed: int = 0, name: str = "diversity_over_time") -> list[dict]:
+    """Best-so-far fitness next to the population's diversity over generations: one row of
+    panels per setting, one line per group (mean across seeds, 95% bootstrap CI of whole
+    curves shaded). Only runs with diversity columns and only the generations every such run
+    of a group recorded are drawn (the legend gives the number of runs). Also writes
+    ``<name>_curves.csv`` (columns: metric, setting, group, generation, mean, low, high, n_runs)."""
+    data = _coopt(as_run_data(data), groups)
+    if not len(data):
+        raise FigureSkipped("no co-optimisation runs")
+    h = _diversity_history(data)
+    if h.empty:
+        raise FigureSkipped(f"no run records diversity (history.parquet without {', '.join(DIVERSITY_COLUMNS)}: "
+                            "runs written before diversity tracking)")
+    metrics = {"best_so_far": "best fitness so far", **DIVERSITY_PANELS}
+    curves = pd.concat([S.mean_curves(h, by=("setting", "group"), n_boot=n_boot, seed=seed, value=m)
+                        .assign(metric=m) for m in metrics], ignore_index=True)
+    if curves.empty:
+        raise FigureSkipped("no generation recorded by every run of a group")
+    curves = curves[["metric"] + [c for c in curves.columns if c != "metric"]]
+    settings = order_settings(curves["setting"].unique())
+    fig = new_figure(figsize=(3.3 * len(metrics), 2.7 * len(settings)))
+    rows = []
+    for i, setting in enumerate(settings):
+        for j, (metric, ylabel) in enumerate(metrics.items()):
+            ax = fig.add_subplot(len(settings), len(metrics), i * len(metrics) + j + 1)
+            c = curves[(curves["setting"] == setting) & (curves["metric"] == metric)]
+            for g in order_groups(c["group"].unique()):
+                cg = c[c["group"] == g]
+                col = group_color(g)
+                ax.fill_between(cg["generation"], cg["low"], cg["high"], color=col, alpha=0.25, lw=0)
+                ax.plot(cg["generation"], cg["mean"], color=col, lw=1.4,
+                        label=f"{g} (n={int(cg['n_runs'].iloc[0])})")
+                last = cg.iloc[-1]
+                rows.append(_row(name, setting, g, f"final_mean_{metric}", last["mean"], low=last["low"],
+                                 high=last["high"], n=int(last["n_runs"]), generation=int(last["generation"])))
+            ax.set_ylabel(ylabel, fontsize=8)
+            ax.grid(alpha=0.3)
+            if i == len(settings) - 1:
+                ax.set_xlabel("generation")
+            if j == 0:
+                ax.set_title(_title(setting), fontsize=9, loc="left")
+                ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     _save(fig, out_dir, name)
     curves.to_csv(Path(out_dir) / f"{name}_curves.csv", index=False)
@@ -400,14 +477,16 @@ def fig_retrain(data, out_dir, *, learnable: str = "modular", baseline: str = "f
 
 FIGURES = {
     "fitness_over_time": fig_fitness_over_time,
+    "diversity_over_time": fig_diversity_over_time,
     "final_fitness": fig_final_fitness,
     "generations_to_85": fig_generations_to_85,
     "tsne": fig_tsne,
     "champion_bodies": fig_champion_bodies,
     "retrain": fig_retrain,
 }
-_TAKES_BOOT = {"fitness_over_time", "final_fitness", "generations_to_85", "retrain"}
-_TAKES_SEED = {"fitness_over_time", "final_fitness", "generations_to_85", "tsne", "retrain"}
+_TAKES_BOOT = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "retrain"}
+_TAKES_SEED = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
+               "retrain"}
 
 
 def summary_frame(rows: list[dict]) -> pd.DataFrame:
@@ -467,7 +546,8 @@ def runs_table(data) -> pd.DataFrame:
 
 
 __all__ = [
-    "FigureSkipped", "fig_fitness_over_time", "fig_final_fitness", "fig_generations_to_85", "fig_tsne",
+    "FigureSkipped", "fig_fitness_over_time", "fig_diversity_over_time", "fig_final_fitness",
+    "fig_generations_to_85", "fig_tsne",
     "fig_champion_bodies", "fig_retrain", "make_all_figures", "retrain_columns", "summary_frame",
     "runs_table", "FIGURES", "SUMMARY_COLUMNS", "GROUP_COLORS", "group_color",
 ]

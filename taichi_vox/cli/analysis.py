@@ -21,6 +21,8 @@ def figures(results, out):
         fail(exc)
     for name in written.get("files", []) if isinstance(written, dict) else []:
         click.echo(str(name))
+    for name, reason in (written.get("skipped", {}) if isinstance(written, dict) else {}).items():
+        click.echo(f"skipped {name}: {reason}")
     click.echo(f"figures in {out}")
 
 

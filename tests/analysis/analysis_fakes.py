@@ -15,8 +15,11 @@ BODY_B = np.array([[1, 1, 0], [2, 3, 0], [3, 4, 4]])
 
 def write_run(run_dir: Path, *, env="walker", size=3, controller="fixed", seed=1, mode="coopt",
               best=(5.0, 5.5, 6.0, 6.0, 7.0), body=BODY_A, frozen=None, extra_config=None,
-              champion=True) -> Path:
-    """One run directory: config.json, history.parquet, champion.json, champion.pt."""
+              champion=True, diversity=None) -> Path:
+    """One run directory: config.json, history.parquet, champion.json, champion.pt.
+
+    diversity: the diversity columns' values (a dict of column -> per-generation values),
+    False to write none (a run from before diversity tracking), None for a steady decline."""
     rd = RunDir(run_dir)
     best = np.asarray(best, dtype=float)
     G = len(best)
@@ -27,12 +30,19 @@ def write_run(run_dir: Path, *, env="walker", size=3, controller="fixed", seed=1
            "taichi_vox_version": "0.1.0", "format": 1}
     cfg.update(extra_config or {})
     rd.write_config(cfg)
-    rd.write_history({
+    history = {
         "generation": np.arange(G, dtype=np.int64), "best_fitness": best,
         "median_fitness": best - 1.0, "best_age": np.zeros(G, dtype=np.int64),
         "best_id": np.arange(G, dtype=np.int64), "evaluations": np.arange(G, dtype=np.int64) * 17 + 16,
         "wall_time": np.arange(G, dtype=float),
-    })
+    }
+    if diversity is None:
+        frac = 1.0 - np.arange(G) / max(G, 1)
+        diversity = {"mean_hamming": 0.5 * frac, "distinct_bodies": np.ceil(16 * frac),
+                     "material_entropy": 1.5 * frac, "oldest_front_age": np.zeros(G)}
+    if diversity is not False:
+        history.update(diversity)
+    rd.write_history(history)
     if champion:
         rd.write_champion(Champion(np.asarray(body), torch.zeros(0, dtype=torch.float64), float(best.max()),
                                    int(best.argmax()), 3), {"seed": seed})

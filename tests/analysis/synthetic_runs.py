@@ -39,12 +39,23 @@ def _curve(G: int, final: float, tau: float, rng: np.random.Generator) -> np.nda
     return np.maximum.accumulate(noisy)
 
 
+def _diversity(G: int, tau: float, rng: np.random.Generator, ages: np.ndarray) -> dict:
+    """Diversity columns that decay from a random population's toward one body with time scale tau."""
+    decay = np.exp(-np.arange(G + 1) / max(tau, 1e-9))
+    return {
+        "mean_hamming": np.clip(0.02 + 0.6 * decay + rng.normal(0, 0.01, G + 1), 0, 1),
+        "distinct_bodies": np.round(1 + 15 * decay).astype(np.float64),
+        "material_entropy": np.clip(0.05 + 1.8 * decay + rng.normal(0, 0.02, G + 1), 0, None),
+        "oldest_front_age": ages.astype(np.float64),
+    }
+
+
 def _write_run(run_dir: Path, config: dict, best: np.ndarray, body: np.ndarray, n_params: int,
-               rng: np.random.Generator, champion: bool = True) -> None:
+               rng: np.random.Generator, champion: bool = True, diversity: bool = True) -> None:
     rd = RunDir(run_dir)
     G = len(best) - 1
     rd.write_config(config)
-    rd.write_history({
+    history = {
         "generation": np.arange(G + 1, dtype=np.int64),
         "best_fitness": best.astype(np.float64),
         "median_fitness": (best - np.abs(rng.normal(0.3, 0.1, G + 1))).astype(np.float64),
@@ -52,7 +63,12 @@ def _write_run(run_dir: Path, config: dict, best: np.ndarray, body: np.ndarray, 
         "best_id": np.arange(G + 1, dtype=np.int64) * 17,
         "evaluations": (np.arange(G + 1, dtype=np.int64) * 17 + 16),
         "wall_time": np.cumsum(np.full(G + 1, 0.5)).astype(np.float64),
-    })
+    }
+    if diversity:  # fixed-controller populations collapse sooner; own stream: `rng` draws as before
+        own = np.random.default_rng([int(config["seed"]), G, len(config["mode"]), n_params])
+        tau = G / (8 if config["controller"] == "fixed" else 2)
+        history.update(_diversity(G, tau, own, history["best_age"]))
+    rd.write_history(history)
     if champion:
         g = int(np.argmax(best))
         rd.write_champion(Champion(body, torch.zeros(n_params, dtype=torch.float64), float(best.max()), g, g * 17),
@@ -69,12 +85,15 @@ def _config(env, size, controller, seed, G, mode="coopt", body=None, population=
 
 def write_synthetic_runs(root, *, settings=(("walker", 5), ("bridge", 5)), seeds=(1, 2, 3, 4, 5, 6),
                          generations: int = 60, retrain: bool = True, retrain_generations: int | None = None,
-                         source_key: bool = False, fixed_on_modular: bool = False, seed: int = 0) -> list[Path]:
+                         source_key: bool = False, fixed_on_modular: bool = False, seed: int = 0,
+                         diversity: bool = True) -> list[Path]:
     """Write synthetic runs under `root`/<env><size>-<controller>[-retrain-<src>]/seed<k>.
 
     source_key=True stores 'source_controller' in retrain configs (otherwise the analysis has
     to infer it from the frozen body). fixed_on_modular adds runs of the fixed controller on
-    the modular champions' bodies (mode 'evaluate', one generation). Returns the run dirs.
+    the modular champions' bodies (mode 'evaluate', one generation). Every history has the
+    diversity columns unless diversity=False (a run written before diversity tracking).
+    Returns the run dirs.
     """
     root = Path(root)
     rng = np.random.default_rng(seed)
@@ -95,7 +114,7 @@ def write_synthetic_runs(root, *, settings=(("walker", 5), ("bridge", 5)), seeds
                 champs[(controller, s)] = body
                 d = root / f"{env}{size}-{controller}" / f"seed{s}"
                 _write_run(d, _config(env, size, controller, s, G), best, body,
-                           0 if controller == "fixed" else 2401, rng)
+                           0 if controller == "fixed" else 2401, rng, diversity=diversity)
                 dirs.append(d)
         if retrain:
             for src, final in (("modular", 7.0), ("fixed", 8.5)):
@@ -105,7 +124,8 @@ def write_synthetic_runs(root, *, settings=(("walker", 5), ("bridge", 5)), seeds
                     if source_key:
                         cfg["source_controller"] = src
                     d = root / f"{env}{size}-modular-retrain-{src}" / f"seed{s}"
-                    _write_run(d, cfg, _curve(RG, final + rng.normal(0, 0.3), RG / 4, rng), body, 2401, rng)
+                    _write_run(d, cfg, _curve(RG, final + rng.normal(0, 0.3), RG / 4, rng), body, 2401, rng,
+                               diversity=diversity)
                     dirs.append(d)
         if fixed_on_modular:
             for s in seeds:
@@ -113,7 +133,8 @@ def write_synthetic_runs(root, *, settings=(("walker", 5), ("bridge", 5)), seeds
                 cfg = _config(env, size, "fixed", s, 1, mode="evaluate", body=body)
                 cfg["source_controller"] = "modular"
                 d = root / f"{env}{size}-fixed-on-modular" / f"seed{s}"
-                _write_run(d, cfg, _curve(1, 6.0 + rng.normal(0, 0.3), 1.0, rng), body, 0, rng)
+                _write_run(d, cfg, _curve(1, 6.0 + rng.normal(0, 0.3), 1.0, rng), body, 0, rng,
+                           diversity=diversity)
                 dirs.append(d)
     return dirs
 

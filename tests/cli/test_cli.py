@@ -1,11 +1,13 @@
 """The tvox commands end to end on tiny budgets (click's runner, CPU)."""
 import json
+import shutil
 
 import pandas as pd
 import pytest
 from click.testing import CliRunner
 
 from taichi_vox import cli
+from taichi_vox.evo.storage import HISTORY_COLUMNS
 
 TINY = ["--arch", "cpu", "--steps", "20"]
 
@@ -123,11 +125,25 @@ def test_figures_and_render_from_the_runs(evolved, tmp_path):
     figs = tmp_path / "figs"
     res = invoke(["figures", str(evolved), str(retrained), "--out", str(figs)])
     assert res.exit_code == 0, res.output
-    for name in ("fitness_over_time", "final_fitness", "generations_to_85", "tsne", "champion_bodies", "retrain"):
+    for name in ("fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
+                 "champion_bodies", "retrain"):
         for ext in ("png", "pdf"):
             assert (figs / f"{name}.{ext}").stat().st_size > 0
     summary = pd.read_csv(figs / "summary.csv")
     assert {"figure", "setting", "group", "p_value", "mark"} <= set(summary.columns) and len(summary)
+    assert "skipped" not in res.output
+    # runs without diversity columns: the figure is skipped with a note, the others drawn
+    old = tmp_path / "old"
+    for seed in (1, 2):
+        src = evolved / "walker4-fixed" / f"seed{seed}"
+        shutil.copytree(src, old / f"seed{seed}")
+        h = pd.read_parquet(src / "history.parquet")
+        h[[c for c in h.columns if c in HISTORY_COLUMNS]].to_parquet(old / f"seed{seed}" / "history.parquet")
+    res = invoke(["figures", str(old), "--out", str(tmp_path / "old_figs")])
+    assert res.exit_code == 0, res.output
+    assert "skipped diversity_over_time: no run records diversity" in res.output
+    assert (tmp_path / "old_figs" / "fitness_over_time.png").exists()
+    assert not (tmp_path / "old_figs" / "diversity_over_time.png").exists()
     out = tmp_path / "render"
     res = invoke(["render", str(evolved / "walker4-modular" / "seed1"), "--frames", "5", "--gif",
                   "--out", str(out), *TINY])

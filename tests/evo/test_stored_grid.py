@@ -74,6 +74,9 @@ def test_stored_grid_is_finished_and_resumes(grid):
         c = EvolutionConfig(env="walker", size=5, controller=controller, generations=3, seeds=(1, 2), **RUN)
         for r in run_evolution(c, default_run_dirs(grid / "coopt", c)):
             got = RunDir(r.run_dir).read_history().drop(columns="wall_time")
+            # diversity is recorded from the first generation made after resuming (3), not before
+            assert got["mean_hamming"].isna().tolist() == [True, True, True, False]
+            assert got["distinct_bodies"].iloc[3] == 1  # population 1
             want = expected[(expected.experiment == c.experiment) & (expected.seed == r.seed)]
             want = want.drop(columns=["experiment", "seed"]).reset_index(drop=True)
             assert got["generation"].tolist() == [0, 1, 2, 3]
@@ -85,7 +88,9 @@ def test_stored_grid_is_finished_and_resumes(grid):
 
 def test_stored_grid_draws_its_figures(grid, tmp_path):
     out = make_all_figures([grid / "coopt", grid / "retrain"], grid / "figures", n_boot=50)
-    assert set(out["skipped"]) <= {"generations_to_85"}  # 2 seeds x 3 generations: may be flat
+    # 2 seeds x 3 generations: may be flat; written before diversity tracking: no diversity columns
+    assert set(out["skipped"]) <= {"generations_to_85", "diversity_over_time"}
+    assert "before diversity tracking" in out["skipped"]["diversity_over_time"]
     for files in out["files"].values():
         assert all(f.stat().st_size > 0 for f in files)
     report = write_report(grid, grid / "figures").read_text()
