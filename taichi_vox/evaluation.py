@@ -1,4 +1,14 @@
-"""`evaluate`: score many bodies in one batched simulation, controllers run in-kernel."""
+"""`evaluate`: score many bodies in one batched simulation, controllers run in-kernel.
+
+Fitness: on the paper's worlds ('walker', 'bridge', and the task ids Walker-v0 and
+BridgeWalker-v0) the paper's R = dx + goal - 3 unstable - 0.05 decisions + 5 (spec section 8).
+On every other EvoGym task it is the task's episode return, the sum of its step rewards,
+computed in the kernel (`kernels.rewards`), with the task's own termination rules ending the
+episode there. The paper's decision cost (0.05 per decision) and +5 shift belong to R, not to
+EvoGym's rewards, so a task's fitness has neither: the controller still decides every 5 env
+steps and each env step's reward counts, exactly as an EvoGym episode whose action is held for
+5 steps. Tasks not scored in the kernel (`kernels.rewards.NOT_FUSED`) are refused.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -9,16 +19,19 @@ import torch
 from .controllers import get_controller
 from .controllers.constants import MAX_MULTIPLIER, MIN_MULTIPLIER
 from .envs.bodies import validate_bodies
+from .envs.task_worlds import TASK_IDS, task_info
 from .envs.voxel_object import build_voxel_object
 from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, task_world_model
 from .kernels.batch import RobotBatch, pack_robots
 from .kernels.layout import CONTROLLER, CONTROLLER_KIND, DECISION_PERIOD, INSTANCE, READBACK, ROBOT_COUNT
+from .kernels.rewards import TaskRules, task_rules
 from .kernels.runtime import PRECISIONS, ensure_runtime
 from .kernels.simulation import BatchSimulation, ControllerPlan, shared_deck  # noqa: F401 (re-exported)
 from .physics_config import EVOGYM_PHYSICS, PhysicsConfig
 
 DECISION_COST = 0.05  # protocol: each decision costs 0.05 (spec section 8)
 FITNESS_SHIFT = 5.0  # the paper's R = the code's fitness + 5 (spec section 8)
+PAPER_TASKS = ("Walker-v0", "BridgeWalker-v0")  # task ids that keep the paper's fitness R
 
 
 @dataclass
@@ -31,14 +44,16 @@ class EvaluationResult:
     entries past a robot's actuator count or past the end of its episode are NaN.
     """
 
-    fitness: np.ndarray  # (N,) dx + goal - 3 unstable - 0.05 decisions + 5
+    fitness: np.ndarray  # (N,) the paper's dx + goal - 3 unstable - 0.05 decisions + 5, or a task's return
     dx: np.ndarray  # (N,) COM x displacement (simulation units)
     steps: np.ndarray  # (N,) env steps simulated
-    reached_goal: np.ndarray  # (N,) bool
+    reached_goal: np.ndarray  # (N,) bool (a task: ended by one of its goal rules)
     unstable: np.ndarray  # (N,) bool
     com: np.ndarray | None = None  # (N, steps+1, 2) COM after each env step, NaN after the end
     observations: np.ndarray | None = None
     actions: np.ndarray | None = None
+    episode_return: np.ndarray | None = None  # (N,) sum of the task's rewards (fused tasks only)
+    task: str | None = None  # the task whose return is the fitness (None: the paper's R)
 
 
 def resolve_world(env, catcher_offsets=None) -> World:
@@ -52,8 +67,25 @@ def resolve_world(env, catcher_offsets=None) -> World:
     return task_world_model(env, catcher_offsets)  # raises ValueError for an unknown name
 
 
+def scoring_task(env) -> TaskRules | None:
+    """The in-kernel task scoring of `env`: None for the paper's fitness R (its short names,
+    Walker-v0, BridgeWalker-v0 and any `World`), else the task's rules; a task that cannot be
+    scored in the kernel raises ValueError naming it and why."""
+    if isinstance(env, str) and env in TASK_IDS and env not in PAPER_TASKS:
+        return task_rules(env)
+    return None
+
+
+def default_steps(env) -> int:
+    """The episode limit of `env`: an EvoGym task's own (e.g. 400 for Climber-v0), else 500."""
+    if isinstance(env, str) and env in TASK_IDS:
+        return task_info(env).max_episode_steps
+    return EPISODE_STEPS
+
+
 def _check_options(env, steps, precision):
     resolve_world(env)
+    scoring_task(env)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
     if precision not in PRECISIONS:
@@ -64,7 +96,7 @@ def evaluate(
     bodies,
     env: str = "walker",
     controller="fixed",
-    steps: int = EPISODE_STEPS,
+    steps: int | None = None,
     arch: str = "auto",
     precision: str = "f64",
     record_com: bool = False,
@@ -76,7 +108,10 @@ def evaluate(
     """Simulate every body for one episode (at most `steps` env steps) and score it.
 
     `env`: 'walker', 'bridge', an EvoGym task id or a `World` (one world per call: the batch
-    shares it). `controller`: "fixed" (0.6 / 1.6 alternating every 5 env steps, starting
+    shares it). `steps`: the episode limit, by default the task's EvoGym limit (500 for the
+    paper worlds and for a `World`). Fitness is the paper's R on the paper worlds (Walker-v0,
+    BridgeWalker-v0 included) and on a `World`, and the task's episode return elsewhere (see
+    the module docstring; Catcher-v0, BidirectionalWalker-v0 and the area tasks are refused). `controller`: "fixed" (0.6 / 1.6 alternating every 5 env steps, starting
     contracted); "modular" or "global" with `weights` (N, P) (torch tensor or array, one flat
     `parameters_to_vector` row per robot); or an array (N, steps, max_actuators) of target
     length multipliers per env step in actuator scan order (clipped to [0.6, 1.6]).
@@ -91,20 +126,25 @@ def evaluate(
     return result
 
 
-def simulate(bodies, env="walker", controller="fixed", steps=EPISODE_STEPS, arch="auto",
+def simulate(bodies, env="walker", controller="fixed", steps=None, arch="auto",
              precision="f64", robot_origin: tuple[int, int] | None = None, weights=None,
-             record_decisions: bool = False, physics: PhysicsConfig = EVOGYM_PHYSICS, connections=None):
+             record_decisions: bool = False, physics: PhysicsConfig = EVOGYM_PHYSICS, connections=None,
+             task="auto"):
     """`evaluate` that also returns the final `BatchSimulation` (for tests and tools).
 
     `robot_origin` overrides the world's start cell (e.g. to drop a robot from a height).
+    `task`: "auto" (`scoring_task(env)`), None (the paper's fitness R) or a
+    `kernels.rewards.TaskRules` to score with (e.g. Walker-v0's own reward).
     """
+    steps = default_steps(env) if steps is None else steps
     sim, plan = _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights,
                          record_decisions, physics=physics, connections=connections)
-    sim.run(steps, plan)
+    rules = scoring_task(env) if isinstance(task, str) and task == "auto" else task
+    sim.run(steps, plan, task=rules)
     return episode_result(sim), sim
 
 
-def record_trajectory(body, env="walker", controller="fixed", weights=None, steps=EPISODE_STEPS,
+def record_trajectory(body, env="walker", controller="fixed", weights=None, steps=None,
                       arch="auto", precision="f64"):
     """Simulate one robot and return (robot points (T+1, n, 2), terrain points (T+1, m, 2), result).
 
@@ -113,6 +153,7 @@ def record_trajectory(body, env="walker", controller="fixed", weights=None, step
     if weights is not None and not isinstance(controller, str):
         raise ValueError("weights go with a named controller")
     w = None if weights is None else torch.as_tensor(weights).reshape(1, -1)
+    steps = default_steps(env) if steps is None else steps
     sim, plan = _prepare([body], env, controller, steps, arch, precision, None, w, False,
                          lazy_deck=False)  # frames show the whole deck as it moves
     n_r = sim.batch.count[0, ROBOT_COUNT.points]
@@ -124,7 +165,7 @@ def record_trajectory(body, env="walker", controller="fixed", weights=None, step
         pos = s.positions()[0]
         frames.append((pos[:n_r].copy(), pos[PR:PR + n_t].copy()))
 
-    sim.run(steps, plan, chunk=1, on_chunk=grab)
+    sim.run(steps, plan, chunk=1, on_chunk=grab, task=scoring_task(env))
     robot_frames = np.stack([f[0] for f in frames])
     terrain_frames = np.stack([f[1] for f in frames])
     return robot_frames, terrain_frames, episode_result(sim)
@@ -254,7 +295,8 @@ def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record:
 
 def episode_result(sim: BatchSimulation) -> EvaluationResult:
     """Scores of the episodes `sim` ran, with the COM trace (and decisions if recorded): the
-    research fitness dx + goal - 3 unstable - 0.05 per decision, + 5 (spec section 8)."""
+    research fitness dx + goal - 3 unstable - 0.05 per decision, + 5 (spec section 8), or,
+    where the kernel scored a task, its episode return (no decision cost, no shift)."""
     ist = sim.istate
     simulated = ist[:, INSTANCE.t].astype(np.int64)
     goal = ist[:, INSTANCE.goal] != 0
@@ -268,6 +310,11 @@ def episode_result(sim: BatchSimulation) -> EvaluationResult:
     for i, n in enumerate(simulated):
         com[i, n + 1:] = np.nan
     res = EvaluationResult(fitness=fitness, dx=dx, steps=simulated, reached_goal=goal, unstable=unstable, com=com)
+    task = getattr(sim, "task", None)
+    if task is not None:
+        res.episode_return = sim.episode_return.astype(np.float64)
+        res.fitness = res.episode_return.copy()
+        res.task = task.task_id
     if sim.record:
         obs = sim.rec_obs.astype(np.float64)
         act = sim.rec_act.astype(np.float64)

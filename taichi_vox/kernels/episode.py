@@ -20,9 +20,10 @@ from .deck import build_deck
 from .geometry import build_geometry
 from .integrator import build_integrator
 from .layout import (CANDIDATES, CPU_SPREAD, DECK, EDGE, EDGE_PARAM, INSTANCE, KERNEL_ARGUMENTS, POINT, REAL_PARAMS,
-                     ROBOT_COUNT, ROBOT_LIST, WORLD_COUNT, build_indexing, group_table_offsets)
+                     REWARD, ROBOT_COUNT, ROBOT_LIST, WORLD_COUNT, build_indexing, group_table_offsets)
 from .projection import build_projection
 from .readback import build_readback
+from .rewards import build_rewards
 
 
 @lru_cache(maxsize=None)
@@ -50,6 +51,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     projection = build_projection(real, ix, geo, cl, deck)
     controllers = build_controllers(real, ix)
     readback_ = build_readback(real, ix, geo, cl)
+    rewards = build_rewards(real, ix)
     group_offsets = ti.func(group_table_offsets)
 
     @ti.func
@@ -59,7 +61,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
 
     @ti.func
     def reset_instance(point_state: ti.template(), edge_state: ti.template(), boxes: ti.template(),
-                       com_trace: ti.template(), instance_state: ti.template(), candidates: ti.template(),
+                       com_trace: ti.template(), episode_return: ti.template(), instance_state: ti.template(),
+                       candidates: ti.template(),
                        world_lists: ti.template(), robot_ints: ti.template(), robot_reals: ti.template(),
                        world_ints: ti.template(), world_reals: ti.template(), d, b):
         """Start state of instance b: robot and world at rest, goals at rest lengths (section 2)."""
@@ -93,6 +96,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             instance_state[ix.instance(b, k)] = 0
         deck.activate_all(point_state, instance_state, world_lists, candidates, boxes, robot_ints, world_ints, d, b)
         com_trace[b, 0] = readback_.robot_com(point_state, d, b, n_robot)
+        episode_return[b] = real(0.0)
 
     @ti.func
     def substep(point_state: ti.template(), edge_state: ti.template(), boxes: ti.template(),
@@ -141,7 +145,7 @@ def episode_kernels(precision: str, arch: str = "cpu"):
     def advance(
         ints: nd["i"], reals: nd["r"],
         point_state: nd["v"], edge_state: nd["r"], boxes: nd["r"], scratch: nd["r"], readback: nd["r"],
-        com_trace: nd["v"], instance_state: nd["i"], candidates: nd["i"], world_lists: nd["i"],
+        com_trace: nd["v"], episode_return: nd["r"], instance_state: nd["i"], candidates: nd["i"], world_lists: nd["i"],
         robot_ints: nd["i"], robot_reals: nd["r"], world_ints: nd["i"], world_reals: nd["r"],
         actions: nd["r"], weights: nd["w"], rec_obs: nd["r"], rec_act: nd["r"],
         trace_state: nd["v"], trace_box: nd["r"],
@@ -159,8 +163,8 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             if requested:
                 n_steps = 0  # reset alone: the next call steps it
             if d.reset != 0 or requested:
-                reset_instance(point_state, edge_state, boxes, com_trace, instance_state, candidates, world_lists,
-                               robot_ints, robot_reals, world_ints, world_reals, d, b)
+                reset_instance(point_state, edge_state, boxes, com_trace, episode_return, instance_state, candidates,
+                               world_lists, robot_ints, robot_reals, world_ints, world_reals, d, b)
                 if d.readback != 0:
                     readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d, b,
                                                n_robot)
@@ -191,22 +195,33 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     break
                 if d.deck_mode == DECK.record:
                     deck.record_state(point_state, world_ints, trace_state, d, b, t + 1)
+                if d.readback != 0:
+                    readback_.shift(readback, world_ints, d, b)  # the step's start
                 if unstable:  # EvoGym keeps the last snapshot, and the step ends the episode
                     instance_state[ix.instance(b, INSTANCE.unstable)] = 1
                     instance_state[ix.instance(b, INSTANCE.done)] = 1
                     instance_state[ix.instance(b, INSTANCE.t)] = t + 1
                     com_trace[b, t + 1] = com_trace[b, t]
+                else:
+                    com = readback_.robot_com(point_state, d, b, n_robot)
+                    instance_state[ix.instance(b, INSTANCE.t)] = t + 1
+                    com_trace[b, t + 1] = com
+                    if d.readback != 0:
+                        readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d,
+                                                   b, n_robot)
+                    if d.task == REWARD.paper and com[0] > ph.goal_x:
+                        instance_state[ix.instance(b, INSTANCE.goal)] = 1
+                        instance_state[ix.instance(b, INSTANCE.done)] = 1
+                if d.task != REWARD.paper:  # the task's reward and termination (kernels.rewards)
+                    out = rewards.outcome(readback, instance_state, world_ints, ph, d, b, unstable)
+                    episode_return[b] = episode_return[b] + out[0]  # (no atomic: one thread per instance)
+                    if out[1] != 0:
+                        instance_state[ix.instance(b, INSTANCE.done)] = 1
+                    if out[2] != 0:
+                        instance_state[ix.instance(b, INSTANCE.goal)] = 1
+                if unstable:
                     break
-                com = readback_.robot_com(point_state, d, b, n_robot)
-                instance_state[ix.instance(b, INSTANCE.t)] = t + 1
-                com_trace[b, t + 1] = com
-                if d.readback != 0:
-                    readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d, b,
-                                               n_robot)
-                if com[0] > ph.goal_x:
-                    instance_state[ix.instance(b, INSTANCE.goal)] = 1
-                    instance_state[ix.instance(b, INSTANCE.done)] = 1
-                elif t + 1 >= d.episode_steps:
+                if t + 1 >= d.episode_steps:
                     instance_state[ix.instance(b, INSTANCE.done)] = 1
 
     declared = [name for name, _ in KERNEL_ARGUMENTS]

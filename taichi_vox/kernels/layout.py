@@ -49,15 +49,19 @@ EDGE = Fields("rest_length", "goal_length")
 # simulates (lazy deck); violated: a lazy-deck assumption failed (the instance is re-run
 # eagerly); n_world_*: lengths of the instance's lists of simulated world points, edges and
 # surface cells; reset_request: the host asks for this instance alone to be reset at the next
-# call (which then does not step it: gymnasium's autoreset)
+# call (which then does not step it: gymnasium's autoreset); flips: Flipper-v0's count of
+# full turns (kernels.rewards)
 INSTANCE = Fields("t", "done", "goal", "unstable", "active_groups", "violated", "n_world_points",
-                  "n_world_edges", "n_world_surface", "reset_request")
+                  "n_world_edges", "n_world_surface", "reset_request", "flips")
 # rows of the per-instance candidate lists: world cells near the robot this substep, the
 # robot's surface cells sorted by box left edge, the simulated world surface cells likewise
 CANDIDATES = Fields("near_world", "robot_sweep", "world_sweep")
 BOX = Fields("x0", "x1", "y0", "y1")
-# per-object read-back after every env step (object 0 the robot, then the world's objects)
-READBACK = Fields("com_x", "com_y", "vel_x", "vel_y", "orientation")
+# per-object read-back after every env step (object 0 the robot, then the world's objects):
+# COM, COM velocity, orientation, x and y extents (max - min of the points); two copies per
+# instance, at the end of the last env step ("after") and at its start ("before")
+READBACK = Fields("com_x", "com_y", "vel_x", "vel_y", "orientation", "width", "height")
+READBACK_TIME = Fields("after", "before")
 
 # --- topology tables --------------------------------------------------------------------
 # a cell: corners, the ends of its four sides in stored (outward normal) order, surface bits
@@ -100,6 +104,10 @@ CONTROLLER_KIND = {name: 1 + i for i, name in enumerate(CONTROLLER_NAMES)}  # na
 # every group simulated per instance; untouched groups read from a shared trajectory; or
 # record that trajectory (and flag contacts coupling two groups)
 DECK = Fields("eager", "lazy", "record")
+# the fused task reward of the call (kernels.rewards): "paper" is the paper's protocol (its
+# goal line on the COM, no per-step reward); every other kind is an EvoGym task's step reward
+REWARD = Fields("paper", "dx", "dy", "climb2", "jump", "balance", "flip", "carrier_v0", "carrier_v1", "push",
+                "thrower", "toppler", "slider", "lifter", "wingspan", "height")
 LAZY_MARGIN = 0.05  # a group is taken over when a robot's box comes this close to its box
 MAX_GROUPS = 30  # groups a lazy deck can track in INSTANCE.active_groups
 DECISION_PERIOD = 5  # env steps a controller's decision is held (protocol: action skip 5)
@@ -117,13 +125,18 @@ INT_PARAMS = (
     *(f"robot_real_table_{t}" for t in ROBOT_REAL_TABLES), "robot_real_stride",
     *(f"world_real_table_{t}" for t in WORLD_REAL_TABLES),
     "reset", "n_steps", "controller", "n_inputs", "global_height", "global_width", "max_height",
-    "max_width", "record", "deck_mode", "readback", "substeps", "action_rows",
+    "max_width", "record", "deck_mode", "readback", "substeps", "action_rows", "task", "task_object", "zero",
 )
+# zero: always 0, but unknown to the compiler (kernels.readback.rounded: keeps a sum in the
+# order written under Taichi's fast math)
 Ints = ti.types.struct(**{n: ti.i32 for n in INT_PARAMS})
 # physics constants (PhysicsConfig, with the derived squared projection bands), the goal line
-# and the widest static cell, in one real array
+# and the widest static cell, then the fused task's thresholds (kernels.rewards.TaskRules), in
+# one real array
 PHYSICS_PARAMS = tuple(n for n in PhysicsConfig.__dataclass_fields__ if n != "substeps")
-REAL_PARAMS = (*PHYSICS_PARAMS, "band_lo_sq", "band_hi_sq", "goal_x", "static_width")
+TASK_PARAMS = ("task_goal_x", "task_goal_y", "task_goal_bonus", "task_object_goal_x", "task_fall_y",
+               "task_flip_lo", "task_flip_hi", "task_min_x", "task_target_x", "task_target_y")
+REAL_PARAMS = (*PHYSICS_PARAMS, "band_lo_sq", "band_hi_sq", "goal_x", "static_width", *TASK_PARAMS)
 
 
 def int_params(**values) -> "list[int]":
@@ -135,8 +148,10 @@ def int_params(**values) -> "list[int]":
     return [int(values[n]) for n in INT_PARAMS]
 
 
-def real_params(physics: PhysicsConfig, goal_x: float, static_width: float) -> "list[float]":
-    """The `reals` argument in declaration order."""
+def real_params(physics: PhysicsConfig, goal_x: float, static_width: float,
+                task_values: "dict[str, float] | None" = None) -> "list[float]":
+    """The `reals` argument in declaration order (`task_values`: the TASK_PARAMS of a fused
+    task; those not given are inactive thresholds)."""
     values = {n: float(getattr(physics, n)) for n in PHYSICS_PARAMS}
     # squared band limits with a relative margin: an edge clearly inside the band needs no
     # square root in the projection's pre-check
@@ -144,7 +159,18 @@ def real_params(physics: PhysicsConfig, goal_x: float, static_width: float) -> "
     values["band_hi_sq"] = (1 + physics.band) ** 2 * (1 - 1e-9)
     values["goal_x"] = goal_x
     values["static_width"] = static_width
+    values.update(inactive_task_values())
+    values.update(task_values or {})
     return [values[n] for n in REAL_PARAMS]
+
+
+def inactive_task_values() -> "dict[str, float]":
+    """TASK_PARAMS whose rules never fire (c.x > big, c.y < -big, big < ort < -big, ...): finite,
+    as Taichi's fast math may assume that no value is infinite, and within f32's range."""
+    inf = 1e30
+    return {"task_goal_x": inf, "task_goal_y": inf, "task_goal_bonus": 0.0, "task_object_goal_x": -inf,
+            "task_fall_y": -inf, "task_flip_lo": inf, "task_flip_hi": -inf, "task_min_x": -inf,
+            "task_target_x": 0.0, "task_target_y": 0.0}
 
 
 # --- the kernel's arguments, in order ----------------------------------------------------
@@ -154,7 +180,7 @@ KERNEL_ARGUMENTS = (
     ("ints", "i"), ("reals", "r"),
     # per-instance state
     ("point_state", "v"), ("edge_state", "r"), ("boxes", "r"), ("scratch", "r"), ("readback", "r"),
-    ("com_trace", "v"), ("instance_state", "i"), ("candidates", "i"), ("world_lists", "i"),
+    ("com_trace", "v"), ("episode_return", "r"), ("instance_state", "i"), ("candidates", "i"), ("world_lists", "i"),
     # topology
     ("robot_ints", "i"), ("robot_reals", "r"), ("world_ints", "i"), ("world_reals", "r"),
     # controller inputs and records
@@ -203,8 +229,8 @@ def build_indexing():
         return b * d.scratch_width + q
 
     @ti.func
-    def readback_at(d, b, n_objects, o, field):  # readback[b, o, field]
-        return (b * (n_objects + 1) + o) * READBACK.count + field
+    def readback_at(d, b, n_objects, k, o, field):  # readback[b, k (READBACK_TIME), o, field]
+        return ((b * READBACK_TIME.count + k) * (n_objects + 1) + o) * READBACK.count + field
 
     @ti.func
     def robot_count(d, b, field):  # robot tables: count[b, field]

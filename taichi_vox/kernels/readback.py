@@ -1,10 +1,12 @@
-"""What tasks read after an env step, per object: centre of mass, its velocity and EvoGym's
-orientation estimate (object 0 the robot, then the world's objects in simulation order)."""
+"""What tasks read after an env step, per object: centre of mass, its velocity, EvoGym's
+orientation estimate and the x/y extents (object 0 the robot, then the world's objects in
+simulation order). Two copies per instance: at the end of the last env step and at its start
+(`shift` moves one to the other), which is what a task's step reward reads (kernels.rewards)."""
 from types import SimpleNamespace
 
 import taichi as ti
 
-from .layout import POINT, READBACK
+from .layout import POINT, READBACK, READBACK_TIME
 
 
 def build_readback(real, ix, geo, cl):
@@ -16,11 +18,58 @@ def build_readback(real, ix, geo, cl):
             s += cl.position(point_state, d, b, i)
         return s / ti.cast(n_robot, real)
 
+    int_t = ti.i64 if real == ti.f64 else ti.i32
+
+    @ti.func
+    def rounded(v, d):
+        """v as computed, a value the compiler cannot see through: Taichi compiles with fast
+        math, which lets LLVM reassociate sums and fuse multiply-adds; a bit pattern xor-ed
+        with a run-time zero (`Ints.zero`) keeps the order and the rounding of the code, as
+        the orientation's clamps need (a last-bit change of one point's cosine near 1 moves
+        the estimate by up to 0.0045 rad)."""
+        out = v
+        for k in ti.static(range(2)):
+            out[k] = ti.bit_cast(ti.bit_cast(v[k], int_t) ^ ti.cast(d.zero, int_t), real)
+        return out
+
+    @ti.func
+    def point_at(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(), d, b, i,
+                 initial):
+        """Point i now, or at reset where `initial` (a run-time flag: one copy of the code)."""
+        p = ti.Vector([0.0, 0.0], dt=real)
+        if initial:
+            p = cl.initial_position(robot_reals, world_reals, d, b, i)
+        else:
+            p = cl.position(point_state, d, b, i)
+        return p
+
+    @ti.func
+    def eigen_mean(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(), d, b,
+                   lo, hi, initial):
+        """The mean of points [lo, hi) (now, or at reset with `initial`) summed in the order of
+        Eigen 3.4's vectorised rowwise().sum(), as EvoGym's C++ orientation does (host twin:
+        envs.tasks.sensing.eigen_mean): x_lo, then blocks ((x_i + x_i+1) + (x_i+2 + x_i+3)),
+        then the rest one by one. The orientation's clamps turn last-bit differences of this
+        COM into jumps of up to 0.0045 rad, so the order matters there."""
+        n = hi - lo
+        n_blocks = ((n - 1) & ~3) // 4
+        acc = point_at(point_state, robot_reals, world_reals, d, b, lo, initial)
+        for j in range(n_blocks):
+            i = lo + 1 + 4 * j
+            pair0 = point_at(point_state, robot_reals, world_reals, d, b, i, initial) \
+                + point_at(point_state, robot_reals, world_reals, d, b, i + 1, initial)
+            pair1 = point_at(point_state, robot_reals, world_reals, d, b, i + 2, initial) \
+                + point_at(point_state, robot_reals, world_reals, d, b, i + 3, initial)
+            acc = rounded(acc + rounded(rounded(pair0, d) + rounded(pair1, d), d), d)
+        for i in range(lo + 1 + 4 * n_blocks, hi):
+            acc = rounded(acc + point_at(point_state, robot_reals, world_reals, d, b, i, initial), d)
+        return acc / ti.cast(n, real)
+
     @ti.func
     def object_readback(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(),
                         readback: ti.template(), d, b, o, n_objects, lo, hi):
-        """COM, COM velocity (mean of the points' RK4 velocities) and orientation of the
-        object with points [lo, hi), into readback[b, o, :].
+        """COM, COM velocity (mean of the points' RK4 velocities), orientation and extents of
+        the object with points [lo, hi), into readback[b, after, o, :].
 
         Orientation (EvoGym's Environment::object_orientation_at_time): the mean angle between
         each point's offset from the COM now and at reset, weighted by the offset's length at
@@ -28,21 +77,33 @@ def build_readback(real, ix, geo, cl):
         """
         n = ti.cast(hi - lo, real)
         com = ti.Vector([0.0, 0.0], dt=real)
-        com0 = ti.Vector([0.0, 0.0], dt=real)
         vel = ti.Vector([0.0, 0.0], dt=real)
+        first = cl.position(point_state, d, b, lo)
+        low = first
+        high = first
         for i in range(lo, hi):
-            com += cl.position(point_state, d, b, i)
+            p = cl.position(point_state, d, b, i)
+            com += p
             vel += point_state[ix.point(d, b, POINT.vel, i)]
-            com0 += cl.initial_position(robot_reals, world_reals, d, b, i)
+            low = ti.min(low, p)
+            high = ti.max(high, p)
         com = com / n
-        com0 = com0 / n
         vel = vel / n
+        # the orientation's own COMs, in EvoGym's summation order
+        centre = ti.Vector([0.0, 0.0], dt=real)
+        centre0 = ti.Vector([0.0, 0.0], dt=real)
+        for k in range(2):  # a loop, not two copies: compile time
+            c = eigen_mean(point_state, robot_reals, world_reals, d, b, lo, hi, k == 1)
+            if k == 0:
+                centre = c
+            else:
+                centre0 = c
         weighted = real(0.0)
         total = real(0.0)
         cross_sum = real(0.0)
         for i in range(lo, hi):
-            r = cl.position(point_state, d, b, i) - com
-            r0 = cl.initial_position(robot_reals, world_reals, d, b, i) - com0
+            r = cl.position(point_state, d, b, i) - centre
+            r0 = cl.initial_position(robot_reals, world_reals, d, b, i) - centre0
             m = geo.length(r)
             m0 = geo.length(r0)
             u = r
@@ -64,11 +125,14 @@ def build_readback(real, ix, geo, cl):
         angle = weighted / total
         if cross_sum > 0:
             angle = real(2.0 * 3.1415926) - angle
-        readback[ix.readback_at(d, b, n_objects, o, READBACK.com_x)] = com[0]
-        readback[ix.readback_at(d, b, n_objects, o, READBACK.com_y)] = com[1]
-        readback[ix.readback_at(d, b, n_objects, o, READBACK.vel_x)] = vel[0]
-        readback[ix.readback_at(d, b, n_objects, o, READBACK.vel_y)] = vel[1]
-        readback[ix.readback_at(d, b, n_objects, o, READBACK.orientation)] = angle
+        after = READBACK_TIME.after
+        readback[ix.readback_at(d, b, n_objects, after, o, READBACK.com_x)] = com[0]
+        readback[ix.readback_at(d, b, n_objects, after, o, READBACK.com_y)] = com[1]
+        readback[ix.readback_at(d, b, n_objects, after, o, READBACK.vel_x)] = vel[0]
+        readback[ix.readback_at(d, b, n_objects, after, o, READBACK.vel_y)] = vel[1]
+        readback[ix.readback_at(d, b, n_objects, after, o, READBACK.orientation)] = angle
+        readback[ix.readback_at(d, b, n_objects, after, o, READBACK.width)] = high[0] - low[0]
+        readback[ix.readback_at(d, b, n_objects, after, o, READBACK.height)] = high[1] - low[1]
 
     @ti.func
     def objects_readback(point_state: ti.template(), robot_reals: ti.template(), world_ints: ti.template(),
@@ -76,10 +140,20 @@ def build_readback(real, ix, geo, cl):
         """Read-back of the robot and of every world object (the world's objects table: count,
         then each object's (first, end) world point)."""
         n_objects = world_ints[d.world_table_objects]
-        object_readback(point_state, robot_reals, world_reals, readback, d, b, 0, n_objects, 0, n_robot)
-        for o in range(n_objects):
-            object_readback(point_state, robot_reals, world_reals, readback, d, b, o + 1, n_objects,
-                            d.robot_points + world_ints[d.world_table_objects + 1 + 2 * o],
-                            d.robot_points + world_ints[d.world_table_objects + 2 + 2 * o])
+        for o in range(n_objects + 1):  # one loop, so that the read-back is compiled once per call site
+            lo, hi = 0, n_robot
+            if o > 0:
+                lo = d.robot_points + world_ints[d.world_table_objects + 1 + 2 * (o - 1)]
+                hi = d.robot_points + world_ints[d.world_table_objects + 2 + 2 * (o - 1)]
+            object_readback(point_state, robot_reals, world_reals, readback, d, b, o, n_objects, lo, hi)
 
-    return SimpleNamespace(robot_com=robot_com, objects_readback=objects_readback)
+    @ti.func
+    def shift(readback: ti.template(), world_ints: ti.template(), d, b):
+        """The read-back at the end of the last env step becomes that of the next step's start."""
+        n_objects = world_ints[d.world_table_objects]
+        for o in range(n_objects + 1):
+            for f in ti.static(range(READBACK.count)):
+                readback[ix.readback_at(d, b, n_objects, READBACK_TIME.before, o, f)] = \
+                    readback[ix.readback_at(d, b, n_objects, READBACK_TIME.after, o, f)]
+
+    return SimpleNamespace(robot_com=robot_com, objects_readback=objects_readback, shift=shift)

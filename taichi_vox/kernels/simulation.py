@@ -21,8 +21,9 @@ from .batch import RobotBatch, TerrainArrays, pack_robots, pack_terrain
 from .controllers import scratch_width as controller_scratch_width
 from .episode import episode_kernels, snapshot_kernel
 from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS,
-                     MAX_GROUPS, POINT, READBACK, ROBOT_INT_TABLES, ROBOT_REAL_TABLES, WORLD_COUNT,
+                     MAX_GROUPS, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_INT_TABLES, ROBOT_REAL_TABLES, WORLD_COUNT,
                      WORLD_INT_TABLES, WORLD_REAL_TABLES, int_params, real_params)
+from .rewards import TaskRules
 from .runtime import ensure_runtime
 
 
@@ -173,14 +174,20 @@ class BatchSimulation:
         return np.ascontiguousarray(a, dtype=self.real_np)
 
     def run(self, steps: int, plan: ControllerPlan, chunk: int | None = None, on_chunk=None,
-            deck_mode: int | None = None, trace=None, goal_x: float | None = None, readback: bool = False):
+            deck_mode: int | None = None, trace=None, goal_x: float | None = None, readback: bool = False,
+            task: TaskRules | None = None):
         """Reset, then advance `steps` env steps in kernel calls of `chunk` steps each.
 
         `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames);
         the whole deck is then simulated, so that it sees the world's true state. With
-        `readback`, every object's COM, COM velocity and orientation are written at reset and
-        after every env step (``object_state()``); the whole deck is simulated then too.
+        `readback`, every object's COM, COM velocity, orientation and extents are written at
+        reset and after every env step (``object_state()``); the whole deck is simulated then
+        too. With `task` (kernels.rewards), the kernel scores every env step with that task's
+        reward (``episode_return``) and ends episodes by its termination rules instead of the
+        world's goal line (read-back on).
         """
+        if task is not None:
+            readback = True
         if deck_mode is None:
             deck_mode = DECK.eager
             if self.lazy_deck and self.world.soft_terrain and on_chunk is None and not readback:
@@ -188,7 +195,7 @@ class BatchSimulation:
                                         self.physics)
                 if self.deck is not None:
                     deck_mode = DECK.lazy
-        self._allocate(steps, plan, deck_mode, trace, goal_x, readback)
+        self._allocate(steps, plan, deck_mode, trace, goal_x, readback, task)
         chunk = chunk or steps
         done_steps = 0
         first = True  # the first call also resets every instance (even for 0 steps)
@@ -242,7 +249,8 @@ class BatchSimulation:
         return self._snapshot_buffer.to_numpy().reshape(N, 2, n_points, 2).astype(np.float64)
 
     # --- the kernel call -------------------------------------------------------------------
-    def _allocate(self, steps: int, plan: ControllerPlan, deck_mode: int, trace, goal_x, readback: bool):
+    def _allocate(self, steps: int, plan: ControllerPlan, deck_mode: int, trace, goal_x, readback: bool,
+                  task: TaskRules | None = None):
         """Every buffer of `layout.KERNEL_ARGUMENTS`, by name, and the call's int params."""
         b, t = self.batch, self.terrain
         N = b.size
@@ -261,8 +269,10 @@ class BatchSimulation:
         # state, flattened (see kernels.layout); numpy arrays are written through by the kernel
         self.pstate_shape = (N, POINT.count, n_points)
         self.pstate = ti.ndarray(dtype=vec2, shape=(int(np.prod(self.pstate_shape)),))
-        self.obj_state = ti.ndarray(dtype=real, shape=(N * (n_objects + 1) * READBACK.count if readback else 1,))
+        self.obj_state = ti.ndarray(dtype=real, shape=(
+            N * READBACK_TIME.count * (n_objects + 1) * READBACK.count if readback else 1,))
         self.istate = np.zeros((N, INSTANCE.count), dtype=np.int32)
+        self.episode_return = np.zeros(N, dtype=self.real_np)
         self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
         buffers = {
             "point_state": self.pstate,
@@ -271,6 +281,7 @@ class BatchSimulation:
             "scratch": ti.ndarray(dtype=real, shape=(N * scratch_width,)),
             "readback": self.obj_state,
             "com_trace": self.com_trace,
+            "episode_return": self.episode_return,
             "instance_state": self.istate.reshape(-1),
             "candidates": ti.ndarray(dtype=ti.i32, shape=(N * CANDIDATES.count * cand_width,)),
             "world_lists": ti.ndarray(dtype=ti.i32, shape=(N * act_width,)),
@@ -316,9 +327,20 @@ class BatchSimulation:
             **self.table_offsets, controller=plan.kind, n_inputs=plan.n_inputs, global_height=plan.grid[0],
             global_width=plan.grid[1], max_height=b.max_shape[0], max_width=b.max_shape[1],
             record=int(plan.record), deck_mode=deck_mode, readback=int(readback), substeps=self.physics.substeps,
-            action_rows=actions.shape[1])
+            action_rows=actions.shape[1], task=REWARD.paper, task_object=0, zero=0)
         goal = self.world.goal_x if goal_x is None else goal_x
-        buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width), dtype=self.real_np)
+        task_values = None
+        if task is not None:
+            names = [o.name for o in self.world.objects]
+            if task.task_object is not None and task.task_object not in names:
+                raise ValueError(f"{task.task_id}'s reward reads the object {task.task_object!r}, which world "
+                                 f"{self.world.name!r} does not have")
+            self._shape.update(task=task.kind,
+                               task_object=0 if task.task_object is None else 1 + names.index(task.task_object))
+            goal, task_values = np.inf, task.values  # the task's own termination rules end episodes
+        self.task = task
+        buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width, task_values),
+                                      dtype=self.real_np)
         self._buffers = buffers
 
     def _call(self, reset: bool, n_steps: int):
@@ -334,9 +356,10 @@ class BatchSimulation:
         self.eager_reruns = len(idx)
         sub = BatchSimulation(self.batch.subset(idx), self.world, self.precision, self.arch, lazy_deck=False,
                               physics=self.physics)
-        sub.run(steps, plan.subset(idx))
+        sub.run(steps, plan.subset(idx), task=self.task)
         self.istate[idx] = sub.istate
         self.com_trace[idx] = sub.com_trace
+        self.episode_return[idx] = sub.episode_return
         if self.record:
             self.rec_obs[idx] = sub.rec_obs
             self.rec_act[idx] = sub.rec_act
@@ -348,7 +371,8 @@ class BatchSimulation:
         """(N, 1 + world objects, READBACK.count) read-back after the last env step (robot
         first, then the world objects in ``world.objects`` order; columns layout.READBACK)."""
         n = len(self.world.objects) + 1
-        return self.obj_state.to_numpy().reshape(self.batch.size, n, READBACK.count).astype(np.float64)
+        state = self.obj_state.to_numpy().reshape(self.batch.size, READBACK_TIME.count, n, READBACK.count)
+        return state[:, READBACK_TIME.after].astype(np.float64)
 
     def pstate_array(self) -> np.ndarray:
         """The per-point state as (N, POINT.count, points, 2)."""
