@@ -705,7 +705,7 @@ def main(argv=None) -> int:
                  f"(every object, every body, the same {args.steps} steps, tolerance {args.tol:g}): the largest "
                  "point error, the first env step over the tolerance and the object / body where it is largest. "
                  "It measures how far EvoGym itself moves when its state changes by about one rounding error, "
-                 "which is all a different summation order (taichi_vox's atomics vs EvoGym's bounding-box-tree "
+                 "which is all a different summation order (taichi_vox's sweep-ordered contact pairs vs EvoGym's bounding-box-tree "
                  "pair order) changes. A failing world is marked `FAIL (chaotic: ...)` when EvoGym's own "
                  f"divergence is of the same order (max errors within {args.chaos_ratio:g}x) and timing (first "
                  f"steps over the tolerance within {args.chaos_window} env steps) as taichi_vox's, i.e. when the "
