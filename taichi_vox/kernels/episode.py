@@ -3,8 +3,11 @@
 Each instance goes through whole env steps with plain serial loops, so results never depend
 on the batch or on thread scheduling; no atomics. An env step (spec section 3) is a decision
 of the controller, then `substeps` substeps of: contact forces, RK4, edge projection,
-finite-difference velocity and the instability test. The phases live in their own modules
-as Taichi functions; this module only orders them. Everything is one compiled kernel per
+finite-difference velocity and the instability test; then, with read-back on, every object's
+COM, velocity, orientation and extents (`readback`, the step's start kept) and, when the call
+scores a task, its reward and termination (`rewards`: the episode return per instance; the
+paper's protocol instead ends an episode at its goal line). The phases live in their own
+modules as Taichi functions; this module only orders them. Everything is one compiled kernel per
 precision and arch: each kernel costs its own load time (~2 s warm on CPU), and the reset is
 folded in (the first call of an episode resets, even for 0 steps).
 """

@@ -120,3 +120,17 @@ def test_tasks_not_fused_are_refused_with_a_reason(task_id):
     with pytest.raises(ValueError, match=task_id) as err:
         evaluate(BODIES, env=task_id, controller="fixed", steps=5, arch="cpu")
     assert "\n" not in str(err.value)
+
+
+COLUMN = np.array([[2, 4]] * 7)  # goes unstable under a 0.6/1.6 wave of period 10 (step ~45)
+
+
+@pytest.mark.parametrize("task_id", ["Pusher-v0", "BeamToppler-v0", "UpStepper-v0"])
+def test_unstable_step_costs_3_and_ends_the_episode_as_on_the_host(task_id):
+    steps = 80
+    wave = np.where((np.arange(steps) // 10) % 2 == 0, 0.6, 1.6)[None, :, None] * np.ones((1, 1, 7))
+    res, _ = simulate([COLUMN], env=task_id, controller=wave, steps=steps, arch="cpu")
+    h_ret, h_len = host_returns(task_id, [COLUMN], wave, steps)
+    assert res.unstable[0] and res.steps[0] < steps
+    np.testing.assert_array_equal(res.steps, h_len)
+    np.testing.assert_allclose(res.episode_return, h_ret, rtol=0, atol=TOL)
