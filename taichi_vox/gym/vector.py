@@ -94,6 +94,7 @@ class VoxelVectorEnv(VectorEnv):
         self._robot_pad = np.arange(P)[None, :] >= self._robot_points[:, None]
         self._object_points = {"robot": P, **{o.name: hi - lo for o, (lo, hi) in zip(world.objects, world.point_ranges)}}
         self._parts: list[tuple[BatchSimulation, np.ndarray]] = []
+        self._static = None  # objects that never move: name -> their (pos, vel), filled once
         if not self._world_per_env:
             self._parts = [(self._simulation(world, np.arange(self.num_envs)), np.arange(self.num_envs))]
         self._rng = np.random.default_rng()
@@ -118,19 +119,31 @@ class VoxelVectorEnv(VectorEnv):
         return next(k for k, (_, idx) in enumerate(self._parts) if i in idx)
 
     def _snapshot(self) -> Snapshot:
-        """Every object's points now, one compact host copy per batch."""
+        """Every object's points now, one compact host copy per batch. Objects whose points
+        are all fixed are read once (their cached arrays are shared between snapshots)."""
         N = self.num_envs
-        pos = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items()}
-        vel = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items()}
+        if self._static is None:
+            self._static = {}
+            sim = self._parts[0][0]
+            for o, (lo, hi) in zip(sim.world.objects, sim.world.point_ranges) if not self._world_per_env else ():
+                if sim.world.terrain.fixed[lo:hi].all():
+                    p = np.broadcast_to(sim.world.terrain.positions[lo:hi], (N, hi - lo, 2))
+                    self._static[o.name] = (p, np.zeros_like(p))
+        pos = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items() if k not in self._static}
+        vel = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items() if k not in self._static}
         for sim, idx in self._parts:
             state = sim.point_state()  # (n, 2, points, 2)
             PR = sim.batch.pos0.shape[1]
             P = min(PR, self._object_points["robot"])
             pos["robot"][idx, :P], vel["robot"][idx, :P] = state[:, 0, :P], state[:, 1, :P]
             for o, (lo, hi) in zip(sim.world.objects, sim.world.point_ranges):
-                pos[o.name][idx], vel[o.name][idx] = state[:, 0, PR + lo:PR + hi], state[:, 1, PR + lo:PR + hi]
-        pos["robot"] = np.where(self._robot_pad[:, :, None], np.nan, pos["robot"])
-        vel["robot"] = np.where(self._robot_pad[:, :, None], np.nan, vel["robot"])
+                if o.name not in self._static:
+                    pos[o.name][idx], vel[o.name][idx] = state[:, 0, PR + lo:PR + hi], state[:, 1, PR + lo:PR + hi]
+        pad = self._robot_pad[:, :, None]
+        pos["robot"][np.broadcast_to(pad, pos["robot"].shape)] = np.nan
+        vel["robot"][np.broadcast_to(pad, vel["robot"].shape)] = np.nan
+        for k, (p, v) in self._static.items():
+            pos[k], vel[k] = p, v
         return Snapshot(pos, vel)
 
     def _instance_field(self, field: int) -> np.ndarray:
@@ -139,12 +152,14 @@ class VoxelVectorEnv(VectorEnv):
             out[idx] = sim.istate[:, field]
         return out
 
-    @staticmethod
-    def _select(mask: np.ndarray, a: Snapshot, b: Snapshot) -> Snapshot:
-        """Per environment: a where mask, else b."""
+    def _select(self, mask: np.ndarray, a: Snapshot, b: Snapshot) -> Snapshot:
+        """Per environment: a where mask, else b (objects that never move are shared)."""
+        if not mask.any():
+            return b
         m = mask[:, None, None]
-        return Snapshot({k: np.where(m, a.pos[k], b.pos[k]) for k in a.pos},
-                        {k: np.where(m, a.vel[k], b.vel[k]) for k in a.vel})
+        static = self._static or {}
+        return Snapshot({k: a.pos[k] if k in static else np.where(m, a.pos[k], b.pos[k]) for k in a.pos},
+                        {k: a.vel[k] if k in static else np.where(m, a.vel[k], b.vel[k]) for k in a.vel})
 
     def _view(self, before, after, unstable) -> StepView:
         return StepView(before=before, after=after, initial=self._initial, robot_points=self._robot_points,
