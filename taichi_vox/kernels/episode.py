@@ -7,9 +7,11 @@ finite-difference velocity and the instability test; then, with read-back on, ev
 COM, velocity, orientation and extents (`readback`, the step's start kept) and, when the call
 scores a task, its reward and termination (`rewards`: the episode return per instance; the
 paper's protocol instead ends an episode at its goal line). The phases live in their own
-modules as Taichi functions; this module only orders them. Everything is one compiled kernel per
-precision and arch: each kernel costs its own load time (~2 s warm on CPU), and the reset is
-folded in (the first call of an episode resets, even for 0 steps).
+modules as Taichi functions; this module only orders them. A kernel costs its own load time
+(~2-3 s warm on CPU, growing with its size), so there is one per precision and arch, in two
+variants: without the read-back and task rewards (the paper's runs: they add ~0.5 s to every
+load) and with them (tasks, parity checks). The reset is folded in (the first call of an
+episode resets, even for 0 steps).
 """
 from functools import lru_cache
 import inspect
@@ -30,7 +32,7 @@ from .rewards import build_rewards
 
 
 @lru_cache(maxsize=None)
-def episode_kernels(precision: str, arch: str = "cpu"):
+def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = False):
     """The compile-once episode kernel ``advance`` for one float precision ('f64' or 'f32')
     and arch. Its arguments are `layout.KERNEL_ARGUMENTS`, in that order."""
     real = ti.f64 if precision == "f64" else ti.f32
@@ -168,9 +170,10 @@ def episode_kernels(precision: str, arch: str = "cpu"):
             if d.reset != 0 or requested:
                 reset_instance(point_state, edge_state, boxes, com_trace, episode_return, instance_state, candidates,
                                world_lists, robot_ints, robot_reals, world_ints, world_reals, d, b)
-                if d.readback != 0:
-                    readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d, b,
-                                               n_robot)
+                if ti.static(with_readback):
+                    if d.readback != 0:
+                        readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d,
+                                                   b, n_robot)
             for _ in range(n_steps):
                 if instance_state[ix.instance(b, INSTANCE.done)] != 0:
                     break
@@ -198,8 +201,9 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     break
                 if d.deck_mode == DECK.record:
                     deck.record_state(point_state, world_ints, trace_state, d, b, t + 1)
-                if d.readback != 0:
-                    readback_.shift(readback, world_ints, d, b)  # the step's start
+                if ti.static(with_readback):
+                    if d.readback != 0:
+                        readback_.shift(readback, world_ints, d, b)  # the step's start
                 if unstable:  # EvoGym keeps the last snapshot, and the step ends the episode
                     instance_state[ix.instance(b, INSTANCE.unstable)] = 1
                     instance_state[ix.instance(b, INSTANCE.done)] = 1
@@ -209,19 +213,21 @@ def episode_kernels(precision: str, arch: str = "cpu"):
                     com = readback_.robot_com(point_state, d, b, n_robot)
                     instance_state[ix.instance(b, INSTANCE.t)] = t + 1
                     com_trace[b, t + 1] = com
-                    if d.readback != 0:
-                        readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d,
-                                                   b, n_robot)
+                    if ti.static(with_readback):
+                        if d.readback != 0:
+                            readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback,
+                                                       d, b, n_robot)
                     if d.task == REWARD.paper and com[0] > ph.goal_x:
                         instance_state[ix.instance(b, INSTANCE.goal)] = 1
                         instance_state[ix.instance(b, INSTANCE.done)] = 1
-                if d.task != REWARD.paper:  # the task's reward and termination (kernels.rewards)
-                    out = rewards.outcome(readback, instance_state, world_ints, ph, d, b, unstable)
-                    episode_return[b] = episode_return[b] + out[0]  # (no atomic: one thread per instance)
-                    if out[1] != 0:
-                        instance_state[ix.instance(b, INSTANCE.done)] = 1
-                    if out[2] != 0:
-                        instance_state[ix.instance(b, INSTANCE.goal)] = 1
+                if ti.static(with_readback):
+                    if d.task != REWARD.paper:  # the task's reward and termination (kernels.rewards)
+                        out = rewards.outcome(readback, instance_state, world_ints, ph, d, b, unstable)
+                        episode_return[b] = episode_return[b] + out[0]  # (no atomic: one thread per instance)
+                        if out[1] != 0:
+                            instance_state[ix.instance(b, INSTANCE.done)] = 1
+                        if out[2] != 0:
+                            instance_state[ix.instance(b, INSTANCE.goal)] = 1
                 if unstable:
                     break
                 if t + 1 >= d.episode_steps:

@@ -138,7 +138,7 @@ class BatchSimulation:
         self.real_np = np.float64 if precision == "f64" else np.float32
         self.real_torch = torch.float64 if precision == "f64" else torch.float32
         self.terrain: TerrainArrays = pack_terrain(world, batch.pos0.shape[1])
-        self.advance_kernel = episode_kernels(precision, arch)
+        self.advance_kernel = None  # chosen per run (with or without read-back and task rewards)
         self.deck: SharedDeck | None = None
         self.deck_mode = DECK.eager
         self.eager_reruns = 0  # instances re-run with the whole deck (lazy assumption failed)
@@ -339,6 +339,9 @@ class BatchSimulation:
                                task_object=0 if task.task_object is None else 1 + names.index(task.task_object))
             goal, task_values = np.inf, task.values  # the task's own termination rules end episodes
         self.task = task
+        # two variants: the read-back and task rewards cost ~0.5 s of every kernel load, which
+        # the paper's runs (fitness from the COM trace) need not pay
+        self.advance_kernel = episode_kernels(self.precision, self.arch, with_readback=bool(readback) or task is not None)
         buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width, task_values),
                                       dtype=self.real_np)
         self._buffers = buffers
