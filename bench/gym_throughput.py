@@ -66,11 +66,10 @@ def sample_bodies(n: int, seed: int) -> list[np.ndarray]:
     """``n`` 5x5 bodies from bench/parity_worlds.py's sampler (EvoGym's sample_robot weights)."""
     sys.path.insert(0, str(HERE))
     try:
-        from parity_worlds import sample_body
+        from parity_worlds import sample_bodies as sample
     finally:
         sys.path.remove(str(HERE))
-    rng = np.random.default_rng([seed, 17])
-    return [sample_body(rng) for _ in range(n)]
+    return sample(n, seed, 17)
 
 
 def cycled(bodies, n):

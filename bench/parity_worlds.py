@@ -126,6 +126,13 @@ def sample_body(rng: np.random.Generator, shape=BODY_SHAPE) -> np.ndarray:
             return body
 
 
+def sample_bodies(n: int, seed: int, stream: int) -> list[np.ndarray]:
+    """``n`` bodies from `sample_body`, from the generator of (seed, stream): each benchmark
+    passes its own stream, so that their bodies stay what they were."""
+    rng = np.random.default_rng([seed, stream])
+    return [sample_body(rng) for _ in range(n)]
+
+
 def full_connections(body: np.ndarray) -> np.ndarray:
     """(2, k) pairs of 4-adjacent non-empty cells (flat row-major indices), each cell's right
     neighbour then its lower neighbour, cells in reading order (the default EvoGym assumes)."""
