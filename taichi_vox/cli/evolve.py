@@ -18,7 +18,8 @@ from .progress import echo_results, run_with_progress
 @seeds_option()
 @generations_option(default=10000)
 @population_option()
-@out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k}.")
+@out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k} for walker and bridge, "
+                    "OUT/{task id}-{size}-{controller}/seed{k} for a task (e.g. Climber-v0-5-fixed).")
 @arch_option()
 @precision_option()
 @checkpoint_every_option()

@@ -20,7 +20,7 @@ from .options import (arch_option, checkpoint_every_option, fail, out_option, po
 @click.option("--ray-address", default=None, help="Run each setting x controller group as a Ray task on this cluster ('auto', an address, or 'local' for a local Ray).")
 @click.option("--max-parallel", type=click.IntRange(1), default=None, help="At most this many groups at once on Ray.")
 @population_option(help="AFPO population.")
-@steps_option()
+@steps_option(default=500, show_default=True, help="Episode length in env steps.")
 @arch_option()
 @precision_option()
 @checkpoint_every_option()

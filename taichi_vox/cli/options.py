@@ -28,9 +28,11 @@ class LazyChoice(click.Choice):
 
 
 def _world_names():
+    """The paper's short names, then every EvoGym task id of the one task registry."""
     from ..envs import WORLD_NAMES
+    from ..envs.task_worlds import TASK_IDS
 
-    return WORLD_NAMES
+    return (*WORLD_NAMES, *TASK_IDS)
 
 
 def fail(exc: Exception):
@@ -70,8 +72,9 @@ CONTROLLER_HELP = (f"fixed: open-loop {MIN_MULTIPLIER}/{MAX_MULTIPLIER} alternat
 
 arch_option = _option("--arch", type=click.Choice(ARCHES), default="auto", show_default=True,
                       help="Taichi backend (auto: CUDA when available).")
-steps_option = _option("--steps", type=click.IntRange(1), default=500, show_default=True,
-                       help="Episode length in env steps.")
+steps_option = _option("--steps", type=click.IntRange(1), default=None,
+                       help="Episode length in env steps (default: the task's EvoGym limit, e.g. 400 for "
+                            "Climber-v0; 500 for walker and bridge).")
 precision_option = _option("--precision", type=click.Choice(PRECISIONS), default="f64", show_default=True,
                            help="Float precision of the physics.")
 population_option = _option("--population", type=click.IntRange(1), default=16, show_default=True,
@@ -81,7 +84,9 @@ checkpoint_every_option = _option("--checkpoint-every", type=click.IntRange(1), 
 generations_option = _option("--generations", type=click.IntRange(1), show_default=True, help="AFPO generations.")
 seeds_option = _option("--seeds", default="1-10", show_default=True, callback=lambda ctx, param, v: parse_seeds(v),
                        help="Seeds run in lockstep, e.g. 1-10 or 1,3,5.")
-env_option = _option("--env", type=LazyChoice(_world_names), help="World: walker (Walker-v0) or bridge (BridgeWalker-v0).")
+ENV_HELP = ("World: the paper's walker (Walker-v0) or bridge (BridgeWalker-v0), scored by the paper's fitness R, "
+            "or any EvoGym task id (e.g. Climber-v0, Carrier-v0), scored by its episode return.")
+env_option = _option("--env", type=LazyChoice(_world_names), metavar="ENV", help=ENV_HELP)
 controller_option = _option("--controller", type=click.Choice(CONTROLLER_NAMES), help=CONTROLLER_HELP)
 learnable_controller_option = _option("--controller", type=click.Choice(LEARNABLE_CONTROLLERS), default="modular",
                                       show_default=True, help="The fresh learnable controller evolved on the frozen bodies.")

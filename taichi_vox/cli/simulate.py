@@ -13,7 +13,7 @@ EXAMPLE_BODIES = (
 
 
 @click.command()
-@env_option(default="walker", show_default=True, help="World: flat Walker-v0 or soft BridgeWalker-v0.")
+@env_option(default="walker", show_default=True)
 @steps_option()
 @arch_option()
 def simulate(env, steps, arch):

@@ -4,11 +4,15 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 from ..controllers.constants import CONTROLLER_NAMES
-from ..envs import WORLD_NAMES
-from .settings import MAX_SIZE, MIN_SIZE, experiment_name, setting_name
+from ..envs import EPISODE_STEPS, WORLD_NAMES
+from ..envs.task_worlds import TASK_IDS, task_info, task_world
+from .settings import MAX_SIZE, MIN_SIZE, experiment_name, is_task, setting_name
 
 MODES = ("coopt", "retrain")
 ARCHES = ("auto", "cpu", "cuda")
@@ -33,12 +37,77 @@ def _plain(x):
     return x
 
 
+def default_steps(env: str) -> int:
+    """The episode length a run of `env` uses unless told: a task's EvoGym limit (400 for
+    Climber-v0), 500 for the paper's worlds."""
+    return int(task_info(env).max_episode_steps) if is_task(env) else EPISODE_STEPS
+
+
+def evolvable_task_ids() -> tuple[str, ...]:
+    """The task ids a run can use: those `evaluate` scores in the kernel, in registry order."""
+    from ..kernels.rewards import NOT_FUSED
+
+    return tuple(t for t in TASK_IDS if t not in NOT_FUSED)
+
+
+def check_env(env) -> None:
+    """ValueError (one line) unless `env` is a paper short name or a task `evaluate` scores."""
+    if env in WORLD_NAMES:
+        return
+    if not isinstance(env, str) or env not in TASK_IDS:
+        from ..kernels.rewards import NOT_FUSED
+
+        raise ValueError(f"unknown env {env!r}: expected {' or '.join(WORLD_NAMES)} (the paper's worlds) or an "
+                         f"EvoGym task id; valid ids: {', '.join(evolvable_task_ids())} "
+                         f"(not scored yet: {', '.join(NOT_FUSED)})")
+    from ..evaluation import scoring_task
+
+    scoring_task(env)  # raises for a task the kernel cannot score, naming it and why
+
+
+@lru_cache(maxsize=None)
+def _placement_problem(task_id: str, size: int) -> str | None:
+    """Why a size x size body cannot stand at the task's robot cell (it overlaps the world), or None."""
+    try:
+        task_world(task_id, body=np.ones((size, size), dtype=np.int64))
+    except ValueError as exc:
+        return str(exc)
+    return None
+
+
+def fitting_sizes(env: str) -> list[int]:
+    """Body sizes in MIN_SIZE..MAX_SIZE whose full bounding box fits where `env` places robots."""
+    if not is_task(env):
+        return list(range(MIN_SIZE, MAX_SIZE + 1))
+    return [s for s in range(MIN_SIZE, MAX_SIZE + 1) if _placement_problem(env, s) is None]
+
+
+def check_size_fits(env: str, size: int) -> None:
+    """ValueError (one line) when a size x size bounding box at the task's robot cell overlaps
+    the task's world (terrain or objects): evolution may fill any cell of it."""
+    if not is_task(env):
+        return
+    problem = _placement_problem(env, size)
+    if problem is None:
+        return
+    fits = fitting_sizes(env)
+    sizes = f"{fits[0]}..{fits[-1]}" if fits and fits == list(range(fits[0], fits[-1] + 1)) else \
+        (", ".join(map(str, fits)) or "none")
+    raise ValueError(f"size {size} does not fit {env}: a {size}x{size} body at the task's robot cell "
+                     f"{tuple(task_info(env).robot_origin)} overlaps its world ({problem}); sizes that fit: {sizes}")
+
+
 @dataclass(frozen=True)
 class EvolutionConfig:
     """Every parameter of an AFPO experiment; `seeds` lists the independent runs.
 
     mode 'coopt' co-optimises body and controller; 'retrain' freezes one given body per run
     and optimises a learnable controller only.
+
+    env: the paper's 'walker' or 'bridge' (fitness: the paper's R) or any EvoGym task id that
+    `taichi_vox.evaluate` scores (fitness: the task's episode return; Walker-v0 and
+    BridgeWalker-v0 are scored as `evaluate` scores them, see there). steps: by default the
+    task's EvoGym episode limit, 500 for the paper's worlds.
     """
 
     env: str
@@ -51,7 +120,7 @@ class EvolutionConfig:
     arch: str = "cpu"
     precision: str = "f64"
     mode: str = "coopt"
-    steps: int = 500
+    steps: int | None = None  # None: default_steps(env)
     mutation_rate: float = 0.1  # per-cell body mutation probability
     weight_sigma: float = 0.1  # standard deviation of the controller mutation noise
     source: str = ""  # retrain: the experiment whose champion bodies are frozen, e.g. 'walker5-fixed'
@@ -59,6 +128,8 @@ class EvolutionConfig:
     def __post_init__(self):
         seeds = (self.seeds,) if isinstance(self.seeds, numbers.Integral) else self.seeds
         object.__setattr__(self, "seeds", tuple(_plain(s) for s in seeds))
+        if self.steps is None and isinstance(self.env, str) and (self.env in WORLD_NAMES or is_task(self.env)):
+            object.__setattr__(self, "steps", default_steps(self.env))
         for f in ("size", "generations", "population", "checkpoint_every", "steps",
                   "mutation_rate", "weight_sigma"):
             object.__setattr__(self, f, _plain(getattr(self, f)))
@@ -66,8 +137,7 @@ class EvolutionConfig:
 
     def validate(self) -> None:
         """Raise ValueError with a clear message for any bad parameter."""
-        if self.env not in WORLD_NAMES:
-            raise ValueError(f"unknown env {self.env!r}: expected one of {', '.join(WORLD_NAMES)}")
+        check_env(self.env)
         if self.controller not in CONTROLLER_NAMES:
             raise ValueError(
                 f"unknown controller {self.controller!r}: expected one of {', '.join(CONTROLLER_NAMES)}"
@@ -79,6 +149,7 @@ class EvolutionConfig:
                              "controller ('modular' or 'global'), not 'fixed'")
         if not _is_int(self.size) or not MIN_SIZE <= self.size <= MAX_SIZE:
             raise ValueError(f"size must be an integer in {MIN_SIZE}..{MAX_SIZE}, got {self.size!r}")
+        check_size_fits(self.env, self.size)
         if not _is_int(self.generations) or self.generations < 1:
             raise ValueError(f"generations must be an integer >= 1, got {self.generations!r}")
         if not _is_int(self.population) or self.population < 1:
@@ -105,12 +176,13 @@ class EvolutionConfig:
 
     @property
     def setting(self) -> str:
-        """The setting (world and size), e.g. 'W5' (see `settings`)."""
+        """The setting (world and size), e.g. 'W5' or 'Climber-v0:5' (see `settings`)."""
         return setting_name(self.env, self.size)
 
     @property
     def experiment(self) -> str:
-        """The experiment's folder name, e.g. 'walker5-fixed' or 'bridge7-modular-retrain'."""
+        """The experiment's folder name, e.g. 'walker5-fixed', 'bridge7-modular-retrain' or
+        'Climber-v0-5-fixed'."""
         return experiment_name(self.env, self.size, self.controller, self.mode)
 
     def run_config(self, seed: int) -> dict:
@@ -129,4 +201,5 @@ def default_run_dirs(out, config: EvolutionConfig) -> list[Path]:
     return [Path(out) / config.experiment / f"seed{s}" for s in config.seeds]
 
 
-__all__ = ["EvolutionConfig", "default_run_dirs", "MODES"]
+__all__ = ["EvolutionConfig", "default_run_dirs", "MODES", "default_steps", "check_env", "check_size_fits",
+           "fitting_sizes", "evolvable_task_ids"]

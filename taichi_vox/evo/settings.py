@@ -1,21 +1,27 @@
 """Names of settings and experiments, built and parsed in this one place.
 
-A *setting* is a world and a body size, named by the world's letter and the size: 'W5' is
-Walker-v0 with 5x5 bodies, 'B7' BridgeWalker-v0 with 7x7 (the paper's names; the analysis
-labels, `tvox grid --settings` and the tables all use them).
+A *setting* is a world and a body size. The paper's worlds are named by the world's letter and
+the size: 'W5' is walker (Walker-v0 with the paper's goal line) with 5x5 bodies, 'B7' bridge
+with 7x7 (the paper's names; the analysis labels, `tvox grid --settings` and the tables all use
+them). Any EvoGym task is named by its task id, a colon and the size: 'Climber-v0:5'. The two
+forms cannot clash: a task id always holds '-v' and the colon, a paper name never does.
 
 An *experiment* is a setting evolved with one controller; its name is the folder its seeds'
 run directories live in: 'walker5-fixed', 'walker5-modular'; retraining the champion bodies of
 one with a fresh controller is 'walker5-fixed-retrain-modular'. Run-directory format 1 stores
 experiment names (config.json's `source`, grid.json's task keys), so they keep this spelling.
+A task's experiments are '<task id>-<size>-<controller>': 'Climber-v0-5-fixed',
+'Climber-v0-5-fixed-retrain-modular'.
 
-World names come from `taichi_vox.envs.WORLD_NAMES` and controller names from
+World names come from `taichi_vox.envs.WORLD_NAMES`, task ids from
+`taichi_vox.envs.task_worlds.TASK_IDS` and controller names from
 `taichi_vox.controllers.CONTROLLER_NAMES`; nothing here lists them again.
 """
 from __future__ import annotations
 
 from ..controllers.constants import CONTROLLER_NAMES
 from ..envs import WORLD_NAMES
+from ..envs.task_worlds import TASK_IDS
 
 MIN_SIZE, MAX_SIZE = 3, 10
 ENV_LETTERS = {name: name[0].upper() for name in WORLD_NAMES}  # walker -> W, bridge -> B
@@ -24,29 +30,62 @@ if len(LETTER_ENVS) != len(ENV_LETTERS):  # pragma: no cover - guards a new worl
     raise ImportError(f"two worlds share a setting letter: {ENV_LETTERS}")
 
 
+def is_task(env) -> bool:
+    """True for an EvoGym task id ('Climber-v0'), False for the paper's short names."""
+    return str(env) in TASK_IDS
+
+
 def setting_name(env: str, size) -> str:
-    """'walker', 5 -> 'W5'. A world not in WORLD_NAMES (a run from a newer version) gets its
-    capitalised first letter."""
+    """'walker', 5 -> 'W5'; 'Climber-v0', 5 -> 'Climber-v0:5'. A world in neither list (a run
+    from a newer version) gets its capitalised first letter."""
+    if is_task(env):
+        return f"{env}:{int(size)}"
     letter = ENV_LETTERS.get(str(env), str(env)[:1].upper() or "?")
     return f"{letter}{int(size)}"
 
 
+def _task_id(text: str) -> str | None:
+    """The task id spelt `text`, ignoring case ('climber-v0' -> 'Climber-v0'), or None."""
+    by_lower = {t.lower(): t for t in TASK_IDS}
+    return by_lower.get(text.strip().lower())
+
+
+def _check_size(name: str, size: int) -> int:
+    if not MIN_SIZE <= size <= MAX_SIZE:
+        raise ValueError(f"setting {name!r}: size must be in {MIN_SIZE}..{MAX_SIZE}")
+    return size
+
+
 def parse_setting(name: str) -> tuple[str, int]:
-    """'W5' -> ('walker', 5); 'b7' -> ('bridge', 7). ValueError for anything else."""
-    name = name.strip().upper()
+    """'W5' -> ('walker', 5); 'b7' -> ('bridge', 7); 'Climber-v0:5' -> ('Climber-v0', 5).
+    ValueError for anything else (an unknown task's message lists the valid ids)."""
+    raw = str(name).strip()
+    if ":" in raw:
+        task, _, digits = raw.rpartition(":")
+        task_id = _task_id(task)
+        if task_id is None:
+            raise ValueError(f"setting {raw!r}: unknown task {task.strip()!r}; valid ids: {', '.join(TASK_IDS)}")
+        if not digits.strip().isdigit():
+            raise ValueError(f"setting {raw!r} is not like '{task_id}:5' (task id, a colon, then the size)")
+        return task_id, _check_size(raw, int(digits))
+    name = raw.upper()
     if len(name) < 2 or name[0] not in LETTER_ENVS or not name[1:].isdigit():
         examples = ", ".join(f"{letter}5" for letter in LETTER_ENVS)
         worlds = ", ".join(f"{letter} = {env}" for letter, env in LETTER_ENVS.items())
-        raise ValueError(f"setting {name!r} is not like {examples} ({worlds}, then the size)")
-    size = int(name[1:])
-    if not MIN_SIZE <= size <= MAX_SIZE:
-        raise ValueError(f"setting {name!r}: size must be in {MIN_SIZE}..{MAX_SIZE}")
-    return LETTER_ENVS[name[0]], size
+        raise ValueError(f"setting {name!r} is not like {examples} ({worlds}, then the size) "
+                         f"or a task id, a colon and the size such as Climber-v0:5")
+    return LETTER_ENVS[name[0]], _check_size(name, int(name[1:]))
+
+
+def normalise_setting(name: str) -> str:
+    """The canonical spelling of a setting: 'w5' -> 'W5', 'climber-v0:5' -> 'Climber-v0:5'."""
+    return setting_name(*parse_setting(name))
 
 
 def experiment_name(env: str, size: int, controller: str, mode: str = "coopt") -> str:
-    """'walker', 5, 'fixed' -> 'walker5-fixed'; mode 'retrain' appends '-retrain'."""
-    name = f"{env}{int(size)}-{controller}"
+    """'walker', 5, 'fixed' -> 'walker5-fixed'; 'Climber-v0', 5, 'fixed' -> 'Climber-v0-5-fixed';
+    mode 'retrain' appends '-retrain'."""
+    name = f"{env}-{int(size)}-{controller}" if is_task(env) else f"{env}{int(size)}-{controller}"
     return name + "-retrain" if mode == "retrain" else name
 
 
@@ -62,5 +101,6 @@ def experiment_controller(name: str) -> str | None:
     return last if last in CONTROLLER_NAMES else None
 
 
-__all__ = ["MIN_SIZE", "MAX_SIZE", "ENV_LETTERS", "setting_name", "parse_setting", "experiment_name",
+__all__ = ["MIN_SIZE", "MAX_SIZE", "ENV_LETTERS", "is_task", "setting_name", "parse_setting",
+           "normalise_setting", "experiment_name",
            "retrain_experiment_name", "experiment_controller"]
