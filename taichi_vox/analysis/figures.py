@@ -47,6 +47,7 @@ import pandas as pd
 from . import stats as S
 from .render import draw_body, material_legend_handles, new_figure
 from ..evo.storage import DIVERSITY_COLUMNS
+from ..evo.settings import setting_label
 from .runs import COOPT_GROUPS, RunData, as_run_data, order_groups, order_settings
 
 log = logging.getLogger(__name__)
@@ -55,8 +56,6 @@ SUMMARY_COLUMNS = ["figure", "setting", "group", "group_b", "statistic", "value"
                    "n", "p_value", "mark", "seed"]
 FIGURE_NAMES = ("fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
                 "champion_bodies", "retrain")
-SETTING_TITLES = {"W5": "W5 (Walker-v0, 5×5)", "W7": "W7 (Walker-v0, 7×7)",
-                  "B5": "B5 (BridgeWalker-v0, 5×5)", "B7": "B7 (BridgeWalker-v0, 7×7)"}
 GROUP_COLORS = {
     "fixed": "#D9822B",
     "modular": "#2F6DB5",
@@ -91,7 +90,8 @@ def _label(group: str, width: int = 12) -> str:
 
 
 def _title(setting: str) -> str:
-    return SETTING_TITLES.get(setting, setting)
+    """'W5 (Walker-v0, 5×5)', 'Climber-v0, 5×5': from the task registry (see `setting_label`)."""
+    return setting_label(setting)
 
 
 def _save(fig, out_dir, name: str) -> list[Path]:
@@ -433,7 +433,8 @@ def fig_champion_bodies(data, out_dir, *, groups: Sequence[str] | None = None,
             seed_txt = "?" if r.seed is None or (isinstance(r.seed, float) and np.isnan(r.seed)) else int(r.seed)
             ax.set_title(f"s{seed_txt}: {r.final_fitness:.2f}", fontsize=7, pad=2)
             if j == 0:
-                ax.set_ylabel(f"{setting}\n{_label(g, 12)}", fontsize=8, rotation=0, ha="right", va="center",
+                title = "\n".join(textwrap.wrap(_title(setting), 15))
+                ax.set_ylabel(f"{title}\n{_label(g, 12)}", fontsize=8, rotation=0, ha="right", va="center",
                               labelpad=8)
             rows.append(_row(name, setting, g, "final_fitness", r.final_fitness, seed=r.seed, n=1))
     fig.legend(handles=material_legend_handles(), loc="upper center", ncol=4, fontsize=8, frameon=False)

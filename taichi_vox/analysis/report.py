@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from . import stats as S
+from ..evo.settings import is_paper_setting, setting_label
 from .runs import as_run_data, order_settings
 
 PAPER_FIXED_ON_MODULAR = {"W5": 4.88, "W7": 6.31, "B5": 2.64, "B7": 2.47}
@@ -22,6 +23,13 @@ def _p(p) -> str:
     if p is None or not np.isfinite(p):
         return "–"
     return f"{p:.2g}" if p >= 1e-3 else f"{p:.1e}"
+
+
+def _is_paper(setting) -> bool:
+    try:
+        return is_paper_setting(setting)
+    except ValueError:  # a setting this version cannot name: not one of the paper's
+        return False
 
 
 def headline(data, fixed_on_modular: pd.DataFrame | None = None, seed: int = 0) -> tuple[pd.DataFrame, list[dict]]:
@@ -69,7 +77,8 @@ def headline(data, fixed_on_modular: pd.DataFrame | None = None, seed: int = 0) 
         rows.append(row)
 
         def claim(name, holds, detail):
-            claims.append({"claim": name, "setting": setting, "holds": holds, "detail": detail})
+            claims.append({"claim": name, "setting": setting, "holds": holds, "detail": detail,
+                           "paper_setting": _is_paper(setting)})
 
         have = len(fixed) and len(modular)
         claim("fixed > modular in final fitness (P < 0.005)",
@@ -103,10 +112,22 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
     fom_path = grid_dir / "evaluate" / "fixed-on-modular.csv"
     fom = pd.read_csv(fom_path) if fom_path.exists() else None
     table, claims = headline(data, fom)
+    settings = list(table["setting"]) if len(table) else []
+    paper = [s for s in settings if _is_paper(s)]
+    tasks = [s for s in settings if s not in paper]
     lines = [f"# {title}", "", f"Runs loaded: {len(data.runs)} (from `{grid_dir}`).", "",
-             "## Headline table", "",
-             "Final fitness is each run's best fitness (the paper's shifted fitness, Δx + goal − 0.01/step + 5),",
-             "averaged over seeds; P-values are two-sided Wilcoxon rank-sum tests.", "",
+             "## Settings", ""]
+    lines += [f"- {s}: {setting_label(s)}" + ("" if s in paper else " (EvoGym task; fitness: the task's episode return)")
+              for s in settings]
+    fitness = []
+    if paper:
+        fitness.append("the paper's shifted fitness, Δx + goal − 0.01/step + 5, on "
+                       + ", ".join(paper))
+    if tasks:
+        fitness.append("the task's episode return (the sum of its rewards) on " + ", ".join(tasks))
+    lines += ["", "## Headline table", "",
+              f"Final fitness is each run's best fitness ({'; '.join(fitness) or 'no runs'}),",
+              "averaged over seeds; P-values are two-sided Wilcoxon rank-sum tests.", "",
              "| setting | fixed | modular | P | retrained on fixed | P vs modular | retrained on modular | P vs modular "
              "| gen. to 85 % fixed / modular | P | fixed on modular champions (paper) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -117,10 +138,22 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
             f"| {_fmt(r['retrain_on_modular_mean'])} | {_p(r['p_retrain_on_modular_vs_modular'])} "
             f"| {_fmt(r['fixed_g85_median'], 0)} / {_fmt(r['modular_g85_median'], 0)} | {_p(r['p_g85'])} "
             f"| {_fmt(r.get('fixed_on_modular_mean', np.nan))} ({_fmt(r['paper_fixed_on_modular_mean'], 2)}) |")
-    lines += ["", "## The paper's claims", "", "| claim | setting | reproduced | numbers |", "|---|---|---|---|"]
-    for c in claims:
-        mark = {True: "yes", False: "**no**", None: "no data"}[c["holds"]]
-        lines.append(f"| {c['claim']} | {c['setting']} | {mark} | {c['detail']} |")
+    marks = {True: "yes", False: "**no**", None: "no data"}
+    paper_claims = [c for c in claims if c["paper_setting"]]
+    task_claims = [c for c in claims if not c["paper_setting"]]
+    if paper_claims or not task_claims:
+        lines += ["", "## The paper's claims", "", "| claim | setting | reproduced | numbers |", "|---|---|---|---|"]
+        for c in paper_claims:
+            lines.append(f"| {c['claim']} | {c['setting']} | {marks[c['holds']]} | {c['detail']} |")
+    if task_claims:
+        lines += ["", "## The paper's claims on EvoGym tasks", "",
+                  "The paper made these claims, and chose their thresholds (P < 0.005, P < 0.05, 85 %), for its",
+                  "walker and bridge settings only; here the same tests, with the paper's thresholds, are applied",
+                  "to task settings, whose fitness is the task's episode return. A 'yes' says the paper's claim",
+                  "holds on that task at this budget, not that the paper's result was reproduced.", "",
+                  "| claim | setting | holds (paper's threshold) | numbers |", "|---|---|---|---|"]
+        for c in task_claims:
+            lines.append(f"| {c['claim']} | {c['setting']} | {marks[c['holds']]} | {c['detail']} |")
     figs = sorted(p.name for p in figures_dir.glob("*.png")) if figures_dir.exists() else []
     if figs:
         lines += ["", "## Figures", ""]

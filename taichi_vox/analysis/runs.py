@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ..controllers.constants import CONTROLLER_NAMES
-from ..evo.settings import ENV_LETTERS, setting_name
+from ..evo.settings import setting_name, setting_order_key
 from ..evo.storage import RunDir, RunDirError
 
 log = logging.getLogger(__name__)
@@ -76,17 +76,10 @@ class RunData:
         return RunData(runs, hist)
 
 
-def _setting_key(setting: str):
-    letter, digits = setting[:1], setting[1:]
-    ranks = {letter: k for k, letter in enumerate(ENV_LETTERS.values())}
-    rank = ranks.get(letter, len(ranks))
-    return (rank, letter, int(digits) if digits.isdigit() else 10**9, setting)
-
-
 def order_settings(settings: Iterable[str]) -> list[str]:
-    """Worlds in WORLD_NAMES order (walker, then bridge), then others, each by size: W5, W7, B5, B7
-    (the paper's order)."""
-    return sorted(dict.fromkeys(settings), key=_setting_key)
+    """Worlds in WORLD_NAMES order (walker, then bridge), each by size: W5, W7, B5, B7 (the
+    paper's order); then tasks in registry order, each by size ('Climber-v0:5'); then others."""
+    return sorted(dict.fromkeys(settings), key=setting_order_key)
 
 
 def order_groups(groups: Iterable[str]) -> list[str]:

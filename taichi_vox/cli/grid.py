@@ -11,7 +11,7 @@ from .options import (arch_option, checkpoint_every_option, fail, out_option, po
 
 
 @click.command()
-@click.option("--settings", default="W5,W7,B5,B7", show_default=True, help="Comma-separated settings (W=walker, B=bridge, then size).")
+@click.option("--settings", default="W5,W7,B5,B7", show_default=True, help="Comma-separated settings: the paper's (W=walker, B=bridge, then the size: W5) or an EvoGym task id, a colon and the size (Climber-v0:5).")
 @click.option("--controllers", default="fixed,modular", show_default=True, help="Comma-separated co-optimised controllers.")
 @seeds_option(help="Seeds per setting x controller, e.g. 1-10.")
 @click.option("--generations", type=click.IntRange(1), default=10000, show_default=True, help="Co-optimisation generations.")
@@ -20,14 +20,15 @@ from .options import (arch_option, checkpoint_every_option, fail, out_option, po
 @click.option("--ray-address", default=None, help="Run each setting x controller group as a Ray task on this cluster ('auto', an address, or 'local' for a local Ray).")
 @click.option("--max-parallel", type=click.IntRange(1), default=None, help="At most this many groups at once on Ray.")
 @population_option(help="AFPO population.")
-@steps_option(default=500, show_default=True, help="Episode length in env steps.")
+@steps_option(help="Episode length in env steps for every setting [default: 500 for the paper's settings, the task's EvoGym limit for a task setting].")
 @arch_option()
 @precision_option()
 @checkpoint_every_option()
 @click.option("--gpu-per-task/--no-gpu-per-task", default=False, show_default=True, help="On Ray, give each group one GPU instead of one CPU.")
 def grid(settings, controllers, seeds, generations, retrain_generations, out, ray_address, max_parallel,
          population, steps, arch, precision, checkpoint_every, gpu_per_task):
-    """The whole paper: co-optimisation, retraining, fixed-on-modular, figures and report.md.
+    """The whole paper: co-optimisation, retraining, fixed-on-modular, figures and report.md,
+    on the paper's settings or any EvoGym task (e.g. --settings W5,Climber-v0:5,Carrier-v0:7).
 
     Rerunning the same command skips finished stages and resumes the rest from checkpoints.
     """

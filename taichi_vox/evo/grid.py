@@ -2,14 +2,19 @@
 
 A grid directory holds ``grid.json`` (the plan and each task's state) and one folder per stage::
 
-    OUT/coopt/{env}{size}-{controller}/seed{k}/          stage 1: AFPO co-optimisation
-    OUT/retrain/{env}{size}-{controller}-retrain-modular/seed{k}/   stage 2: frozen champion bodies
+    OUT/coopt/{experiment}/seed{k}/                      stage 1: AFPO co-optimisation
+    OUT/retrain/{experiment}-retrain-modular/seed{k}/     stage 2: frozen champion bodies
     OUT/evaluate/fixed-on-modular.csv                     stage 3: fixed controller on modular champions
     OUT/figures/, OUT/report.md                           stage 4: figures and the headline table
 
 Tasks of stages 1 and 2 are one setting x controller group each (all its seeds run in lockstep,
 one kernel call per generation). They run locally one after another, or as Ray tasks. A task is
-marked done in grid.json only once all its runs reached their generation count, and runs resume
+Settings are the paper's ('W5', 'B7') or any EvoGym task with a size ('Climber-v0:5'), named as
+in `settings`; experiments are 'walker5-fixed' or 'Climber-v0-5-fixed'. Episodes last
+`steps` env steps when it is given, else each setting's default: 500 for the paper's worlds,
+the task's EvoGym limit for a task (400 for Climber-v0).
+
+A task is marked done in grid.json only once all its runs reached their generation count, and runs resume
 from their checkpoints, so rerunning the same command never redoes finished work.
 """
 from __future__ import annotations
@@ -22,8 +27,8 @@ from pathlib import Path
 from typing import Callable
 
 from ..controllers.constants import CONTROLLER_NAMES
-from .config import EvolutionConfig, default_run_dirs
-from .settings import parse_setting
+from .config import EvolutionConfig, check_env, check_size_fits, default_run_dirs, default_steps
+from .settings import normalise_setting, parse_setting
 
 GRID_FORMAT = 1
 
@@ -38,30 +43,57 @@ class GridPlan:
     generations: int = 10000
     retrain_generations: int = 5000
     population: int = 16
-    steps: int = 500
+    steps: int | None = None  # None: each setting's default (see `steps_for`)
     arch: str = "auto"
     precision: str = "f64"
     checkpoint_every: int = 50
 
     def __post_init__(self):
-        object.__setattr__(self, "settings", tuple(s.strip().upper() for s in self.settings))
+        settings = tuple(normalise_setting(s) for s in self.settings)  # ValueError for a bad name
+        object.__setattr__(self, "settings", settings)
         object.__setattr__(self, "controllers", tuple(self.controllers))
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
-        for s in self.settings:
-            parse_setting(s)
         if not self.settings or not self.controllers:
             raise ValueError("a grid needs at least one setting and one controller")
+        repeated = sorted({s for s in settings if settings.count(s) > 1})
+        if repeated:
+            raise ValueError(f"setting(s) {', '.join(repeated)} given more than once")
+        for s in settings:
+            env, size = parse_setting(s)
+            try:
+                check_env(env)
+                check_size_fits(env, size)
+            except ValueError as exc:
+                raise ValueError(f"setting {s!r}: {exc}") from None
+        if self.steps is None:
+            # one default for every setting (all the paper's: 500) is stored as that number, so a
+            # plan of the paper's settings is the same whether or not --steps 500 was given
+            defaults = {default_steps(parse_setting(s)[0]) for s in settings}
+            if len(defaults) == 1:
+                object.__setattr__(self, "steps", defaults.pop())
+        elif isinstance(self.steps, bool) or int(self.steps) != self.steps or self.steps < 1:
+            raise ValueError(f"steps must be an integer >= 1, got {self.steps!r}")
         for c in self.controllers:
             if c not in CONTROLLER_NAMES:
                 raise ValueError(f"unknown controller {c!r}: expected one of {', '.join(CONTROLLER_NAMES)}")
         if self.retrain_generations < 1 or self.generations < 1:
             raise ValueError("generations and retrain generations must be >= 1")
 
+    def steps_for(self, setting: str) -> int:
+        """Episode length of `setting`'s runs: `steps` when set, else the setting's default."""
+        if self.steps is not None:
+            return int(self.steps)
+        return default_steps(parse_setting(setting)[0])
+
     def comparable(self) -> dict:
-        """The plan as stored in grid.json (JSON types), less what does not change results."""
+        """The plan as stored in grid.json (JSON types), less what does not change results.
+        A plan whose settings' default episode lengths differ (steps None) also stores each
+        setting's length, so a changed task limit is not resumed into."""
         d = asdict(self)
         d.pop("checkpoint_every")
         d.pop("arch")  # where it runs does not change what is run
+        if self.steps is None:
+            d["steps_per_setting"] = {s: self.steps_for(s) for s in self.settings}
         return json.loads(json.dumps(d))
 
     def coopt_configs(self) -> list[EvolutionConfig]:
@@ -70,7 +102,8 @@ class GridPlan:
             env, size = parse_setting(s)
             for c in self.controllers:
                 out.append(EvolutionConfig(env=env, size=size, controller=c, generations=self.generations,
-                                           seeds=self.seeds, population=self.population, steps=self.steps,
+                                           seeds=self.seeds, population=self.population,
+                                           steps=self.steps_for(s),
                                            arch=self.arch, precision=self.precision,
                                            checkpoint_every=self.checkpoint_every))
         return out
@@ -230,7 +263,7 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
             continue
         records = load_champions([out / "coopt" / cfg.experiment])
         for rcfg, dirs, bodies in retrain_plans(records, out / "retrain", plan.retrain_generations,
-                                                population=plan.population, steps=plan.steps, arch=plan.arch,
+                                                population=plan.population, steps=cfg.steps, arch=plan.arch,
                                                 precision=plan.precision, checkpoint_every=plan.checkpoint_every):
             jobs.append((key, _config_dict(rcfg), [str(d) for d in dirs], [b.tolist() for b in bodies]))
     executor.map(jobs, finish)
@@ -239,8 +272,14 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
     key = "evaluate/fixed-on-modular"
     if key in state.tasks and state.tasks[key].state != "done":
         t0 = time.perf_counter()
+        import pandas as pd
+
         records = [r for r in load_champions([out / "coopt"]) if r.controller == "modular"]
-        table = cross_evaluate(records, "fixed", steps=plan.steps, arch=plan.arch, precision=plan.precision)
+        by_steps: dict[int, list] = {}  # one batched call per episode length (and env, inside)
+        for r in records:
+            by_steps.setdefault(plan.steps_for(r.setting), []).append(r)
+        table = pd.concat([cross_evaluate(recs, "fixed", steps=steps, arch=plan.arch, precision=plan.precision)
+                           for steps, recs in by_steps.items()], ignore_index=True)
         (out / "evaluate").mkdir(parents=True, exist_ok=True)
         tmp = out / "evaluate" / "fixed-on-modular.csv.tmp"
         table.to_csv(tmp, index=False)

@@ -82,6 +82,40 @@ def normalise_setting(name: str) -> str:
     return setting_name(*parse_setting(name))
 
 
+def is_paper_setting(name: str) -> bool:
+    """True for the paper's settings ('W5', 'B7'), False for a task setting ('Climber-v0:5').
+    ValueError for a name that is neither."""
+    return not is_task(parse_setting(name)[0])
+
+
+def setting_label(name: str) -> str:
+    """A readable title of a setting from the task registry: 'W5' -> 'W5 (Walker-v0, 5×5)',
+    'Climber-v0:5' -> 'Climber-v0, 5×5'. A name that does not parse is returned unchanged."""
+    from ..envs.worlds import PAPER_WORLDS
+
+    try:
+        env, size = parse_setting(name)
+    except ValueError:
+        return str(name)
+    if is_task(env):
+        return f"{env}, {size}×{size}"
+    task_id = PAPER_WORLDS[env][0] if env in PAPER_WORLDS else env
+    return f"{setting_name(env, size)} ({task_id}, {size}×{size})"
+
+
+def setting_order_key(name: str) -> tuple:
+    """Sort key: the paper's worlds in WORLD_NAMES order, each by size (W5, W7, B5, B7), then
+    tasks in registry order, each by size, then names that do not parse."""
+    try:
+        env, size = parse_setting(name)
+    except ValueError:
+        return (2, 0, 0, str(name))
+    if is_task(env):
+        return (1, TASK_IDS.index(env), size, "")
+    worlds = list(WORLD_NAMES)
+    return (0, worlds.index(env) if env in worlds else len(worlds), size, "")
+
+
 def experiment_name(env: str, size: int, controller: str, mode: str = "coopt") -> str:
     """'walker', 5, 'fixed' -> 'walker5-fixed'; 'Climber-v0', 5, 'fixed' -> 'Climber-v0-5-fixed';
     mode 'retrain' appends '-retrain'."""
@@ -102,5 +136,5 @@ def experiment_controller(name: str) -> str | None:
 
 
 __all__ = ["MIN_SIZE", "MAX_SIZE", "ENV_LETTERS", "is_task", "setting_name", "parse_setting",
-           "normalise_setting", "experiment_name",
+           "normalise_setting", "is_paper_setting", "setting_label", "setting_order_key", "experiment_name",
            "retrain_experiment_name", "experiment_controller"]
