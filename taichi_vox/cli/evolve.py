@@ -51,17 +51,23 @@ def evolve(env, size, controller, seeds, generations, population, out, arch, pre
 @precision_option()
 @checkpoint_every_option()
 @steps_option()
-def retrain(sources, generations, controller, out, population, arch, precision, checkpoint_every, steps):
-    """Freeze each run's champion body and evolve fresh controllers on it (the transfer study)."""
+@env_option(default=None, help="Retrain the bodies in this world instead of their own (transfer across tasks; "
+                               "default: each run's env). Runs then go to OUT/{experiment}-retrain-{controller}-on-{ENV}.")
+def retrain(sources, generations, controller, out, population, arch, precision, checkpoint_every, steps, env):
+    """Freeze each run's champion body and evolve fresh controllers on it (the transfer study).
+
+    With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
+    """
     from ..evo.champions import load_champions, retrain_plans
 
     out = Path(out) if out else Path(sources[0]) / "retrain"
     try:
         records = load_champions(sources)
-        plans = retrain_plans(records, out, generations, controller=controller, population=population,
+        plans = retrain_plans(records, out, generations, controller=controller, env=env, population=population,
                               arch=arch, precision=precision, checkpoint_every=checkpoint_every, steps=steps)
         for cfg, dirs, bodies in plans:
-            results, stopped = run_with_progress(cfg, dirs, bodies=bodies, desc=f"{cfg.source} -> {controller}")
+            desc = f"{cfg.source} -> {controller}" + (f" on {cfg.env}" if cfg.source_env else "")
+            results, stopped = run_with_progress(cfg, dirs, bodies=bodies, desc=desc)
             echo_results(results)
             if stopped:
                 return
@@ -73,21 +79,29 @@ def retrain(sources, generations, controller, out, population, arch, precision, 
 @from_champions_option()
 @controller_option(default="fixed", show_default=True,
                    help="Controller to score the champion bodies with (learnable ones reuse the champion's weights).")
-@out_option(None, "CSV table to write (default: FIRST_SOURCE/evaluate-{controller}.csv).", file=True)
+@out_option(None, "CSV table to write (default: FIRST_SOURCE/evaluate-{controller}.csv, "
+                  "FIRST_SOURCE/evaluate-{controller}-on-{ENV}.csv with --env).", file=True)
 @arch_option()
 @steps_option()
-def evaluate_cmd(sources, controller, out, arch, steps):
-    """Score every champion's body under another controller and write a table."""
+@env_option(default=None, help="Score the bodies in this world instead of their own (transfer across tasks; "
+                               "default: each run's env).")
+def evaluate_cmd(sources, controller, out, arch, steps, env):
+    """Score every champion's body under another controller and write a table.
+
+    With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
+    """
     from ..evo.champions import cross_evaluate, load_champions
 
-    out = Path(out) if out else Path(sources[0]) / f"evaluate-{controller}.csv"
+    name = f"evaluate-{controller}" + (f"-on-{env}" if env else "")
+    out = Path(out) if out else Path(sources[0]) / f"{name}.csv"
     try:
-        table = cross_evaluate(load_champions(sources), controller=controller, arch=arch, steps=steps)
+        table = cross_evaluate(load_champions(sources), controller=controller, arch=arch, steps=steps, env=env)
     except ValueError as exc:
         fail(exc)
     out.parent.mkdir(parents=True, exist_ok=True)
     table.to_csv(out, index=False)
     summary = table.groupby(["setting", "run_controller"])["fitness"].mean()
     for (setting, run_ctrl), mean in summary.items():
-        click.echo(f"{setting} {run_ctrl} champions under {controller}: mean fitness {mean:.4f}")
+        where = f" on {env}" if env else ""
+        click.echo(f"{setting} {run_ctrl} champions under {controller}{where}: mean fitness {mean:.4f}")
     click.echo(f"wrote {out}")

@@ -83,6 +83,9 @@ def run_config_of(config: EvolutionConfig, seed: int, spec, frozen_body) -> dict
     d["body"] = None if frozen_body is None else np.asarray(frozen_body).astype(int).tolist()
     if config.source:  # e.g. 'walker5-fixed': the controller whose champion bodies are frozen
         d["source_controller"] = experiment_controller(config.source)
+    if config.source_env:  # transfer: a group of its own, apart from retraining in the bodies' own world
+        src = d.get("source_controller") or "frozen"
+        d["group"] = f"{config.controller} retrained on {src} bodies from {config.source_env}"
     d["n_params"] = int(spec.n_params)
     d["taichi_vox_version"] = _package_version()
     d["format"] = FORMAT_VERSION

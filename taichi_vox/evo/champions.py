@@ -10,7 +10,7 @@ import pandas as pd
 import torch
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
-from .config import EvolutionConfig
+from .config import EvolutionConfig, check_env, check_size_fits
 from .settings import experiment_name, retrain_experiment_name, setting_name
 from .storage import RunDir, RunDirError
 
@@ -87,13 +87,33 @@ def group_by_experiment(records: Sequence[ChampionRecord]) -> dict[str, list[Cha
     return groups
 
 
+def transfer_problem(records: Sequence[ChampionRecord], env: str | None) -> None:
+    """ValueError (one line) when `env` is not a world a run can use, or when it cannot hold the
+    champions' bodies (their size x size bounding box overlaps its world at its robot cell, the
+    same check as `evolve`'s); None (the default) means each champion's own env."""
+    if env is None:
+        return
+    check_env(env)
+    for source, recs in group_by_experiment(records).items():
+        if recs[0].env == env:
+            continue
+        try:
+            check_size_fits(env, recs[0].size)
+        except ValueError as exc:
+            raise ValueError(f"cannot move the champion bodies of {source} to {env}: {exc}") from None
+
+
 def retrain_plans(records: Sequence[ChampionRecord], out, generations: int, controller: str = "modular",
-                  **config_kw) -> list[tuple[EvolutionConfig, list[Path], list[np.ndarray]]]:
+                  env: str | None = None, **config_kw) -> list[tuple[EvolutionConfig, list[Path], list[np.ndarray]]]:
     """One retrain experiment per source experiment: configs, run dirs and the frozen bodies.
 
     Run dirs are OUT/{source experiment}-retrain-{controller}/seed{k}, so retraining fixed and
-    modular champions of the same env and size never collide.
+    modular champions of the same env and size never collide. `env` retrains the bodies in
+    another world (transfer; default: each champion's own): run dirs are then
+    OUT/{source experiment}-retrain-{controller}-on-{env}/seed{k}. Every plan is checked (a world
+    that cannot hold the bodies raises ValueError) before any is returned.
     """
+    transfer_problem(records, env)
     plans = []
     for source, recs in group_by_experiment(records).items():
         first = recs[0]
@@ -101,25 +121,33 @@ def retrain_plans(records: Sequence[ChampionRecord], out, generations: int, cont
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"champions of {source} come from repeated seeds {list(seeds)}: "
                              "pass one experiment's output at a time")
-        cfg = EvolutionConfig(env=first.env, size=first.size, controller=controller, generations=generations,
-                              seeds=seeds, mode="retrain", source=source, **config_kw)
-        dirs = [Path(out) / retrain_experiment_name(source, controller) / f"seed{s}" for s in seeds]
+        target = first.env if env is None else env
+        transfer = target != first.env
+        cfg = EvolutionConfig(env=target, size=first.size, controller=controller, generations=generations,
+                              seeds=seeds, mode="retrain", source=source,
+                              source_env=first.env if transfer else "", **config_kw)
+        name = retrain_experiment_name(source, controller, target if transfer else None)
+        dirs = [Path(out) / name / f"seed{s}" for s in seeds]
         plans.append((cfg, dirs, [r.body for r in recs]))
     return plans
 
 
 def cross_evaluate(records: Sequence[ChampionRecord], controller: str = "fixed",
-                   evaluate: Callable | None = None, **eval_kw) -> pd.DataFrame:
+                   evaluate: Callable | None = None, env: str | None = None, **eval_kw) -> pd.DataFrame:
     """Score every champion's body under `controller` (one batched call per env).
 
     A learnable `controller` reuses the champion's own weights, so it applies only to
-    champions evolved with that controller.
+    champions evolved with that controller. `env` scores every body in that world instead of
+    its own (transfer; ValueError before anything is scored when the world cannot hold a body);
+    the table's `env` stays the champion's own, `target_env` says where it was scored.
     """
+    transfer_problem(records, env)
     if evaluate is None:
         from ..evaluation import evaluate
     rows = []
-    for env in sorted({r.env for r in records}):
-        recs = [r for r in records if r.env == env]
+    for source_env in sorted({r.env for r in records}):
+        recs = [r for r in records if r.env == source_env]
+        target = source_env if env is None else env
         kw = dict(eval_kw)
         if controller in LEARNABLE_CONTROLLERS:
             bad = [str(r.run_dir) for r in recs if r.controller != controller]
@@ -127,9 +155,12 @@ def cross_evaluate(records: Sequence[ChampionRecord], controller: str = "fixed",
                 raise ValueError(f"controller {controller!r} needs champions evolved with it; "
                                  f"these were not: {', '.join(bad[:3])}")
             kw["weights"] = torch.stack([r.weights for r in recs])
-        res = evaluate([r.body for r in recs], env=env, controller=controller, **kw)
+        res = evaluate([r.body for r in recs], env=target, controller=controller, **kw)
         for r, f in zip(recs, np.asarray(res.fitness)):
-            rows.append(dict(setting=r.setting, env=r.env, size=r.size,
-                             run_controller=r.controller, seed=r.seed, run_dir=str(r.run_dir),
-                             evolved_fitness=r.fitness, controller=controller, fitness=float(f)))
+            row = dict(setting=r.setting, env=r.env, size=r.size,
+                       run_controller=r.controller, seed=r.seed, run_dir=str(r.run_dir),
+                       evolved_fitness=r.fitness, controller=controller, fitness=float(f))
+            if env is not None:
+                row["target_env"] = target
+            rows.append(row)
     return pd.DataFrame(rows)

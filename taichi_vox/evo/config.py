@@ -124,6 +124,7 @@ class EvolutionConfig:
     mutation_rate: float = 0.1  # per-cell body mutation probability
     weight_sigma: float = 0.1  # standard deviation of the controller mutation noise
     source: str = ""  # retrain: the experiment whose champion bodies are frozen, e.g. 'walker5-fixed'
+    source_env: str = ""  # transfer retrain: the env the frozen bodies were evolved in, when not `env`
 
     def __post_init__(self):
         seeds = (self.seeds,) if isinstance(self.seeds, numbers.Integral) else self.seeds
@@ -162,6 +163,8 @@ class EvolutionConfig:
             raise ValueError(f"unknown arch {self.arch!r}: expected one of {', '.join(ARCHES)}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"unknown precision {self.precision!r}: expected 'f64' or 'f32'")
+        if self.source_env and self.mode != "retrain":
+            raise ValueError("source_env (the env champion bodies come from) applies only to mode 'retrain'")
         if not self.seeds:
             raise ValueError("seeds must list at least one seed")
         for s in self.seeds:
@@ -189,6 +192,8 @@ class EvolutionConfig:
         """The JSON-able parameters of one run (`seed` replaces `seeds`)."""
         d = dataclasses.asdict(self)
         del d["seeds"]
+        if not d["source_env"]:  # only transfer runs record it: other runs' config.json are as before
+            del d["source_env"]
         d["seed"] = int(seed)
         return d
 

@@ -123,10 +123,12 @@ def experiment_name(env: str, size: int, controller: str, mode: str = "coopt") -
     return name + "-retrain" if mode == "retrain" else name
 
 
-def retrain_experiment_name(source: str, controller: str) -> str:
+def retrain_experiment_name(source: str, controller: str, target: str | None = None) -> str:
     """Where fresh `controller`s evolved on the champion bodies of experiment `source` go:
-    'walker5-fixed', 'modular' -> 'walker5-fixed-retrain-modular'."""
-    return f"{source}-retrain-{controller}"
+    'walker5-fixed', 'modular' -> 'walker5-fixed-retrain-modular'. Retraining them in another
+    world `target` (transfer) appends it: 'Climber-v0-5-fixed-retrain-modular-on-Carrier-v0'."""
+    name = f"{source}-retrain-{controller}"
+    return f"{name}-on-{target}" if target else name
 
 
 def experiment_controller(name: str) -> str | None:
