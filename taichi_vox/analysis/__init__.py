@@ -2,7 +2,7 @@
 
 Pure library (no CLI): ``runs`` (discover and load run directories), ``stats`` (bootstrap
 CIs, rank-sum tests, time to 85%, t-SNE), ``figures`` (PNG + PDF figures and summary.csv;
-fitness and morphological diversity over time among them), and ``render`` (robot drawing,
+fitness and morphological diversity over time and the cross-task transfer matrix among them), and ``render`` (robot drawing,
 timelapses, GIFs). Run directories are read through `taichi_vox.evo.storage.RunDir`.
 Fitness is always the stored, +5-shifted fitness.
 """
@@ -14,6 +14,7 @@ from .figures import (
     fig_fitness_over_time,
     fig_generations_to_85,
     fig_retrain,
+    fig_transfer_matrix,
     fig_tsne,
     make_all_figures,
 )
@@ -39,5 +40,5 @@ __all__ = [
     "pairwise_ranksums", "generations_to_fraction", "generations_to_85", "one_hot_bodies",
     "tsne_embedding", "intra_cluster_distances", "tsne_bodies",
     "FigureSkipped", "fig_fitness_over_time", "fig_diversity_over_time", "fig_final_fitness",
-    "fig_generations_to_85", "fig_tsne", "fig_champion_bodies", "fig_retrain", "make_all_figures",
+    "fig_generations_to_85", "fig_tsne", "fig_champion_bodies", "fig_retrain", "fig_transfer_matrix", "make_all_figures",
 ]

@@ -29,6 +29,13 @@ Figures (file names):
   retrain              per setting: modular co-opt, modular retrained on modular bodies,
                        modular retrained on fixed bodies, fixed co-opt (+ fixed controller on
                        modular bodies when present), with rank-sum marks
+  transfer_matrix      source task x target task: median champion fitness over seeds with a
+                       95% bootstrap CI of the median per cell, one panel per controller and
+                       source controller ('modular on fixed bodies'); off-diagonal cells are
+                       transfer runs (`tvox retrain --from-champions RUNS --env OTHER`, config
+                       source_env), the diagonal the source co-optimisation runs' own champions;
+                       cells also in transfer_matrix.csv. Drawn by default only when transfer
+                       runs are loaded; asked for by name without them it is skipped with a note
 
 Fitness is the stored (shifted, +5) fitness throughout.
 """
@@ -47,7 +54,7 @@ import pandas as pd
 from . import stats as S
 from .render import draw_body, material_legend_handles, new_figure
 from ..evo.storage import DIVERSITY_COLUMNS
-from ..evo.settings import setting_label
+from ..evo.settings import setting_label, setting_name
 from .runs import COOPT_GROUPS, RunData, as_run_data, order_groups, order_settings
 
 log = logging.getLogger(__name__)
@@ -55,7 +62,7 @@ log = logging.getLogger(__name__)
 SUMMARY_COLUMNS = ["figure", "setting", "group", "group_b", "statistic", "value", "low", "high",
                    "n", "p_value", "mark", "seed"]
 FIGURE_NAMES = ("fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
-                "champion_bodies", "retrain")
+                "champion_bodies", "retrain", "transfer_matrix")
 GROUP_COLORS = {
     "fixed": "#D9822B",
     "modular": "#2F6DB5",
@@ -474,6 +481,97 @@ def fig_retrain(data, out_dir, *, learnable: str = "modular", baseline: str = "f
     return _final_fitness_panels(per, out_dir, name, pairs, (width, 4.0), 2, show_ns, n_boot, seed)
 
 
+# ---------------------------------------------------------------- (7) transfer matrix
+
+TRANSFER_COLUMNS = ["panel", "controller", "source_controller", "source", "target", "diagonal",
+                    "median", "low", "high", "n"]
+
+
+def _transfer_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    if "source_env" not in runs.columns:
+        return runs.iloc[0:0]
+    return runs[runs["source_env"].notna() & (runs["source_env"] != runs["env"])]
+
+
+def has_transfer_runs(data) -> bool:
+    """Whether any loaded run is a transfer run (its config.json records a source_env)."""
+    return not _transfer_runs(as_run_data(data).runs).empty
+
+
+def transfer_cells(data, *, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
+    """The transfer matrix's cells (columns TRANSFER_COLUMNS): per panel (controller on the
+    target task, source controller of the frozen bodies), source setting and target setting,
+    the median champion (final best-so-far) fitness over seeds with a 95% bootstrap CI of the
+    median. Diagonal cells are the co-optimisation runs of the source setting with the source
+    controller (the champions the transferred bodies came from), where loaded."""
+    data = as_run_data(data)
+    runs = data.runs
+    tr = _transfer_runs(runs)
+    rows = []
+    for (ctrl, src), t in tr.groupby([tr["controller"], tr["source_controller"].fillna("frozen")], sort=False):
+        panel = f"{ctrl} on {src} bodies"
+        cells = {}
+        for r in t.itertuples():
+            cells.setdefault((setting_name(r.source_env, r.size), r.setting), []).append(r.final_fitness)
+        for source in {k[0] for k in cells}:
+            own = runs[(runs["setting"] == source) & (runs["mode"] == "coopt") & (runs["controller"] == src)
+                       & runs["source_env"].isna()]
+            if len(own):
+                cells[(source, source)] = list(own["final_fitness"])
+        for (source, target), vals in cells.items():
+            m, lo, hi = S.bootstrap_median_ci(vals, n_boot=n_boot, seed=seed)
+            rows.append({"panel": panel, "controller": ctrl, "source_controller": src, "source": source,
+                         "target": target, "diagonal": source == target, "median": m, "low": lo, "high": hi,
+                         "n": int(np.sum(~np.isnan(np.asarray(vals, dtype=float))))})
+    return pd.DataFrame(rows, columns=TRANSFER_COLUMNS)
+
+
+def fig_transfer_matrix(data, out_dir, *, n_boot: int = 1000, seed: int = 0,
+                        name: str = "transfer_matrix") -> list[dict]:
+    """Source task (rows) x target task (columns), one panel per controller and source
+    controller: each cell annotated 'median [low, high]' (95% bootstrap CI of the median
+    champion fitness over seeds, n below), coloured by the median; the diagonal holds the
+    source runs' own champions. Also writes ``<name>.csv`` (the cells, TRANSFER_COLUMNS)."""
+    data = as_run_data(data)
+    cells = transfer_cells(data, n_boot=n_boot, seed=seed)
+    if cells.empty:
+        raise FigureSkipped("no transfer runs (retrain runs whose config.json records source_env: "
+                            "tvox retrain --from-champions RUNS --env OTHER)")
+    panels = list(dict.fromkeys(cells.sort_values(["controller", "source_controller"])["panel"]))
+    settings = order_settings(list(cells["source"]) + list(cells["target"]))
+    sources = [x for x in settings if x in set(cells["source"])]
+    targets = [x for x in settings if x in set(cells["target"])]
+    cw, ch = 1.9, 0.9
+    fig, axes = _panels(len(panels), panel_size=(cw * len(targets) + 2.6, ch * len(sources) + 1.8), max_cols=2)
+    vmin, vmax = float(np.nanmin(cells["median"])), float(np.nanmax(cells["median"]))
+    rows = []
+    for ax, panel in zip(axes, panels):
+        c = cells[cells["panel"] == panel]
+        grid = np.full((len(sources), len(targets)), np.nan)
+        for r in c.itertuples():
+            i, j = sources.index(r.source), targets.index(r.target)
+            grid[i, j] = r.median
+            txt = f"{r.median:.2f}\n[{r.low:.2f}, {r.high:.2f}]\nn={r.n}"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=7,
+                    fontweight="bold" if r.diagonal else "normal")
+            rows.append(_row(name, r.target, panel, "median_final_fitness", r.median, low=r.low, high=r.high,
+                             n=r.n, source=r.source, diagonal=bool(r.diagonal)))
+        im = ax.imshow(np.ma.masked_invalid(grid), cmap="YlGnBu", vmin=vmin, vmax=vmax if vmax > vmin else vmin + 1,
+                       aspect="auto", alpha=0.6)
+        ax.set_xticks(range(len(targets)))
+        ax.set_xticklabels(["\n".join(textwrap.wrap(_title(t), 14)) for t in targets], fontsize=7)
+        ax.set_yticks(range(len(sources)))
+        ax.set_yticklabels(["\n".join(textwrap.wrap(_title(t), 14)) for t in sources], fontsize=7)
+        ax.set_xlabel("target task")
+        ax.set_ylabel("source task (bodies evolved on)")
+        ax.set_title(panel, fontsize=9)
+        fig.colorbar(im, ax=ax, fraction=0.05, pad=0.02, label="median fitness")
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    cells.to_csv(Path(out_dir) / f"{name}.csv", index=False)
+    return rows
+
+
 # ---------------------------------------------------------------- everything
 
 FIGURES = {
@@ -484,10 +582,13 @@ FIGURES = {
     "tsne": fig_tsne,
     "champion_bodies": fig_champion_bodies,
     "retrain": fig_retrain,
+    "transfer_matrix": fig_transfer_matrix,
 }
-_TAKES_BOOT = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "retrain"}
+_TAKES_BOOT = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "retrain",
+               "transfer_matrix"}
 _TAKES_SEED = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
-               "retrain"}
+               "retrain", "transfer_matrix"}
+_ONLY_WITH_DATA = {"transfer_matrix": has_transfer_runs}  # in the default set only when its runs exist
 
 
 def summary_frame(rows: list[dict]) -> pd.DataFrame:
@@ -504,6 +605,9 @@ def make_all_figures(paths, out_dir, *, figures: Sequence[str] | None = None, n_
     """Load runs (paths, or a RunData) and write every figure their data allows, plus
     ``summary.csv``, under `out_dir`.
 
+    `figures` None draws every figure, except transfer_matrix when no transfer run is loaded
+    (asked for by name, it is then recorded as skipped with the reason).
+
     Returns {'files': {figure: [png, pdf]}, 'skipped': {figure: reason}, 'summary': path of
     summary.csv, 'runs': path of runs.csv (one row per run, see `runs_table`), 'n_runs':
     number of runs loaded}. Raises ValueError when no run is found.
@@ -511,7 +615,12 @@ def make_all_figures(paths, out_dir, *, figures: Sequence[str] | None = None, n_
     data = as_run_data(paths)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = list(FIGURES if figures is None else figures)
+    if figures is None:
+        names = [n for n in FIGURES if n not in _ONLY_WITH_DATA or _ONLY_WITH_DATA[n](data)]
+        for n in sorted(set(FIGURES) - set(names)):
+            log.info("figure %s not drawn: no runs for it (ask for it by name to see why)", n)
+    else:
+        names = list(figures)
     unknown = [n for n in names if n not in FIGURES]
     if unknown:
         raise ValueError(f"unknown figure(s) {unknown}: expected some of {', '.join(FIGURES)}")
@@ -549,6 +658,7 @@ def runs_table(data) -> pd.DataFrame:
 __all__ = [
     "FigureSkipped", "fig_fitness_over_time", "fig_diversity_over_time", "fig_final_fitness",
     "fig_generations_to_85", "fig_tsne",
-    "fig_champion_bodies", "fig_retrain", "make_all_figures", "retrain_columns", "summary_frame",
+    "fig_champion_bodies", "fig_retrain", "fig_transfer_matrix", "transfer_cells", "has_transfer_runs",
+    "TRANSFER_COLUMNS", "make_all_figures", "retrain_columns", "summary_frame",
     "runs_table", "FIGURES", "SUMMARY_COLUMNS", "GROUP_COLORS", "group_color",
 ]

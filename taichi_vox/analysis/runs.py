@@ -7,7 +7,8 @@ and ``champion.pt``); see `taichi_vox.evo.storage` for the format. `load_runs` r
 * ``runs``: one row per run -- ``run`` (unique id: the resolved path as a string), ``path``,
   ``setting`` ('W5', 'B7', ...), ``env``, ``size``, ``controller``, ``mode``, ``seed``,
   ``group`` (see `group_label`), ``source_controller`` (controller whose champion body a
-  retrain run froze, or None), ``generations`` (as configured), ``last_generation`` (last
+  retrain run froze, or None), ``source_env`` (transfer runs: the env the frozen body was
+  evolved in, when not ``env``; else None), ``generations`` (as configured), ``last_generation`` (last
   row of the history), ``final_fitness`` (best-so-far fitness at the last generation, i.e.
   max of ``best_fitness`` over the history), ``champion_fitness``, ``champion_generation``,
   ``champion_id`` and ``champion_body`` (an int64 (s, s) array).
@@ -48,7 +49,7 @@ _SOURCE_PATH_KEYS = ("source_run_dir", "source_dir", "source_path", "body_path",
 
 RUN_COLUMNS = [
     "run", "path", "setting", "env", "size", "controller", "mode", "seed", "group",
-    "source_controller", "generations", "last_generation", "final_fitness", "champion_fitness",
+    "source_controller", "source_env", "generations", "last_generation", "final_fitness", "champion_fitness",
     "champion_generation", "champion_id", "champion_body",
 ]
 
@@ -243,6 +244,8 @@ def _load_one(run_dir: Path):
         "seed": seed,
         "group": cfg.get("group") if isinstance(cfg.get("group"), str) else None,
         "source_controller": src,
+        "source_env": cfg.get("source_env") if isinstance(cfg.get("source_env"), str) and cfg.get("source_env")
+        else None,
         "generations": _int_or_none(cfg.get("generations")),
         "last_generation": int(hist["generation"].iloc[-1]) if len(hist) else None,
         "final_fitness": float(bsf.iloc[-1]) if len(hist) else float("nan"),

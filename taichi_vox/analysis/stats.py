@@ -61,6 +61,25 @@ def bootstrap_ci(values, n_boot: int = 1000, ci: float = 0.95, seed: int = 0):
     return mean, float(lo), float(hi)
 
 
+def bootstrap_median_ci(values, n_boot: int = 1000, ci: float = 0.95, seed: int = 0):
+    """Median of `values` and its percentile-bootstrap confidence interval.
+
+    Returns (median, low, high); same conventions as `bootstrap_ci` (deterministic for a
+    given `seed`; one value: the interval is that value; none: NaNs; NaNs dropped)."""
+    x = np.asarray(values, dtype=float).ravel()
+    x = x[~np.isnan(x)]
+    if x.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    med = float(np.median(x))
+    if x.size == 1:
+        return med, med, med
+    rng = np.random.default_rng(seed)
+    meds = np.median(x[rng.integers(0, x.size, size=(int(n_boot), x.size))], axis=1)
+    alpha = (1.0 - ci) / 2.0
+    lo, hi = np.quantile(meds, [alpha, 1.0 - alpha])
+    return med, float(lo), float(hi)
+
+
 def bootstrap_curve_ci(matrix, n_boot: int = 1000, ci: float = 0.95, seed: int = 0,
                        chunk: int = 2048):
     """Per-column mean and percentile-bootstrap CI of a (runs, T) matrix, resampling runs.
@@ -289,7 +308,7 @@ def tsne_bodies(runs: pd.DataFrame, groups: Sequence[str] | None = None, seed: i
 
 
 __all__ = [
-    "best_so_far", "bootstrap_ci", "bootstrap_curve_ci", "mean_curves", "significance_mark",
+    "best_so_far", "bootstrap_ci", "bootstrap_median_ci", "bootstrap_curve_ci", "mean_curves", "significance_mark",
     "ranksum_test", "pairwise_ranksums", "generations_to_fraction", "generations_to_85",
     "one_hot_bodies", "default_perplexity", "tsne_embedding", "mean_pairwise_distance",
     "intra_cluster_distances", "tsne_bodies", "MARK_THRESHOLDS",

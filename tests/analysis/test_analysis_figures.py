@@ -11,7 +11,7 @@ from analysis_fakes import write_run
 def test_make_all_figures(synthetic_data, tmp_path):
     out = make_all_figures(synthetic_data, tmp_path / "figs", n_boot=200)
     assert out["skipped"] == {}
-    assert set(out["files"]) == set(FIGURE_NAMES)
+    assert set(out["files"]) == set(FIGURE_NAMES) - {"transfer_matrix"}  # no transfer runs: not drawn
     for name, files in out["files"].items():
         assert [f.suffix for f in files] == [".png", ".pdf"]
         for f in files:
@@ -22,7 +22,7 @@ def test_make_all_figures(synthetic_data, tmp_path):
     assert {"setting", "group", "seed", "final_fitness", "champion_body", "generation_to_85"} <= set(runs.columns)
     s = pd.read_csv(out["summary"])
     assert list(s.columns[: len(SUMMARY_COLUMNS)]) == SUMMARY_COLUMNS
-    assert set(s["figure"]) == set(FIGURE_NAMES)
+    assert set(s["figure"]) == set(FIGURE_NAMES) - {"transfer_matrix"}
     tests = s[s["statistic"] == "ranksums_statistic"]
     assert tests["p_value"].between(0, 1).all() and tests["mark"].isin(["***", "**", "*", "ns"]).all()
     ff = tests[(tests["figure"] == "final_fitness") & (tests["setting"] == "W5")]
@@ -43,7 +43,7 @@ def test_make_all_figures_from_paths_and_skip_retrain(tmp_path):
         write_run(tmp_path / "runs" / f"m{seed}", controller="modular", seed=seed, best=(5, 5.5, 6 + seed / 10))
     out = make_all_figures([tmp_path / "runs"], tmp_path / "out", n_boot=50)
     assert "retrain" in out["skipped"] and "no retrain runs" in out["skipped"]["retrain"]
-    assert set(out["files"]) == set(FIGURE_NAMES) - {"retrain"}
+    assert set(out["files"]) == set(FIGURE_NAMES) - {"retrain", "transfer_matrix"}
     assert out["n_runs"] == 6
     assert not (tmp_path / "out" / "retrain.png").exists()
     s = pd.read_csv(tmp_path / "out" / "summary.csv")
