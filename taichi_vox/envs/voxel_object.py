@@ -330,3 +330,23 @@ def _build(grid: np.ndarray, origin: tuple[int, int], links: np.ndarray) -> Voxe
         actuator_cells=np.array(act, dtype=np.int64),
         actuator_edges=np.array(act_edges, dtype=np.int64).reshape(-1, 2),
     )
+
+
+def connected_components(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Connected-component label of each of n items joined by `pairs` (labels in order of each
+    component's first item: a root is always its component's smallest index)."""
+    parent = np.arange(n)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in pairs:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([find(i) for i in range(n)])
+    _, label = np.unique(roots, return_inverse=True)
+    return label

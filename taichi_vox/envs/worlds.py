@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 from .task_worlds import TASK_IDS, task_world
-from .voxel_object import ACT_H, ACT_V, VOXEL, VoxelObject, build_voxel_object
+from .voxel_object import ACT_H, ACT_V, VOXEL, VoxelObject, build_voxel_object, connected_components
 from .world_file import WorldSpec
 
 EPISODE_STEPS = 500
@@ -77,29 +77,13 @@ def cell_components(obj: VoxelObject) -> np.ndarray:
     do not, so sharing a side edge is exactly EvoGym's connectivity. Labels follow the scan
     order of each component's first cell, as EvoGym creates its simulated objects.
     """
-    n = obj.n_cells
-    parent = np.arange(n)
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    owner: dict[int, int] = {}
-    for c in range(n):
-        for e in obj.cell_sides[c]:
-            e = int(e)
-            if e in owner:
-                ra, rb = find(owner[e]), find(c)
-                if ra != rb:
-                    parent[max(ra, rb)] = min(ra, rb)
-            else:
-                owner[e] = c
-    roots = np.array([find(i) for i in range(n)], dtype=np.int64)
-    _, first, label = np.unique(roots, return_index=True, return_inverse=True)
-    rank = np.argsort(np.argsort(first))
-    return rank[label].astype(np.int32)
+    sides = obj.cell_sides.reshape(-1)
+    cells = np.repeat(np.arange(obj.n_cells), 4)
+    order = np.argsort(sides, kind="stable")
+    sides, cells = sides[order], cells[order]
+    shared = sides[1:] == sides[:-1]  # a side edge listed by two cells joins them
+    pairs = np.stack([cells[:-1][shared], cells[1:][shared]], axis=1)
+    return connected_components(obj.n_cells, pairs).astype(np.int32)
 
 
 def merge_objects(bodies: Sequence[VoxelObject]) -> tuple[VoxelObject, list[tuple[int, int]]]:

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..envs.voxel_object import RIGID, VoxelObject
+from ..envs.voxel_object import RIGID, VoxelObject, connected_components
 from ..envs.worlds import World
 from .layout import CELL, WORLD_COUNT, group_table_offsets
 
@@ -57,25 +57,6 @@ class TerrainArrays:
         gp, ge, gc, cl = group_table_offsets(G)
         return [(np.arange(g[gp + k], g[gp + k + 1]), np.arange(g[ge + k], g[ge + k + 1]),
                  g[cl + g[gc + k]: cl + g[gc + k + 1]]) for k in range(G)]
-
-
-def _components(n_points: int, edges: np.ndarray) -> np.ndarray:
-    """Connected-component label of every point under `edges` (labels in order of first point)."""
-    parent = np.arange(n_points)
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for a, b in edges:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    roots = np.array([find(i) for i in range(n_points)])
-    _, label = np.unique(roots, return_inverse=True)
-    return label
 
 
 def _cell_table(obj: VoxelObject, point_offset: int, edge_index: np.ndarray | None = None) -> np.ndarray:
@@ -152,7 +133,7 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     dyn |= movable
     point_group = np.full(t.n_points, -1, dtype=np.int32)
     if dyn.any():
-        label = _components(t.n_points, live_edges)
+        label = connected_components(t.n_points, live_edges)
         dyn_label = label[dyn]
         _, first = np.unique(dyn_label, return_index=True)
         renumber = {int(dyn_label[i]): k for k, i in enumerate(np.sort(first))}
