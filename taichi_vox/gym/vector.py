@@ -205,7 +205,7 @@ class VoxelVectorEnv(VectorEnv):
             fresh = self.task.init_state(self._rng, self.num_envs)
             for k, v in fresh.items():
                 self._state[k][resetting] = v[resetting]
-        actions = np.clip(actions, MIN_MULTIPLIER, MAX_MULTIPLIER)
+        # (the kernel clips the multipliers to [0.6, 1.6], as EvoGym's step does)
         for k, (sim, idx) in enumerate(self._parts):
             if self._world_per_env and resetting[idx[0]]:  # a new placement: a new batch
                 sim = self._simulation(self._catcher_world(int(idx[0])), idx)

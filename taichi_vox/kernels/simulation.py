@@ -142,6 +142,7 @@ class BatchSimulation:
         self.deck: SharedDeck | None = None
         self.deck_mode = DECK.eager
         self.eager_reruns = 0  # instances re-run with the whole deck (lazy assumption failed)
+        self._snapshot_buffer = None  # compact (pos, vel) copy for the stepping API, made on first use
         self._pack_topology()
 
     def _pack_topology(self):
@@ -242,7 +243,7 @@ class BatchSimulation:
         """(N, 2, points, 2) float64: every point's position and velocity (RK4 state), copied
         on the device into a compact buffer first (one host transfer of just these)."""
         N, _, n_points = self.pstate_shape
-        if getattr(self, "_snapshot_buffer", None) is None or self._snapshot_buffer.shape[0] != N * 2 * n_points:
+        if self._snapshot_buffer is None or self._snapshot_buffer.shape[0] != N * 2 * n_points:
             real = ti.f64 if self.precision == "f64" else ti.f32
             self._snapshot_buffer = ti.ndarray(dtype=ti.types.vector(2, real), shape=(N * 2 * n_points,))
         snapshot_kernel(self.precision, self.arch)(self.pstate, self._snapshot_buffer, N, n_points)
