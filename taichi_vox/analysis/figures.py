@@ -31,11 +31,15 @@ Figures (file names):
                        modular bodies when present), with rank-sum marks
   transfer_matrix      source task x target task: median champion fitness over seeds with a
                        95% bootstrap CI of the median per cell, one panel per controller and
-                       source controller ('modular on fixed bodies'); off-diagonal cells are
-                       transfer runs (`tvox retrain --from-champions RUNS --env OTHER`, config
-                       source_env), the diagonal the source co-optimisation runs' own champions;
-                       cells also in transfer_matrix.csv. Drawn by default only when transfer
-                       runs are loaded; asked for by name without them it is skipped with a note
+                       source controller; off-diagonal cells are transfer runs ('modular on
+                       fixed bodies': `tvox retrain --from-champions RUNS --env OTHER`, config
+                       source_env) or champion bodies scored in another task ('fixed scored on
+                       modular bodies': the evaluate-*-on-OTHER.csv tables of `tvox evaluate
+                       --env OTHER` found under the same paths), the diagonal the source
+                       co-optimisation runs' own champions (scored panels: only when the
+                       controller is the bodies' own); cells also in transfer_matrix.csv. Drawn
+                       by default only when either kind is loaded; asked for by name without
+                       them it is skipped with a note
 
 Fitness is the stored (shifted, +5) fitness throughout.
 """
@@ -484,7 +488,8 @@ def fig_retrain(data, out_dir, *, learnable: str = "modular", baseline: str = "f
 # ---------------------------------------------------------------- (7) transfer matrix
 
 TRANSFER_COLUMNS = ["panel", "controller", "source_controller", "source", "target", "diagonal",
-                    "median", "low", "high", "n"]
+                    "median", "low", "high", "n", "kind"]
+TRANSFER_KINDS = ("retrained", "scored")  # kind: a retrain run per cell value / an evaluate table row
 
 
 def _transfer_runs(runs: pd.DataFrame) -> pd.DataFrame:
@@ -493,51 +498,96 @@ def _transfer_runs(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[runs["source_env"].notna() & (runs["source_env"] != runs["env"])]
 
 
-def has_transfer_runs(data) -> bool:
-    """Whether any loaded run is a transfer run (its config.json records a source_env)."""
-    return not _transfer_runs(as_run_data(data).runs).empty
+def _scored_transfers(data: RunData) -> pd.DataFrame:
+    t = getattr(data, "transfer_evaluations", None)
+    if t is None or t.empty:
+        return pd.DataFrame(columns=["controller", "run_controller", "setting", "target_setting", "fitness"])
+    return t[t["target_setting"] != t["setting"]]
+
+
+def has_transfer_data(data) -> bool:
+    """Whether any transfer is loaded: a transfer run (its config.json records a source_env) or
+    a row of an evaluate-*-on-OTHER.csv table (a champion body scored in another task)."""
+    data = as_run_data(data)
+    return not _transfer_runs(data.runs).empty or not _scored_transfers(data).empty
+
+
+has_transfer_runs = has_transfer_data  # the old name (the default-set check below)
+
+
+def _own_champions(runs: pd.DataFrame, setting: str, controller: str) -> list[float]:
+    """Final fitness of the co-optimisation runs of `setting` with `controller` (no transfer runs)."""
+    own = runs[(runs["setting"] == setting) & (runs["mode"] == "coopt") & (runs["controller"] == controller)
+               & runs["source_env"].isna()]
+    return list(own["final_fitness"])
 
 
 def transfer_cells(data, *, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
-    """The transfer matrix's cells (columns TRANSFER_COLUMNS): per panel (controller on the
-    target task, source controller of the frozen bodies), source setting and target setting,
-    the median champion (final best-so-far) fitness over seeds with a 95% bootstrap CI of the
-    median. Diagonal cells are the co-optimisation runs of the source setting with the source
-    controller (the champions the transferred bodies came from), where loaded."""
+    """The transfer matrix's cells (columns TRANSFER_COLUMNS): per panel, source setting and
+    target setting, the median fitness over seeds with a 95% bootstrap CI of the median and n.
+
+    * kind 'retrained', panel '{controller} on {source controller} bodies': retrain runs in the
+      target task on the frozen champion bodies (their final best-so-far fitness);
+    * kind 'scored', panel '{controller} scored on {run controller} bodies': the champion bodies
+      scored once under `controller` in the target task (``fitness`` of the evaluate-*-on-*.csv
+      rows in ``data.transfer_evaluations``).
+
+    Diagonal cells are the co-optimisation runs of the source setting with the source
+    controller (the champions the bodies came from), where loaded. In a scored panel the
+    diagonal is shown only when the scoring controller is the bodies' own (e.g. 'fixed scored
+    on fixed bodies'): for 'fixed scored on modular bodies' the matching diagonal would be the
+    fixed controller on those bodies in their own task, which is not loaded, and the modular
+    co-opt fitness would misstate it, so that diagonal stays empty.
+    """
     data = as_run_data(data)
     runs = data.runs
     tr = _transfer_runs(runs)
-    rows = []
+    panels = []  # (kind, controller, source controller, panel, {(source, target): values})
     for (ctrl, src), t in tr.groupby([tr["controller"], tr["source_controller"].fillna("frozen")], sort=False):
-        panel = f"{ctrl} on {src} bodies"
         cells = {}
         for r in t.itertuples():
             cells.setdefault((setting_name(r.source_env, r.size), r.setting), []).append(r.final_fitness)
         for source in {k[0] for k in cells}:
-            own = runs[(runs["setting"] == source) & (runs["mode"] == "coopt") & (runs["controller"] == src)
-                       & runs["source_env"].isna()]
-            if len(own):
-                cells[(source, source)] = list(own["final_fitness"])
+            own = _own_champions(runs, source, src)
+            if own:
+                cells[(source, source)] = own
+        panels.append(("retrained", ctrl, src, f"{ctrl} on {src} bodies", cells))
+    sc = _scored_transfers(data)
+    for (ctrl, src), t in sc.groupby(["controller", "run_controller"], sort=True):
+        cells = {}
+        for r in t.itertuples():
+            cells.setdefault((r.setting, r.target_setting), []).append(r.fitness)
+        if ctrl == src:
+            for source in {k[0] for k in cells}:
+                own = _own_champions(runs, source, src)
+                if own:
+                    cells[(source, source)] = own
+        panels.append(("scored", ctrl, src, f"{ctrl} scored on {src} bodies", cells))
+    rows = []
+    for kind, ctrl, src, panel, cells in panels:
         for (source, target), vals in cells.items():
             m, lo, hi = S.bootstrap_median_ci(vals, n_boot=n_boot, seed=seed)
             rows.append({"panel": panel, "controller": ctrl, "source_controller": src, "source": source,
                          "target": target, "diagonal": source == target, "median": m, "low": lo, "high": hi,
-                         "n": int(np.sum(~np.isnan(np.asarray(vals, dtype=float))))})
+                         "n": int(np.sum(~np.isnan(np.asarray(vals, dtype=float)))), "kind": kind})
     return pd.DataFrame(rows, columns=TRANSFER_COLUMNS)
 
 
 def fig_transfer_matrix(data, out_dir, *, n_boot: int = 1000, seed: int = 0,
                         name: str = "transfer_matrix") -> list[dict]:
-    """Source task (rows) x target task (columns), one panel per controller and source
-    controller: each cell annotated 'median [low, high]' (95% bootstrap CI of the median
-    champion fitness over seeds, n below), coloured by the median; the diagonal holds the
-    source runs' own champions. Also writes ``<name>.csv`` (the cells, TRANSFER_COLUMNS)."""
+    """Source task (rows) x target task (columns), one panel per kind (retrained, then scored),
+    controller and source controller (see `transfer_cells`): each cell annotated 'median [low,
+    high]' (95% bootstrap CI of the median fitness over seeds, n below), coloured by the
+    median; the diagonal holds the source runs' own champions. Also writes ``<name>.csv`` (the
+    cells, TRANSFER_COLUMNS)."""
     data = as_run_data(data)
     cells = transfer_cells(data, n_boot=n_boot, seed=seed)
     if cells.empty:
         raise FigureSkipped("no transfer runs (retrain runs whose config.json records source_env: "
-                            "tvox retrain --from-champions RUNS --env OTHER)")
-    panels = list(dict.fromkeys(cells.sort_values(["controller", "source_controller"])["panel"]))
+                            "tvox retrain --from-champions RUNS --env OTHER) and no evaluate-*-on-OTHER.csv "
+                            "tables (tvox evaluate --from-champions RUNS --env OTHER)")
+    order = cells.assign(_k=cells["kind"].map(TRANSFER_KINDS.index))
+    panels = list(dict.fromkeys(order.sort_values(["_k", "controller", "source_controller"])["panel"]))
     settings = order_settings(list(cells["source"]) + list(cells["target"]))
     sources = [x for x in settings if x in set(cells["source"])]
     targets = [x for x in settings if x in set(cells["target"])]
@@ -554,8 +604,9 @@ def fig_transfer_matrix(data, out_dir, *, n_boot: int = 1000, seed: int = 0,
             txt = f"{r.median:.2f}\n[{r.low:.2f}, {r.high:.2f}]\nn={r.n}"
             ax.text(j, i, txt, ha="center", va="center", fontsize=7,
                     fontweight="bold" if r.diagonal else "normal")
-            rows.append(_row(name, r.target, panel, "median_final_fitness", r.median, low=r.low, high=r.high,
-                             n=r.n, source=r.source, diagonal=bool(r.diagonal)))
+            statistic = "median_final_fitness" if r.kind == "retrained" or r.diagonal else "median_scored_fitness"
+            rows.append(_row(name, r.target, panel, statistic, r.median, low=r.low, high=r.high,
+                             n=r.n, source=r.source, diagonal=bool(r.diagonal), kind=r.kind))
         im = ax.imshow(np.ma.masked_invalid(grid), cmap="YlGnBu", vmin=vmin, vmax=vmax if vmax > vmin else vmin + 1,
                        aspect="auto", alpha=0.6)
         ax.set_xticks(range(len(targets)))
@@ -588,7 +639,7 @@ _TAKES_BOOT = {"fitness_over_time", "diversity_over_time", "final_fitness", "gen
                "transfer_matrix"}
 _TAKES_SEED = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
                "retrain", "transfer_matrix"}
-_ONLY_WITH_DATA = {"transfer_matrix": has_transfer_runs}  # in the default set only when its runs exist
+_ONLY_WITH_DATA = {"transfer_matrix": has_transfer_runs}  # in the default set only when its data exists
 
 
 def summary_frame(rows: list[dict]) -> pd.DataFrame:
@@ -605,8 +656,9 @@ def make_all_figures(paths, out_dir, *, figures: Sequence[str] | None = None, n_
     """Load runs (paths, or a RunData) and write every figure their data allows, plus
     ``summary.csv``, under `out_dir`.
 
-    `figures` None draws every figure, except transfer_matrix when no transfer run is loaded
-    (asked for by name, it is then recorded as skipped with the reason).
+    `figures` None draws every figure, except transfer_matrix when no transfer (run or
+    evaluate-*-on-*.csv table) is loaded (asked for by name, it is then recorded as skipped with
+    the reason).
 
     Returns {'files': {figure: [png, pdf]}, 'skipped': {figure: reason}, 'summary': path of
     summary.csv, 'runs': path of runs.csv (one row per run, see `runs_table`), 'n_runs':
@@ -659,6 +711,6 @@ __all__ = [
     "FigureSkipped", "fig_fitness_over_time", "fig_diversity_over_time", "fig_final_fitness",
     "fig_generations_to_85", "fig_tsne",
     "fig_champion_bodies", "fig_retrain", "fig_transfer_matrix", "transfer_cells", "has_transfer_runs",
-    "TRANSFER_COLUMNS", "make_all_figures", "retrain_columns", "summary_frame",
+    "has_transfer_data", "TRANSFER_COLUMNS", "TRANSFER_KINDS", "make_all_figures", "retrain_columns", "summary_frame",
     "runs_table", "FIGURES", "SUMMARY_COLUMNS", "GROUP_COLORS", "group_color",
 ]

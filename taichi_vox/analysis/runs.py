@@ -16,16 +16,25 @@ and ``champion.pt``); see `taichi_vox.evo.storage` for the format. `load_runs` r
   ``controller``, ``mode`` and ``seed`` prepended and a ``best_so_far`` column (cummax of
   ``best_fitness`` over generations within the run).
 
+* ``transfer_evaluations``: one row per champion body scored in another task, from the
+  ``evaluate-{controller}-on-{ENV}.csv`` tables (`tvox evaluate --from-champions RUNS --env
+  OTHER`) at or below the same paths (see `discover_transfer_evaluations`; columns
+  TRANSFER_EVALUATION_COLUMNS: the table's own, ``setting`` the bodies' source setting,
+  ``target_setting`` where they were scored, ``file`` the table). Only rows whose
+  ``target_env`` differs from ``env``; a file reached twice counts once; empty when none.
+
 Every file is read through `taichi_vox.evo.storage.RunDir`; a run with a missing or damaged
-file is skipped with a warning naming the file (`strict=True` raises its RunDirError).
+file is skipped with a warning naming the file (`strict=True` raises its RunDirError); so is a
+damaged evaluate table or one missing a required column (TransferTableError).
 Fitness is kept exactly as stored (the paper's shifted fitness: Δx + goal - 0.01/step + 5).
 """
 from __future__ import annotations
 
+import fnmatch
 import logging
 import warnings
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -53,13 +62,31 @@ RUN_COLUMNS = [
     "champion_generation", "champion_id", "champion_body",
 ]
 
+# `tvox evaluate --env OTHER` tables (see `taichi_vox.evo.champions.cross_evaluate`)
+TRANSFER_TABLE_PATTERN = "evaluate-*-on-*.csv"
+TRANSFER_TABLE_REQUIRED = ("env", "size", "run_controller", "controller", "fitness", "target_env")
+TRANSFER_EVALUATION_COLUMNS = [
+    "file", "setting", "env", "size", "run_controller", "seed", "run_dir", "evolved_fitness",
+    "controller", "fitness", "target_env", "target_setting",
+]
+
+
+class TransferTableError(ValueError):
+    """An evaluate-*-on-*.csv table is unreadable or lacks a required column (the message names it)."""
+
+
+def _no_transfer_evaluations() -> pd.DataFrame:
+    return pd.DataFrame(columns=TRANSFER_EVALUATION_COLUMNS)
+
 
 @dataclass
 class RunData:
-    """Loaded runs: ``runs`` (one row per run) and ``history`` (one row per run and generation)."""
+    """Loaded runs: ``runs`` (one row per run), ``history`` (one row per run and generation) and
+    ``transfer_evaluations`` (champion bodies scored in another task; empty by default)."""
 
     runs: pd.DataFrame
     history: pd.DataFrame
+    transfer_evaluations: pd.DataFrame = field(default_factory=_no_transfer_evaluations)
 
     def __iter__(self):  # allows `runs, history = load_runs(...)`
         return iter((self.runs, self.history))
@@ -71,10 +98,11 @@ class RunData:
         return order_settings(self.runs["setting"].unique())
 
     def subset(self, mask) -> "RunData":
-        """Runs where `mask` (boolean Series over ``runs``) is true, with their history."""
+        """Runs where `mask` (boolean Series over ``runs``) is true, with their history (the
+        transfer evaluations, which belong to no loaded run, are kept whole)."""
         runs = self.runs[mask].reset_index(drop=True)
         hist = self.history[self.history["run"].isin(set(runs["run"]))].reset_index(drop=True)
-        return RunData(runs, hist)
+        return RunData(runs, hist, self.transfer_evaluations)
 
 
 def order_settings(settings: Iterable[str]) -> list[str]:
@@ -123,6 +151,24 @@ def discover_runs(paths) -> list[Path]:
             "no run directories (a directory holding config.json and history.parquet) found under "
             + ", ".join(str(p) for p in roots)
         )
+    return sorted(found)
+
+
+def discover_transfer_evaluations(paths) -> list[Path]:
+    """The ``evaluate-*-on-*.csv`` tables at or below `paths` (a path may also be such a file),
+    resolved, sorted, without duplicates (a file reached through two paths is listed once).
+    Nothing found is an empty list; a path that does not exist raises ValueError."""
+    found: dict[Path, None] = {}
+    for root in _as_paths(paths):
+        if not root.exists():
+            raise ValueError(f"path {root} does not exist")
+        if root.is_file():
+            files = [root] if fnmatch.fnmatch(root.name, TRANSFER_TABLE_PATTERN) else []
+        else:
+            files = sorted(root.rglob(TRANSFER_TABLE_PATTERN))
+        for f in files:
+            if f.is_file():
+                found[f.resolve()] = None
     return sorted(found)
 
 
@@ -281,13 +327,86 @@ def _infer_sources(rows: list[dict]) -> None:
             r["source_controller"] = next(iter(ctrls))
 
 
+def _text_column(t: pd.DataFrame, col: str, path: Path) -> pd.Series:
+    v = t[col]
+    bad = v.isna() | (v.astype(str).str.strip() == "")
+    if bad.any():
+        raise TransferTableError(f"corrupt file {path}: empty {col!r} on line {int(bad.idxmax()) + 2}")
+    return v.astype(str).str.strip()
+
+
+def _number_column(t: pd.DataFrame, col: str, path: Path) -> pd.Series:
+    v = pd.to_numeric(t[col], errors="coerce")
+    bad = v.isna() & t[col].notna()
+    if bad.any():
+        raise TransferTableError(f"corrupt file {path}: {col!r} {t[col][bad].iloc[0]!r} is not a number "
+                                 f"(line {int(bad.idxmax()) + 2})")
+    return v.astype(float)
+
+
+def read_transfer_table(path) -> pd.DataFrame:
+    """The transfer rows (``target_env`` not ``env``) of one ``evaluate-*-on-*.csv`` table, with
+    TRANSFER_EVALUATION_COLUMNS. TransferTableError (naming the file) when it cannot be read as
+    CSV, lacks a column of TRANSFER_TABLE_REQUIRED, or holds an empty name or a non-numeric
+    size / fitness where a row needs one."""
+    path = Path(path)
+    try:
+        t = pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError) as exc:  # EmptyDataError too
+        raise TransferTableError(f"unreadable file {path}: {exc}") from exc
+    missing = [c for c in TRANSFER_TABLE_REQUIRED if c not in t.columns]
+    if missing:
+        raise TransferTableError(f"corrupt file {path}: missing column(s) {', '.join(missing)}")
+    # rows keep the file's index (row k of the data is line k + 2) until the end, for the messages
+    t = t[t["target_env"].notna() & (t["target_env"].astype(str).str.strip() != "")].copy()
+    for col in ("env", "target_env", "controller", "run_controller"):
+        t[col] = _text_column(t, col, path)
+    t = t[t["target_env"] != t["env"]].copy()
+    size = _number_column(t, "size", path)
+    if ((size % 1 != 0) | (size < 1) | size.isna()).any():
+        raise TransferTableError(f"corrupt file {path}: 'size' must be a positive integer in every row")
+    t["size"] = size.astype(int)
+    t["fitness"] = _number_column(t, "fitness", path)
+    t["evolved_fitness"] = (pd.to_numeric(t["evolved_fitness"], errors="coerce").astype(float)
+                            if "evolved_fitness" in t.columns else np.nan)
+    t["seed"] = (pd.to_numeric(t["seed"], errors="coerce").astype("Int64") if "seed" in t.columns
+                 else pd.array([pd.NA] * len(t), dtype="Int64"))
+    t["run_dir"] = t["run_dir"].astype(object).where(t["run_dir"].notna(), None) if "run_dir" in t.columns else None
+    t["setting"] = [setting_name(e, n) for e, n in zip(t["env"], t["size"])]
+    t["target_setting"] = [setting_name(e, n) for e, n in zip(t["target_env"], t["size"])]
+    t["file"] = str(path)
+    return t[TRANSFER_EVALUATION_COLUMNS].reset_index(drop=True)
+
+
+def load_transfer_evaluations(paths, *, strict: bool = False) -> pd.DataFrame:
+    """Every transfer row of the tables `discover_transfer_evaluations(paths)` finds, one frame
+    (TRANSFER_EVALUATION_COLUMNS; empty when none). A damaged table is skipped with a warning
+    naming the file (`strict`: its TransferTableError is raised)."""
+    tables = []
+    for f in discover_transfer_evaluations(paths):
+        try:
+            tables.append(read_transfer_table(f))
+        except TransferTableError as exc:
+            if strict:
+                raise
+            warnings.warn(f"skipping transfer table: {exc}", stacklevel=3)
+    tables = [t for t in tables if len(t)]
+    if not tables:
+        return _no_transfer_evaluations()
+    out = pd.concat(tables, ignore_index=True)
+    return out.sort_values(["setting", "target_setting", "controller", "run_controller", "seed", "file"],
+                           na_position="last").reset_index(drop=True)
+
+
 def load_runs(paths, *, strict: bool = False) -> RunData:
     """Load every run directory at or below `paths` (see `discover_runs`) into a `RunData`.
 
     A directory with a missing or damaged file is skipped with a warning naming the file (or,
     when `strict`, its RunDirError is raised). Raises ValueError when no run could be loaded. When a retrain config does not
     name its source controller, the frozen body is matched against the co-optimisation
-    champions found among the loaded runs; failing that its group is 'retrained'.
+    champions found among the loaded runs; failing that its group is 'retrained'. The
+    ``evaluate-*-on-*.csv`` tables below `paths` become ``transfer_evaluations`` (see
+    `load_transfer_evaluations`; damaged ones handled the same way).
     """
     dirs = discover_runs(paths)
     rows, hists, problems = [], [], []
@@ -318,8 +437,10 @@ def load_runs(paths, *, strict: bool = False) -> RunData:
     lead = ["run", "setting", "group", "controller", "mode", "seed"]
     history = history[lead + [c for c in history.columns if c not in lead]]
     history = history.sort_values(["run", "generation"]).reset_index(drop=True)
-    log.info("loaded %d runs (%d history rows) from %s", len(runs), len(history), paths)
-    return RunData(runs, history)
+    evaluations = load_transfer_evaluations(paths, strict=strict)
+    log.info("loaded %d runs (%d history rows) and %d transfer evaluations from %s", len(runs), len(history),
+             len(evaluations), paths)
+    return RunData(runs, history, evaluations)
 
 
 def as_run_data(data) -> RunData:
@@ -333,5 +454,7 @@ def as_run_data(data) -> RunData:
 
 __all__ = [
     "RunData", "discover_runs", "load_runs", "as_run_data", "group_label", "source_controller_of",
+    "discover_transfer_evaluations", "read_transfer_table", "load_transfer_evaluations",
+    "TransferTableError", "TRANSFER_EVALUATION_COLUMNS",
     "setting_name", "order_settings", "order_groups", "COOPT_GROUPS",
 ]
