@@ -1,4 +1,5 @@
-"""`report.md`: the headline table of a grid and the paper's claims, marked reproduced or not."""
+"""`report.md`: the headline table of a grid, the paper's claims, marked reproduced or not, and
+when the populations' bodies collapsed."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -104,6 +105,70 @@ def headline(data, fixed_on_modular: pd.DataFrame | None = None, seed: int = 0) 
     return pd.DataFrame(rows), claims
 
 
+COLLAPSE_FRACTION = 0.5  # a population "collapsed" once its mean pairwise Hamming is half its initial value
+
+
+def diversity_table(data, fraction: float = COLLAPSE_FRACTION) -> pd.DataFrame:
+    """Per setting and co-optimisation group: the population's morphological diversity at the
+    start and the end (means over seeds), when it collapsed (`stats.diversity_collapse` of the
+    mean pairwise Hamming distance) and rank-sum P-values of fixed vs modular on the final
+    Hamming distance and on the collapse generation (a run that never collapsed ranks after
+    every one that did). Empty when no run recorded diversity."""
+    data = as_run_data(data)
+    h = data.history
+    if "mean_hamming" not in h.columns or "mode" not in h.columns:
+        return pd.DataFrame()
+    h = h[(h["mode"] == "coopt") & h["mean_hamming"].notna()]
+    col = S.diversity_collapse(h, "mean_hamming", fraction)
+    last = h.sort_values("generation").groupby("run").tail(1).set_index("run")
+    rows = []
+    for setting in order_settings(col["setting"].unique()):
+        c = col[col["setting"] == setting]
+        per_group = {}
+        for group in [g for g in ("fixed", "modular", "global") if g in set(c["group"])]:
+            cg = c[c["group"] == group]
+            lg = last.loc[cg["run"]]
+            collapsed = cg["collapse_generation"].dropna()
+            per_group[group] = cg
+            rows.append({"setting": setting, "group": group, "n": len(cg),
+                         "hamming_initial": cg["initial"].mean(), "hamming_final": cg["final"].mean(),
+                         "distinct_final": lg["distinct_bodies"].mean(), "entropy_final": lg["material_entropy"].mean(),
+                         "n_collapsed": len(collapsed),
+                         "collapse_median": float(np.median(collapsed)) if len(collapsed) else np.nan,
+                         "last_generation": int(cg["last_generation"].max())})
+        if "fixed" in per_group and "modular" in per_group:
+            f, m = per_group["fixed"], per_group["modular"]
+            p_final = S.ranksum_test(f["final"], m["final"])[1]
+            p_collapse = S.ranksum_test(f["collapse_rank_value"], m["collapse_rank_value"])[1]
+            for r in rows:
+                if r["setting"] == setting and r["group"] in ("fixed", "modular"):
+                    r.update(p_final_fixed_vs_modular=p_final, p_collapse_fixed_vs_modular=p_collapse)
+    return pd.DataFrame(rows)
+
+
+def _diversity_lines(data) -> list[str]:
+    table = diversity_table(data)
+    if table.empty:
+        return []
+    lines = ["", "## Morphological diversity", "",
+             "Co-optimisation populations (parents and children of each generation): mean pairwise Hamming",
+             "distance of bodies (fraction of cells that differ), distinct bodies and material entropy per cell,",
+             "means over seeds; 'collapse' is the first generation at which the mean Hamming distance is at or",
+             f"below {COLLAPSE_FRACTION:g} x its generation-0 value (median over the runs that collapsed). P: two-sided",
+             "rank-sum tests, fixed vs modular, of the final Hamming distance and of the collapse generation",
+             "(runs that never collapsed rank last).", "",
+             "| setting | controller | n | Hamming gen. 0 → last | distinct bodies (last) | entropy (last) "
+             "| collapsed | collapse generation | P final Hamming | P collapse |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        lines.append(
+            f"| {r['setting']} | {r['group']} | {r['n']} | {_fmt(r['hamming_initial'])} → {_fmt(r['hamming_final'])} "
+            f"| {_fmt(r['distinct_final'], 1)} | {_fmt(r['entropy_final'])} | {r['n_collapsed']}/{r['n']} "
+            f"| {_fmt(r['collapse_median'], 0)} | {_p(r.get('p_final_fixed_vs_modular', np.nan))} "
+            f"| {_p(r.get('p_collapse_fixed_vs_modular', np.nan))} |")
+    return lines
+
+
 def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid report") -> Path:
     """Write GRID_DIR/report.md from the runs below it (and evaluate/*.csv when present)."""
     grid_dir = Path(grid_dir)
@@ -154,6 +219,7 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
                   "| claim | setting | holds (paper's threshold) | numbers |", "|---|---|---|---|"]
         for c in task_claims:
             lines.append(f"| {c['claim']} | {c['setting']} | {marks[c['holds']]} | {c['detail']} |")
+    lines += _diversity_lines(data)
     figs = sorted(p.name for p in figures_dir.glob("*.png")) if figures_dir.exists() else []
     if figs:
         lines += ["", "## Figures", ""]

@@ -222,6 +222,41 @@ def generations_to_85(history: pd.DataFrame, fraction: float = 0.85) -> pd.DataF
                                        "threshold", "generation_to_85"])
 
 
+DIVERSITY_COLLAPSE_COLUMNS = ["run", "setting", "group", "seed", "initial", "final", "collapse_generation",
+                              "collapse_rank_value", "last_generation"]
+
+
+def diversity_collapse(history: pd.DataFrame, column: str = "mean_hamming", fraction: float = 0.5) -> pd.DataFrame:
+    """Per run: when its population's bodies collapse.
+
+    ``initial`` / ``final``: the diversity `column` at the run's first and last recorded
+    generation (rows where it is NaN -- generations run before diversity was tracked -- are
+    skipped; a run with none is left out); ``collapse_generation``: the first generation at
+    which the column is at or below `fraction` x ``initial`` (NaN when it never is, or when
+    ``initial`` is not positive); ``collapse_rank_value``: the same with "never" as
+    ``last_generation`` + 1, later than any collapse the run could have shown, so that
+    rank tests can compare groups in which some runs never collapsed.
+
+    Columns: DIVERSITY_COLLAPSE_COLUMNS.
+    """
+    if not 0 < fraction < 1:
+        raise ValueError(f"fraction must be in (0, 1), got {fraction}")
+    rows = []
+    if column in history.columns:
+        h = history[history[column].notna()].sort_values(["run", "generation"])
+        for run, g in h.groupby("run", sort=False):
+            gen, y = g["generation"].to_numpy(), g[column].to_numpy(dtype=float)
+            initial, last = float(y[0]), int(gen[-1])
+            hit = np.flatnonzero(y <= fraction * initial) if initial > 0 else np.array([], dtype=int)
+            collapse = float(gen[hit[0]]) if hit.size else float("nan")
+            rows.append({"run": run, "setting": g["setting"].iloc[0], "group": g["group"].iloc[0],
+                         "seed": g["seed"].iloc[0], "initial": initial, "final": float(y[-1]),
+                         "collapse_generation": collapse,
+                         "collapse_rank_value": collapse if hit.size else float(last + 1),
+                         "last_generation": last})
+    return pd.DataFrame(rows, columns=DIVERSITY_COLLAPSE_COLUMNS)
+
+
 # ---------------------------------------------------------------- t-SNE of bodies
 
 def one_hot_bodies(bodies, n_materials: int = N_MATERIALS) -> np.ndarray:
@@ -310,6 +345,7 @@ def tsne_bodies(runs: pd.DataFrame, groups: Sequence[str] | None = None, seed: i
 __all__ = [
     "best_so_far", "bootstrap_ci", "bootstrap_median_ci", "bootstrap_curve_ci", "mean_curves", "significance_mark",
     "ranksum_test", "pairwise_ranksums", "generations_to_fraction", "generations_to_85",
+    "diversity_collapse", "DIVERSITY_COLLAPSE_COLUMNS",
     "one_hot_bodies", "default_perplexity", "tsne_embedding", "mean_pairwise_distance",
     "intra_cluster_distances", "tsne_bodies", "MARK_THRESHOLDS",
 ]

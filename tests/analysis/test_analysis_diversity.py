@@ -90,3 +90,60 @@ def test_runs_resumed_from_before_the_columns(tmp_path):
     assert (ham["n_runs"] == 2).all()
     fit = c[c.metric == "best_so_far"]
     assert fit["generation"].tolist() == [3, 4, 5] and np.allclose(fit["mean"], [6.0, 7.0, 7.5])
+
+
+# ---------------------------------------------------------------- when bodies collapse (report.md)
+from taichi_vox.analysis import stats as S  # noqa: E402
+from taichi_vox.analysis.report import diversity_table, write_report  # noqa: E402
+
+
+def hamming_run(root, name, controller, seed, curve, **kw):
+    curve = np.asarray(curve, dtype=float)
+    div = constant(len(curve), distinct_bodies=kw.pop("distinct", 3), material_entropy=0.5)
+    div["mean_hamming"] = curve
+    return write_run(root / name, controller=controller, seed=seed, best=np.linspace(5, 6, len(curve)),
+                     diversity=div, **kw)
+
+
+def test_collapse_generation_on_hand_made_curves(tmp_path):
+    hamming_run(tmp_path, "a", "fixed", 1, [0.4, 0.3, 0.2, 0.1, 0.1])      # half (0.2) at generation 2
+    hamming_run(tmp_path, "b", "fixed", 2, [0.4, 0.39, 0.38, 0.3, 0.25])   # never
+    hamming_run(tmp_path, "c", "modular", 1, [0.0, 0.0, 0.0, 0.0, 0.0])    # identical bodies: no collapse to find
+    old = [np.nan, np.nan, 0.6, 0.2, 0.2]                                   # resumed from before tracking
+    hamming_run(tmp_path, "d", "modular", 2, old)
+    c = S.diversity_collapse(load_runs(tmp_path).history).set_index(["group", "seed"])
+    assert c.loc[("fixed", 1), "collapse_generation"] == 2 and c.loc[("fixed", 1), "initial"] == 0.4
+    assert np.isnan(c.loc[("fixed", 2), "collapse_generation"]) and c.loc[("fixed", 2), "collapse_rank_value"] == 5
+    assert c.loc[("fixed", 2), "final"] == 0.25 and c.loc[("fixed", 2), "last_generation"] == 4
+    assert np.isnan(c.loc[("modular", 1), "collapse_generation"])
+    assert c.loc[("modular", 2), "initial"] == 0.6 and c.loc[("modular", 2), "collapse_generation"] == 3
+    with pytest.raises(ValueError, match="fraction"):
+        S.diversity_collapse(load_runs(tmp_path).history, fraction=1.5)
+
+
+def test_report_says_when_bodies_collapse(tmp_path):
+    """Fixed populations halve their Hamming distance at generation 2, modular ones never:
+    collapse medians 2 and '-', 3/3 vs 0/3, and the rank-sum P of collapse generations is the
+    one of 3 runs all ranked before 3 others."""
+    grid = tmp_path / "grid"
+    for seed in (1, 2, 3):
+        hamming_run(grid / "coopt", f"f{seed}", "fixed", seed, [0.4, 0.3, 0.2, 0.1, 0.05 * seed], distinct=2)
+        hamming_run(grid / "coopt", f"m{seed}", "modular", seed, [0.4, 0.38, 0.36, 0.34, 0.3 + 0.01 * seed])
+    t = diversity_table(load_runs(grid)).set_index("group")
+    assert t.loc["fixed", "n_collapsed"] == 3 and t.loc["fixed", "collapse_median"] == 2
+    assert t.loc["modular", "n_collapsed"] == 0 and np.isnan(t.loc["modular", "collapse_median"])
+    assert np.isclose(t.loc["fixed", "hamming_final"], 0.1) and np.isclose(t.loc["modular", "hamming_final"], 0.32)
+    assert t.loc["fixed", "distinct_final"] == 2
+    want = S.ranksum_test([2, 2, 2], [5, 5, 5])[1]
+    assert np.isclose(t.loc["fixed", "p_collapse_fixed_vs_modular"], want) and want < 0.1
+    text = write_report(grid).read_text()
+    assert "## Morphological diversity" in text
+    assert "| W3 | fixed | 3 | 0.400 → 0.100 | 2.0 | 0.500 | 3/3 | 2 |" in text
+    assert "| W3 | modular | 3 | 0.400 → 0.320 |" in text and "| 0/3 | – |" in text
+
+
+def test_report_without_diversity_has_no_such_section(tmp_path):
+    for seed in (1, 2):
+        write_run(tmp_path / "grid" / "coopt" / f"f{seed}", controller="fixed", seed=seed, diversity=False)
+    assert diversity_table(load_runs(tmp_path / "grid")).empty
+    assert "Morphological diversity" not in write_report(tmp_path / "grid").read_text()
