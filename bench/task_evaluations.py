@@ -16,8 +16,9 @@ What is measured
   * An evaluation is one whole episode of the task, scored: until the task terminates or its
     EvoGym episode limit (the default of ``tvox evolve`` on that task).
   * taichi_vox: ``evaluate(bodies, env=task, controller=...)`` of ``--batch`` robots on the CPU
-    in f64, timed on the second call (the first compiles or loads the kernels and records the
-    world's shared trajectory, once per process / world); evaluations/s = batch / wall.
+    in f64, timed after a one-robot call of the same task (which compiles or loads the kernels
+    and records the world's shared trajectory, once per process / world); evaluations/s =
+    batch / wall.
   * EvoGym: ``--evogym-rollouts`` of those episodes (the first bodies of the batch, same weights)
     through ``bench/evogym_champion_oracle.py`` (``gymnasium.make(task, body=...)``, one child
     process per episode, env creation included, as an evolutionary run pays it), ``--workers``
@@ -78,8 +79,9 @@ def measure_task(task: str, bodies, weights, args, py: Path) -> list[dict]:
     out = []
     for controller in args.controllers:
         kw = {"weights": weights} if controller == "modular" else {}
-        t0 = time.perf_counter()
-        tv.evaluate(bodies, env=task, controller=controller, steps=steps, arch="cpu", precision="f64", **kw)
+        warm = {"weights": weights[:1]} if controller == "modular" else {}
+        t0 = time.perf_counter()  # one robot: compiles / loads the kernels, records the world's trajectory
+        tv.evaluate(bodies[:1], env=task, controller=controller, steps=steps, arch="cpu", precision="f64", **warm)
         first = time.perf_counter() - t0
         t0 = time.perf_counter()
         res = tv.evaluate(bodies, env=task, controller=controller, steps=steps, arch="cpu", precision="f64", **kw)
@@ -162,8 +164,8 @@ def main(argv=None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(markdown(f"Evaluations per second per task{partial}", meta, table(results), [
             "ratio = taichi_vox eval/s / EvoGym eval/s, both on the same cores.",
-            "taichi_vox timed on the second call; 'first call' includes compiling or loading the kernels "
-            "(first task only) and recording the world's shared trajectory."]))
+            "taichi_vox timed after a one-robot warm-up call ('first call': compiling or loading the kernels "
+            "(first task only) and recording the world's shared trajectory)."]))
     print_table(table(results))
     ratios = [r["tv_eval_s"] / r["evo_eval_s"] for r in results if r["evo_eval_s"] == r["evo_eval_s"]]
     if ratios:

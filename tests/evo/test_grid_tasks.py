@@ -109,6 +109,8 @@ def test_mixed_grid_report_keeps_the_paper_claims_for_the_paper_settings(tmp_pat
     assert all(t.state == "done" for t in state.tasks.values())
     report = (out / "report.md").read_text()
     paper, _, tasks = report.partition("## The paper's claims on EvoGym tasks")
+    tasks, _, diversity = tasks.partition("## Morphological diversity")
+    assert "| W3 | fixed |" in diversity and "| Climber-v0:3 | modular |" in diversity
     claims = paper.split("## The paper's claims\n", 1)[1]
     assert "| W3 |" in claims and "Climber-v0:3" not in claims and "reproduced" in claims
     assert "| Climber-v0:3 |" in tasks and "| W3 |" not in tasks
