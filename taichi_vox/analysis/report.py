@@ -151,7 +151,7 @@ def _diversity_lines(data) -> list[str]:
     if table.empty:
         return []
     lines = ["", "## Morphological diversity", "",
-             "Co-optimisation populations (parents and children of each generation): mean pairwise Hamming",
+             "Co-optimisation populations (the survivors of each generation): mean pairwise Hamming",
              "distance of bodies (fraction of cells that differ), distinct bodies and material entropy per cell,",
              "means over seeds; 'collapse' is the first generation at which the mean Hamming distance is at or",
              f"below {COLLAPSE_FRACTION:g} x its generation-0 value (median over the runs that collapsed). P: two-sided",
