@@ -24,9 +24,11 @@ What is measured
     process per episode, env creation included, as an evolutionary run pays it), ``--workers``
     at a time (default 2, the cores of the development VM); evaluations/s = rollouts / wall,
     measured right after the task's taichi_vox rows (this VM drifts by +-20 % within minutes).
-  * Mean return over the EvoGym rollouts on both sides, to show the same work was done (whole
-    episodes of contact dynamics differ between the simulators; ``bench/parity_tasks.py`` holds
-    the parity).
+  * Mean episode length and return over EvoGym's bodies on both sides, to show the same work was
+    done, and env-steps/s on both sides (where a task ends episodes early, EvoGym's few bodies
+    are not the batch's mix of episode lengths: the env-steps ratio is then the like-for-like
+    one). Whole episodes of contact dynamics differ between the simulators;
+    ``bench/parity_tasks.py`` holds the parity.
 
 Output: a markdown table printed and written to ``--out`` (default
 ``bench/out/task_evaluations.md``), rewritten after every task (marked PARTIAL until done).
@@ -38,22 +40,13 @@ import os
 import platform
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-warnings.filterwarnings("ignore", message=".*is out of date.*")
-
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-if str(ROOT) not in sys.path:  # this checkout's taichi_vox, not whichever one is installed
-    sys.path.insert(0, str(ROOT))
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
-
+# first: puts this checkout's taichi_vox (not whichever one is installed) on sys.path
+from rescore_champions import DEFAULT_VENV, HERE, run_champion_oracle  # noqa: E402
 from parity_worlds import markdown, print_table, sample_bodies, venv_python  # noqa: E402
-from rescore_champions import DEFAULT_VENV, run_champion_oracle  # noqa: E402
 
 QUICK_TASKS = ("Walker-v0", "Climber-v0", "Carrier-v0", "UpStepper-v0")
 CONTROLLERS = ("fixed", "modular")
@@ -95,8 +88,9 @@ def measure_task(task: str, bodies, weights, args, py: Path) -> list[dict]:
         out.append(dict(
             task=task, controller=controller, limit=steps, batch=len(bodies), first_s=first, wall_s=wall,
             tv_eval_s=len(bodies) / wall, tv_env_steps_s=float(res.steps.sum()) / wall,
-            tv_mean_len=float(res.steps.mean()), evo_n=int(ok.sum()), evo_failed=int((~ok).sum()),
+            tv_mean_len=float(res.steps[:k].mean()), evo_n=int(ok.sum()), evo_failed=int((~ok).sum()),
             evo_eval_s=int(ok.sum()) / float(evo["wall_s"]) if ok.any() else np.nan,
+            evo_env_steps_s=float(evo["steps_done"][ok].sum()) / float(evo["wall_s"]) if ok.any() else np.nan,
             evo_mean_len=float(evo["steps_done"][ok].mean()) if ok.any() else np.nan,
             tv_mean_return=float(np.mean(res.fitness[:k])),
             evo_mean_return=float(np.nanmean(evo["fitness"])) if ok.any() else np.nan,
@@ -108,14 +102,17 @@ def measure_task(task: str, bodies, weights, args, py: Path) -> list[dict]:
 
 
 def table(results: list[dict]) -> list[list[str]]:
-    head = ["task", "controller", "episode limit", "taichi_vox eval/s", "env-steps/s", "EvoGym eval/s",
-            "ratio", "mean length tv / EvoGym", "mean return tv / EvoGym", "first call (s)"]
+    head = ["task", "controller", "episode limit", "taichi_vox eval/s", "EvoGym eval/s", "ratio",
+            "env-steps/s taichi_vox / EvoGym", "ratio (env steps)", "mean length, EvoGym's bodies: tv / EvoGym",
+            "mean return, EvoGym's bodies: tv / EvoGym", "first call (s)"]
     rows = [head]
     for r in results:
         ratio = r["tv_eval_s"] / r["evo_eval_s"] if r["evo_eval_s"] == r["evo_eval_s"] else np.nan
+        step_ratio = r["tv_env_steps_s"] / r["evo_env_steps_s"] if r["evo_env_steps_s"] == r["evo_env_steps_s"] else np.nan
         rows.append([r["task"], r["controller"], str(r["limit"]), f"{r['tv_eval_s']:.1f}",
-                     f"{r['tv_env_steps_s']:,.0f}", f"{r['evo_eval_s']:.2f}" + (f" ({r['evo_failed']} failed)" if r["evo_failed"] else ""),
-                     f"{ratio:.1f}x", f"{r['tv_mean_len']:.0f} / {r['evo_mean_len']:.0f}",
+                     f"{r['evo_eval_s']:.2f}" + (f" ({r['evo_failed']} failed)" if r["evo_failed"] else ""),
+                     f"{ratio:.1f}x", f"{r['tv_env_steps_s']:,.0f} / {r['evo_env_steps_s']:,.0f}", f"{step_ratio:.1f}x",
+                     f"{r['tv_mean_len']:.0f} / {r['evo_mean_len']:.0f}",
                      f"{r['tv_mean_return']:.3f} / {r['evo_mean_return']:.3f}", f"{r['first_s']:.1f}"])
     return rows
 
@@ -163,14 +160,18 @@ def main(argv=None) -> int:
         partial = "" if i == len(tasks) - 1 else " (PARTIAL)"
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(markdown(f"Evaluations per second per task{partial}", meta, table(results), [
-            "ratio = taichi_vox eval/s / EvoGym eval/s, both on the same cores.",
+            "ratio = taichi_vox eval/s / EvoGym eval/s, both on the same cores. EvoGym runs the first bodies "
+            "of the batch only: where a task ends episodes early, its episode mix differs from the batch's, and "
+            "the env-steps ratio is the like-for-like one.",
             "taichi_vox timed after a one-robot warm-up call ('first call': compiling or loading the kernels "
             "(first task only) and recording the world's shared trajectory)."]))
     print_table(table(results))
-    ratios = [r["tv_eval_s"] / r["evo_eval_s"] for r in results if r["evo_eval_s"] == r["evo_eval_s"]]
-    if ratios:
-        print(f"ratio: median {np.median(ratios):.1f}x, min {min(ratios):.1f}x, max {max(ratios):.1f}x "
-              f"over {len(ratios)} rows; {time.perf_counter() - t0:.0f} s")
+    for key, what in (("eval_s", "evaluations/s"), ("env_steps_s", "env-steps/s")):
+        ratios = [r[f"tv_{key}"] / r[f"evo_{key}"] for r in results if r[f"evo_{key}"] == r[f"evo_{key}"]]
+        if ratios:
+            print(f"{what} ratio: median {np.median(ratios):.1f}x, min {min(ratios):.1f}x, "
+                  f"max {max(ratios):.1f}x over {len(ratios)} rows")
+    print(f"{time.perf_counter() - t0:.0f} s")
     log(f"wrote {args.out}")
     return 0
 
