@@ -29,7 +29,6 @@ RESULT.npz: ``evogym_runner``'s columns (``status``, ``message``, ``row_wall_s``
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
 import io
 import math
@@ -143,16 +142,7 @@ def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    runner.add_job_arguments(ap)
-    args = ap.parse_args(argv)
-    rows = load_rows(args.job)
-    out = run_job(rows, max(1, min(args.workers, len(rows))), args.timeout, args.quiet)
-    runner.write_result(args.result, out)
-    counts = runner.status_counts(out["status"])
-    print(f"[champion-oracle] {len(rows)} rows: " + ", ".join(f"{k} {v}" for k, v in counts.items())
-          + f"; {float(out['wall_s']):.1f} s", file=sys.stderr)
-    return 0 if counts["ok"] == len(rows) else 1
+    return runner.oracle_main(argv, __doc__, "champion-oracle", load_rows, run_job)
 
 
 if __name__ == "__main__":

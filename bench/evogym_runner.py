@@ -256,3 +256,26 @@ def add_job_arguments(ap, *, optional: bool = False) -> None:
     ap.add_argument("--timeout", type=float, default=120.0, help="seconds per rollout before the child is "
                     "killed (default 120)")
     ap.add_argument("--quiet", action="store_true", help="report only rows that did not finish ok")
+
+
+def oracle_main(argv, doc: str, tag: str, load_rows: Callable[[str], list[dict]],
+                run_job: Callable[..., dict], add_arguments: Callable | None = None,
+                run_options: Callable | None = None) -> int:
+    """The command line every such oracle shares: JOB RESULT --workers --timeout --quiet (plus
+    what ``add_arguments(ap)`` adds), ``run_job(rows, workers, timeout, quiet, **run_options(args))``,
+    RESULT written atomically, a one-line status summary; exit code 0 only if every row is ok."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    add_job_arguments(ap)
+    if add_arguments is not None:
+        add_arguments(ap)
+    args = ap.parse_args(argv)
+    rows = load_rows(args.job)
+    out = run_job(rows, max(1, min(args.workers, len(rows))), args.timeout, args.quiet,
+                  **(run_options(args) if run_options is not None else {}))
+    write_result(args.result, out)
+    counts = status_counts(out["status"])
+    print(f"[{tag}] {len(rows)} rows: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+          + f"; {float(out['wall_s']):.1f} s", file=sys.stderr)
+    return 0 if counts["ok"] == len(rows) else 1

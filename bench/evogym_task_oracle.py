@@ -61,7 +61,6 @@ RESULT.npz, per row i (T = steps recorded, snapshot 0 = after reset)
 """
 from __future__ import annotations
 
-import argparse
 import random
 import sys
 
@@ -178,18 +177,12 @@ def run_job(rows: list[dict], workers: int, timeout: float, quiet: bool = False,
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    runner.add_job_arguments(ap)
-    ap.add_argument("--keep-going", action="store_true",
-                    help="keep stepping after terminated/truncated (default: stop at the first)")
-    args = ap.parse_args(argv)
-    rows = load_job(args.job)
-    out = run_job(rows, max(1, min(args.workers, len(rows))), args.timeout, args.quiet, args.keep_going)
-    runner.write_result(args.result, out)
-    counts = runner.status_counts(out["status"])
-    print(f"[task-oracle] {len(rows)} rows: " + ", ".join(f"{k} {v}" for k, v in counts.items())
-          + f"; {float(out['wall_s']):.1f} s", file=sys.stderr)
-    return 0 if counts["ok"] == len(rows) else 1
+    def keep_going_argument(ap):
+        ap.add_argument("--keep-going", action="store_true",
+                        help="keep stepping after terminated/truncated (default: stop at the first)")
+
+    return runner.oracle_main(argv, __doc__, "task-oracle", load_job, run_job, keep_going_argument,
+                              lambda args: {"keep_going": args.keep_going})
 
 
 if __name__ == "__main__":
