@@ -100,18 +100,15 @@ def write_champion_job(path: str, rows: list[dict]) -> None:
     """Write a JOB.npz from dicts with keys task, body, steps, controller ("fixed" / "modular"),
     weights (N_PARAMS values; ignored for fixed), fitness_kind ("return" / "paper") and optional
     seed, label."""
-    runner.write_job(path, [dict(task=r["task"], body=r["body"], steps=r["steps"], actions=np.ones((1, 1)),
-                                 seed=r.get("seed", 0), label=r.get("label", "")) for r in rows])
-    with np.load(path, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    # the runner's format holds actions for every step; these rows drive themselves
-    arrays["actions"] = np.ones((len(rows), max(int(r["steps"]) for r in rows), 1))
     weights = np.zeros((len(rows), oracle.N_PARAMS))
     for i, r in enumerate(rows):
         if r["controller"] == "modular":
             weights[i] = np.asarray(r["weights"], dtype=np.float64).reshape(-1)
-    np.savez(path, controllers=np.array([str(r["controller"]) for r in rows]), weights=weights,
-             fitness_kind=np.array([str(r["fitness_kind"]) for r in rows]), **arrays)
+    # the runner's actions (all 1.0, one column) go unused: these rows drive themselves
+    runner.write_job(path, [dict(task=r["task"], body=r["body"], steps=r["steps"], actions=np.ones((1, 1)),
+                                 seed=r.get("seed", 0), label=r.get("label", "")) for r in rows],
+                     controllers=np.array([str(r["controller"]) for r in rows]), weights=weights,
+                     fitness_kind=np.array([str(r["fitness_kind"]) for r in rows]))
 
 
 def load_rows(path: str) -> list[dict]:

@@ -36,9 +36,10 @@ STATUSES = ("ok", "error", "crash", "timeout")
 
 
 # ----------------------------------------------------------------------------- job I/O
-def write_job(path: str, rows: list[dict]) -> None:
+def write_job(path: str, rows: list[dict], **columns) -> None:
     """Write a JOB.npz from dicts with keys task, body (h, w), steps, actions (steps, n_act) and
-    optional seed, connections ((2, k) or None), label."""
+    optional seed, connections ((2, k) or None), label; `columns`: further per-row arrays a
+    script's oracle reads (stored under their names)."""
     N = len(rows)
     H = max(np.asarray(r["body"]).shape[0] for r in rows)
     W = max(np.asarray(r["body"]).shape[1] for r in rows)
@@ -65,7 +66,7 @@ def write_job(path: str, rows: list[dict]) -> None:
              seeds=np.array([int(r.get("seed", 0)) for r in rows], dtype=np.int64),
              labels=np.array([str(r.get("label", "")) for r in rows]),
              conn_counts=np.array(counts, dtype=np.int64),
-             connections=np.concatenate(conns, axis=1) if conns else np.zeros((2, 0), dtype=np.int64))
+             connections=np.concatenate(conns, axis=1) if conns else np.zeros((2, 0), dtype=np.int64), **columns)
 
 
 def load_job(path: str, **optional: tuple[type, object]) -> list[dict]:

@@ -56,22 +56,13 @@ import subprocess
 import sys
 import tempfile
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
 
-warnings.filterwarnings("ignore", message=".*is out of date.*")
-
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
-if str(ROOT) not in sys.path:  # this checkout's taichi_vox, not whichever one is installed
-    sys.path.insert(0, str(ROOT))
-if str(HERE) not in sys.path:
-    sys.path.insert(0, str(HERE))
-
+# first: parity_tasks puts this checkout's taichi_vox (not whichever one is installed) on sys.path
+from parity_tasks import HERE, spearman  # noqa: E402
 from evogym_champion_oracle import write_champion_job  # noqa: E402  (numpy only)
-from parity_tasks import spearman  # noqa: E402
 from parity_worlds import markdown, print_table, venv_python  # noqa: E402
 
 ORACLE = HERE / "evogym_champion_oracle.py"

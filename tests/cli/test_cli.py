@@ -9,12 +9,9 @@ from click.testing import CliRunner
 from taichi_vox import cli
 from taichi_vox.evo.storage import HISTORY_COLUMNS
 
+from cli_helpers import invoke, stop_after_first_generation
+
 TINY = ["--arch", "cpu", "--steps", "20"]
-
-
-def invoke(args):
-    result = CliRunner().invoke(cli.main, args, catch_exceptions=False)
-    return result
 
 
 def evolve_args(out, controller="fixed", generations=3):
@@ -66,15 +63,7 @@ def test_interrupted_evolve_resumes_to_the_same_result(tmp_path, monkeypatch):
     straight = tmp_path / "straight"
     assert invoke(evolve_args(straight)).exit_code == 0
 
-    calls = {"n": 0}
-
-    class StopAfterFirst(cli.progress._StopFlag):
-        def __call__(self):
-            calls["n"] += 1
-            self.requested = True
-            return True
-
-    monkeypatch.setattr(cli.progress, "_StopFlag", StopAfterFirst)
+    stop_after_first_generation(monkeypatch)
     stopped = tmp_path / "stopped"
     res = invoke(evolve_args(stopped))
     assert res.exit_code == 0 and "Rerun the same command to resume" in res.output

@@ -10,11 +10,9 @@ import taichi_vox as tv
 from taichi_vox import cli
 from taichi_vox.evo.champions import load_champion
 
+from cli_helpers import invoke, stop_after_first_generation
+
 EXP = "Climber-v0-5-modular"
-
-
-def invoke(args):
-    return CliRunner().invoke(cli.main, args, catch_exceptions=False)
 
 
 def task_args(out, env="Climber-v0", size=5, controller="modular", generations=2):
@@ -49,12 +47,7 @@ def test_task_run_fitness_is_the_episode_return(climbed):
 
 
 def test_interrupted_task_run_resumes_exactly(climbed, tmp_path, monkeypatch):
-    class StopAfterFirst(cli.progress._StopFlag):
-        def __call__(self):
-            self.requested = True
-            return True
-
-    monkeypatch.setattr(cli.progress, "_StopFlag", StopAfterFirst)
+    stop_after_first_generation(monkeypatch)
     stopped = tmp_path / "stopped"
     res = invoke(task_args(stopped))
     assert res.exit_code == 0 and "Rerun the same command to resume" in res.output

@@ -12,13 +12,11 @@ from taichi_vox import cli
 from taichi_vox.analysis import load_runs
 from taichi_vox.evo.champions import load_champion
 
+from cli_helpers import invoke
+
 SOURCE = "Climber-v0-5-fixed"
 TRANSFER = "Climber-v0-5-fixed-retrain-modular-on-Carrier-v0"
 TINY = ["--arch", "cpu", "--steps", "20"]
-
-
-def invoke(args):
-    return CliRunner().invoke(cli.main, args, catch_exceptions=False)
 
 
 def evolve_args(out, env="Climber-v0", size=5):
