@@ -7,6 +7,7 @@ ports by changing the import::
 Names, parameters, defaults, return types, shapes and dtypes follow EvoGym 2.0.0:
 
 - `VOXEL_TYPES`: material name -> code (EMPTY 0, RIGID 1, SOFT 2, H_ACT 3, V_ACT 4, FIXED 5).
+- `BASELINE_ENV_NAMES`: the 32 task ids, in EvoGym's order (a list, as EvoGym's).
 - `get_uniform(x)`: float64 array of `x` entries equal to 1/x.
 - `draw(pd)`: an index drawn with probability `pd[i] / sum(pd)`.
 - `sample_robot(robot_shape, pd=None)`: `(robot, connections)`. Every cell is drawn independently
@@ -44,22 +45,33 @@ Differences from EvoGym, all at its edges:
 - `is_connected` runs an iterative search, so large bodies do not hit Python's recursion limit.
 - Inputs may be any array-like (nested lists too); EvoGym needs ndarrays.
 
+Loading saved bodies. `load_robot(path)` (not an EvoGym name: EvoGym's scripts call `np.load`
+themselves) reads a body as EvoGym's examples save one, ``np.savez(path, robot, connectivity)``
+(arrays ``arr_0`` and ``arr_1``), or an ``.npz`` with named arrays (``structure``/``body``/``robot``
+and ``connections``/``connectivity``), a ``.npy`` matrix or a JSON matrix (``[[3, 3], ...]`` or
+``{"body": ..., "connections": ...}``). It returns ``(robot, connections)`` as `sample_robot` does:
+a float64 body, and the saved connections or `get_full_connectivity(robot)` when none are saved.
+
 The helpers are the package's own: `is_connected` and `has_actuator` live in `envs.bodies`
 (which the body checks of `evaluate` use), the connection list in `envs.voxel_object`
 (`full_connections`, which the builder uses); this module only adapts names and edge cases.
 """
 from __future__ import annotations
 
+import json
 import random
+from pathlib import Path
 from typing import Optional, Tuple
 
 import numpy as np
 
 from . import bodies as _bodies
+from .task_worlds import TASK_IDS
 from .voxel_object import ACT_H, ACT_V, EMPTY, FIXED, RIGID, SOFT, full_connections
 
 __all__ = [
     "VOXEL_TYPES",
+    "BASELINE_ENV_NAMES",
     "InvalidArgumentError",
     "get_uniform",
     "draw",
@@ -67,6 +79,7 @@ __all__ = [
     "is_connected",
     "has_actuator",
     "get_full_connectivity",
+    "load_robot",
 ]
 
 VOXEL_TYPES = {
@@ -77,6 +90,8 @@ VOXEL_TYPES = {
     "V_ACT": ACT_V,
     "FIXED": FIXED,
 }
+
+BASELINE_ENV_NAMES = list(TASK_IDS)
 
 _N_ROBOT_MATERIALS = 5  # sample_robot draws materials 0..4
 
@@ -203,3 +218,72 @@ def get_full_connectivity(robot: np.ndarray) -> np.ndarray:
     if conn.shape[1] == 0:
         return np.empty((0, 2)).T
     return conn
+
+
+_BODY_KEYS = ("structure", "body", "robot")
+_CONNECTION_KEYS = ("connections", "connectivity")
+
+
+def _pick_array(arrays: dict, keys: tuple[str, ...], positional: str):
+    for k in keys + (positional,):
+        if k in arrays:
+            return arrays[k]
+    return None
+
+
+def load_robot(path) -> Tuple[np.ndarray, np.ndarray]:
+    """`(robot, connections)` from a saved body: EvoGym's ``.npz`` (``np.savez(path, robot,
+    connectivity)``), an ``.npz`` with named arrays, a ``.npy`` matrix or a JSON matrix.
+
+    Without saved connections, the full connectivity of the body. Raises ValueError (one line,
+    naming the file) for a missing file, an unknown suffix, or arrays of the wrong shape.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidArgumentError(f"{path}: no such body file")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            body = _pick_array(arrays, _BODY_KEYS, "arr_0")
+            connections = _pick_array(arrays, _CONNECTION_KEYS, "arr_1")
+            if body is None:
+                raise InvalidArgumentError(
+                    f"{path}: no body array (expected arr_0 as EvoGym saves it, or one of {', '.join(_BODY_KEYS)}; "
+                    f"found {', '.join(arrays) or 'none'})")
+        elif suffix == ".npy":
+            body, connections = np.load(path, allow_pickle=False), None
+        elif suffix == ".json":
+            data = json.loads(path.read_text())
+            if isinstance(data, dict):
+                body = next((data[k] for k in _BODY_KEYS if k in data), None)
+                connections = next((data[k] for k in _CONNECTION_KEYS if k in data), None)
+                if body is None:
+                    raise InvalidArgumentError(f"{path}: no body matrix (expected one of {', '.join(_BODY_KEYS)})")
+            else:
+                body, connections = data, None
+        else:
+            raise InvalidArgumentError(f"{path}: unknown body file type {suffix or '(none)'}: expected .npz, .npy or .json")
+    except (OSError, ValueError) as exc:
+        if isinstance(exc, InvalidArgumentError):
+            raise
+        raise InvalidArgumentError(f"{path}: cannot read a body ({exc})") from None
+    try:
+        robot = np.asarray(body, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{path}: the body is not a numeric matrix") from None
+    if robot.ndim != 2 or robot.size == 0:
+        raise InvalidArgumentError(f"{path}: the body must be a non-empty 2-D matrix, got shape {robot.shape}")
+    if connections is None:
+        return robot, get_full_connectivity(robot)
+    try:
+        conn = np.asarray(connections, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{path}: the connections are not a numeric (2, k) array") from None
+    if conn.ndim != 2 or conn.shape[0] != 2:
+        raise InvalidArgumentError(f"{path}: the connections must be a (2, k) array, got shape {conn.shape}")
+    if conn.size and (not np.all(np.isfinite(conn)) or np.any(conn != np.round(conn))
+                      or conn.min() < 0 or conn.max() >= robot.size):
+        raise InvalidArgumentError(f"{path}: the connections must be cell indices in 0..{robot.size - 1}")
+    return robot, conn.astype(np.int64) if conn.size else np.empty((0, 2)).T
