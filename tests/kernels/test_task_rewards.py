@@ -87,7 +87,8 @@ def _moved_spec_task(spec):
     ("Climber-v0", dict(goal_y=0.21, goal_bonus=1.0)),        # or rises past y = 0.21
     ("GapJumper-v0", dict(fall_y=0.695)),                     # or sinks below y = 0.695
     ("Hurdler-v0", dict(flip=(0.01, 6.2))),                   # or turns at all
-    ("Flipper-v0", dict(min_x=6.15)),                         # or moves left of x = 6.15
+    ("Flipper-v0", dict(min_x=6.149)),                        # or moves left of x = 6.149 (the
+    # 2x3 body starts with its COM at x = 6.15 exactly: a threshold there is a tie that rounding decides)
 ])
 def test_termination_rules_end_the_episode_at_the_host_step(task_id, change):
     spec = replace(LOCOMOTION_SPECS[task_id], **change)
