@@ -8,6 +8,14 @@ from PIL import Image, ImageDraw
 from ..kernels.layout import CELL, ROBOT_COUNT
 
 RENDER_MODES = ("rgb_array", "img")
+
+
+def check_render_mode(mode) -> None:
+    """Refuse a render mode that is not offered, in one line naming those that are."""
+    if mode is None or mode in RENDER_MODES:
+        return
+    why = " (no window: frames are drawn headless, get them from env.render())" if mode == "human" else ""
+    raise ValueError(f"render_mode={mode!r} is not offered{why}: use 'rgb_array' or 'img', or None")
 # fill colours by material: empty, rigid, soft, horizontal actuator, vertical actuator, fixed
 MATERIAL_RGB = ((255, 255, 255), (38, 38, 38), (191, 191, 191), (253, 142, 62), (109, 175, 214), (20, 20, 20))
 FRAME_SIZE = (640, 320)  # pixels (width, height)
@@ -26,8 +34,7 @@ def _quads(sim, i: int) -> tuple[np.ndarray, np.ndarray]:
 
 def render_frame(sim, i: int, mode: str = "rgb_array") -> np.ndarray:
     """An (H, W, 3) uint8 frame of environment i, centred on its robot."""
-    if mode not in RENDER_MODES:
-        raise ValueError(f"unknown render mode {mode!r}: expected one of {RENDER_MODES}")
+    check_render_mode(mode)
     pos = sim.point_state()[i, 0]
     n_robot = int(sim.batch.count[i, ROBOT_COUNT.points])
     com = pos[:n_robot].mean(axis=0)

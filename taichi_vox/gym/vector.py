@@ -29,7 +29,7 @@ from ..kernels.layout import INSTANCE
 from ..kernels.runtime import PRECISIONS, ensure_runtime
 from ..kernels.simulation import BatchSimulation
 from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
-from .rendering import RENDER_MODES, render_frame
+from .rendering import RENDER_MODES, check_render_mode, render_frame
 
 
 class VoxelVectorEnv(VectorEnv):
@@ -60,8 +60,7 @@ class VoxelVectorEnv(VectorEnv):
             raise ValueError(f"bodies has {len(bodies)} entries for num_envs={num_envs}")
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"unknown render_mode {render_mode!r}: expected one of {RENDER_MODES} or None")
+        check_render_mode(render_mode)
         if precision not in PRECISIONS:
             raise ValueError(f"unknown precision {precision!r}: expected 'f64' or 'f32'")
         bodies = validate_bodies(bodies)
@@ -197,7 +196,8 @@ class VoxelVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != self.action_space.shape:
-            raise ValueError(f"actions must have shape {self.action_space.shape}, got {actions.shape}")
+            raise ValueError(f"actions must have shape {self.action_space.shape} (num_envs, this env's actuators), "
+                             f"got {actions.shape}")
         if not np.all(np.isfinite(actions)):
             raise ValueError("actions contain NaN or infinite values")
         resetting = self._needs_reset.copy()

@@ -5,4 +5,11 @@ driver of the phases `contacts`, `integrator` (springs, RK4), `projection`, `con
 `deck` (the lazy movable world), `readback` and `rewards` (tasks); `cells` and `geometry`
 are their shared helpers; `batch` packs topologies; `simulation` owns the buffers and calls
 the kernel; `runtime` initialises Taichi.
+
+Taichi's import banner is off unless ``TVOX_TAICHI_BANNER=1`` (set here, before any module of
+the package imports taichi; see `runtime`).
 """
+import os as _os
+
+if _os.environ.get("TVOX_TAICHI_BANNER", "").lower() not in ("1", "true", "yes", "on"):
+    _os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")

@@ -1,10 +1,24 @@
-"""Taichi initialisation: one process-wide runtime, chosen by option or automatically."""
+"""Taichi initialisation: one process-wide runtime, chosen by option or automatically.
+
+Taichi prints a banner to stdout on import ("[Taichi] version ...") and at `ti.init` ("[Taichi]
+Starting on arch=x64"); both are kept out of the package's output unless asked for with
+``TVOX_TAICHI_BANNER=1`` (the CLI's ``--taichi-banner``). Taichi's warnings and errors still show.
+"""
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import threading
 
 import taichi as ti
+
+BANNER_ENV = "TVOX_TAICHI_BANNER"
+
+
+def banner_wanted() -> bool:
+    return os.environ.get(BANNER_ENV, "").lower() in ("1", "true", "yes", "on")
+
 
 ARCHES = ("auto", "cpu", "cuda")
 PRECISIONS = ("f64", "f32")
@@ -61,17 +75,24 @@ def ensure_runtime(arch: str = "auto") -> str:
         ti_arch = ti.cuda if resolved == "cuda" else ti.cpu
         threads = os.environ.get("TVOX_CPU_THREADS")
         kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}
-        ti.init(
-            arch=ti_arch,
-            default_fp=ti.f64,
-            default_ip=ti.i32,
-            offline_cache=True,
-            # Taichi's CFG passes (store forwarding, dead stores) grow superlinearly with the
-            # episode kernel's size -- 23 s of a 26 s cold compile -- and LLVM does the same job
-            # afterwards: without them the kernel compiles in ~3 s and runs as fast.
-            cfg_optimization=False,
-            log_level=ti.WARN,
-            **kwargs,
-        )
+        quiet = contextlib.nullcontext() if banner_wanted() else contextlib.redirect_stdout(io.StringIO())
+        with quiet:
+            _init(ti_arch, kwargs)
         _active["arch"] = resolved
         return resolved
+
+
+def _init(ti_arch, kwargs: dict) -> None:
+    """Taichi's own initialisation, with the package's compiler settings."""
+    ti.init(
+        arch=ti_arch,
+        default_fp=ti.f64,
+        default_ip=ti.i32,
+        offline_cache=True,
+        # Taichi's CFG passes (store forwarding, dead stores) grow superlinearly with the
+        # episode kernel's size -- 23 s of a 26 s cold compile -- and LLVM does the same job
+        # afterwards: without them the kernel compiles in ~3 s and runs as fast.
+        cfg_optimization=False,
+        log_level=ti.WARN,
+        **kwargs,
+    )
