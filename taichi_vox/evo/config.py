@@ -1,4 +1,4 @@
-"""Typed configuration of an AFPO experiment (one or several seeds run in lockstep)."""
+"""Typed configuration of an experiment (one or several seeds run in lockstep, one search strategy)."""
 from __future__ import annotations
 
 import dataclasses
@@ -12,7 +12,7 @@ import numpy as np
 from ..controllers.constants import CONTROLLER_NAMES
 from ..envs import EPISODE_STEPS, WORLD_NAMES
 from ..envs.task_worlds import TASK_IDS, task_info, task_world
-from .settings import MAX_SIZE, MIN_SIZE, experiment_name, is_task, setting_name
+from .settings import ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, experiment_name, is_task, setting_name
 
 MODES = ("coopt", "retrain")
 ARCHES = ("auto", "cpu", "cuda")
@@ -22,6 +22,8 @@ PRECISIONS = ("f64", "f32")
 # alter the trajectory (a longer `generations` extends a run; `checkpoint_every` only changes
 # when state is saved) or they describe the software rather than the experiment.
 RESUMABLE_KEYS = ("generations", "checkpoint_every", "taichi_vox_version")
+# Keys added to config.json after runs were written without them, with the value such a run had.
+NEWER_KEY_DEFAULTS = {"algorithm": DEFAULT_ALGORITHM}
 
 
 def _is_int(x) -> bool:
@@ -99,7 +101,8 @@ def check_size_fits(env: str, size: int) -> None:
 
 @dataclass(frozen=True)
 class EvolutionConfig:
-    """Every parameter of an AFPO experiment; `seeds` lists the independent runs.
+    """Every parameter of an experiment; `seeds` lists the independent runs, `algorithm` the
+    search strategy (default AFPO, the paper's).
 
     mode 'coopt' co-optimises body and controller; 'retrain' freezes one given body per run
     and optimises a learnable controller only.
@@ -125,6 +128,7 @@ class EvolutionConfig:
     weight_sigma: float = 0.1  # standard deviation of the controller mutation noise
     source: str = ""  # retrain: the experiment whose champion bodies are frozen, e.g. 'walker5-fixed'
     source_env: str = ""  # transfer retrain: the env the frozen bodies were evolved in, when not `env`
+    algorithm: str = DEFAULT_ALGORITHM  # the search strategy (`evo.strategies`): afpo, map-elites, ...
 
     def __post_init__(self):
         seeds = (self.seeds,) if isinstance(self.seeds, numbers.Integral) else self.seeds
@@ -165,6 +169,14 @@ class EvolutionConfig:
             raise ValueError(f"unknown precision {self.precision!r}: expected 'f64' or 'f32'")
         if self.source_env and self.mode != "retrain":
             raise ValueError("source_env (the env champion bodies come from) applies only to mode 'retrain'")
+        if self.algorithm not in ALGORITHM_NAMES:
+            raise ValueError(f"unknown algorithm {self.algorithm!r}: expected one of {', '.join(ALGORITHM_NAMES)}")
+        if self.mode == "retrain" and self.algorithm != DEFAULT_ALGORITHM:
+            raise ValueError(f"mode 'retrain' evolves controllers on frozen bodies with {DEFAULT_ALGORITHM}; "
+                             f"algorithm {self.algorithm!r} needs bodies to evolve (mode 'coopt')")
+        if self.algorithm == "ga" and self.population < 3:
+            raise ValueError(f"algorithm 'ga' keeps at least 2 survivors and makes children: population must be "
+                             f">= 3, got {self.population}")
         if not self.seeds:
             raise ValueError("seeds must list at least one seed")
         for s in self.seeds:
@@ -185,8 +197,8 @@ class EvolutionConfig:
     @property
     def experiment(self) -> str:
         """The experiment's folder name, e.g. 'walker5-fixed', 'bridge7-modular-retrain' or
-        'Climber-v0-5-fixed'."""
-        return experiment_name(self.env, self.size, self.controller, self.mode)
+        'Climber-v0-5-fixed'; another algorithm than AFPO is appended: 'walker5-fixed-map-elites'."""
+        return experiment_name(self.env, self.size, self.controller, self.mode, self.algorithm)
 
     def run_config(self, seed: int) -> dict:
         """The JSON-able parameters of one run (`seed` replaces `seeds`)."""
@@ -206,5 +218,5 @@ def default_run_dirs(out, config: EvolutionConfig) -> list[Path]:
     return [Path(out) / config.experiment / f"seed{s}" for s in config.seeds]
 
 
-__all__ = ["EvolutionConfig", "default_run_dirs", "MODES", "default_steps", "check_env", "check_size_fits",
+__all__ = ["EvolutionConfig", "default_run_dirs", "MODES", "NEWER_KEY_DEFAULTS", "default_steps", "check_env", "check_size_fits",
            "fitting_sizes", "evolvable_task_ids"]

@@ -24,6 +24,10 @@ from ..envs import WORLD_NAMES
 from ..envs.task_worlds import TASK_IDS
 
 MIN_SIZE, MAX_SIZE = 3, 10
+# Search strategies (`evo.strategies` implements one module per name). AFPO's experiments keep
+# their names ('walker5-fixed'); another algorithm's carry it as a suffix: 'walker5-fixed-map-elites'.
+ALGORITHM_NAMES = ("afpo", "innovation-protection", "map-elites", "ga")
+DEFAULT_ALGORITHM = "afpo"
 ENV_LETTERS = {name: name[0].upper() for name in WORLD_NAMES}  # walker -> W, bridge -> B
 LETTER_ENVS = {letter: name for name, letter in ENV_LETTERS.items()}
 if len(LETTER_ENVS) != len(ENV_LETTERS):  # pragma: no cover - guards a new world's name
@@ -116,11 +120,24 @@ def setting_order_key(name: str) -> tuple:
     return (0, worlds.index(env) if env in worlds else len(worlds), size, "")
 
 
-def experiment_name(env: str, size: int, controller: str, mode: str = "coopt") -> str:
+def experiment_name(env: str, size: int, controller: str, mode: str = "coopt",
+                    algorithm: str = DEFAULT_ALGORITHM) -> str:
     """'walker', 5, 'fixed' -> 'walker5-fixed'; 'Climber-v0', 5, 'fixed' -> 'Climber-v0-5-fixed';
-    mode 'retrain' appends '-retrain'."""
+    mode 'retrain' appends '-retrain'; an algorithm other than AFPO appends its name:
+    'walker5-fixed-map-elites'."""
     name = f"{env}-{int(size)}-{controller}" if is_task(env) else f"{env}{int(size)}-{controller}"
+    if algorithm != DEFAULT_ALGORITHM:
+        name = f"{name}-{algorithm}"
     return name + "-retrain" if mode == "retrain" else name
+
+
+def experiment_algorithm(name: str) -> str:
+    """The algorithm of a co-optimisation experiment name: 'walker5-fixed-map-elites' ->
+    'map-elites', 'walker5-fixed' -> 'afpo'."""
+    for algorithm in ALGORITHM_NAMES:
+        if algorithm != DEFAULT_ALGORITHM and str(name).endswith(f"-{algorithm}"):
+            return algorithm
+    return DEFAULT_ALGORITHM
 
 
 def retrain_experiment_name(source: str, controller: str, target: str | None = None) -> str:
@@ -132,11 +149,17 @@ def retrain_experiment_name(source: str, controller: str, target: str | None = N
 
 
 def experiment_controller(name: str) -> str | None:
-    """The controller of a co-optimisation experiment name ('walker5-fixed' -> 'fixed'), or None."""
-    last = str(name).rsplit("-", 1)[-1]
+    """The controller of a co-optimisation experiment name ('walker5-fixed' -> 'fixed',
+    'walker5-fixed-map-elites' -> 'fixed'), or None."""
+    name = str(name)
+    algorithm = experiment_algorithm(name)
+    if algorithm != DEFAULT_ALGORITHM:
+        name = name[:-len(algorithm) - 1]
+    last = name.rsplit("-", 1)[-1]
     return last if last in CONTROLLER_NAMES else None
 
 
 __all__ = ["MIN_SIZE", "MAX_SIZE", "ENV_LETTERS", "is_task", "setting_name", "parse_setting",
            "normalise_setting", "is_paper_setting", "setting_label", "setting_order_key", "experiment_name",
-           "retrain_experiment_name", "experiment_controller"]
+           "retrain_experiment_name", "experiment_controller", "experiment_algorithm", "ALGORITHM_NAMES",
+           "DEFAULT_ALGORITHM"]

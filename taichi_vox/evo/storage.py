@@ -16,6 +16,9 @@ Layout of one run directory (format 1)::
         weights.pt      population weights (P, n_params) float64
         torch_rng.pt    torch.Generator.get_state() (uint8 tensor)
         champion_weights.pt
+        strategy.npz    only for strategies that keep more than a population (map-elites: the
+                        archive's cells; ga: the bodies seen so far), with state.json's "strategy"
+                        (`evo.strategies`); AFPO's checkpoints hold neither, as before
 
 Every file is written to a temporary name and renamed into place. The checkpoint directory is
 written whole as checkpoint.tmp/, then swapped in (checkpoint -> checkpoint.old,
@@ -40,14 +43,14 @@ import io
 import json
 import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import torch
 
-from .config import RESUMABLE_KEYS
+from .config import NEWER_KEY_DEFAULTS, RESUMABLE_KEYS
 
 FORMAT_VERSION = 1
 HISTORY_COLUMNS = {
@@ -68,6 +71,7 @@ DIVERSITY_COLUMNS = {
 }
 ALL_HISTORY_COLUMNS = {**HISTORY_COLUMNS, **DIVERSITY_COLUMNS}
 CHECKPOINT_FILES = ("population.npz", "weights.pt", "torch_rng.pt", "champion_weights.pt")
+STRATEGY_FILE = "strategy.npz"  # only in checkpoints of strategies that keep more than a population
 
 
 class RunDirError(ValueError):
@@ -101,23 +105,31 @@ class RunState:
     np_state: dict  # numpy bit_generator.state
     torch_state: torch.Tensor  # torch.Generator.get_state()
     champion: Champion
+    # What a search strategy keeps beyond the population (`evo.strategies`): JSON-able values and
+    # named arrays, stored as state.json's "strategy" and checkpoint/strategy.npz only when not
+    # empty, so AFPO's checkpoints are exactly as before (format 1 either way).
+    strategy_meta: dict = field(default_factory=dict)
+    strategy_arrays: dict = field(default_factory=dict)
 
 
 def history_frame(rows) -> pd.DataFrame:
     """History rows (dicts or a DataFrame) as a frame with the format's columns and dtypes.
 
-    Every column of HISTORY_COLUMNS must be there; a diversity column a row lacks is NaN.
+    Every column of HISTORY_COLUMNS must be there; a diversity column a row lacks is NaN. A
+    strategy's own columns (map-elites: archive_coverage, qd_score) follow as float64.
     """
-    df = pd.DataFrame(rows, columns=list(ALL_HISTORY_COLUMNS))
-    return df.astype(ALL_HISTORY_COLUMNS)
+    first = rows.columns if isinstance(rows, pd.DataFrame) else (rows[0] if len(rows) else {})
+    extra = [c for c in first if c not in ALL_HISTORY_COLUMNS]
+    df = pd.DataFrame(rows, columns=list(ALL_HISTORY_COLUMNS) + extra)
+    return df.astype({**ALL_HISTORY_COLUMNS, **{c: "float64" for c in extra}})
 
 
 def config_differences(stored: dict, wanted: dict) -> list[str]:
     """Human-readable differences between two run configs, ignoring RESUMABLE_KEYS."""
     keys = (set(stored) | set(wanted)) - set(RESUMABLE_KEYS) - {"format"}
     out = []
-    for k in sorted(keys):
-        a, b = stored.get(k, "<missing>"), wanted.get(k, "<missing>")
+    for k in sorted(keys):  # a key newer than the stored run reads as its default (algorithm: afpo)
+        a, b = stored.get(k, NEWER_KEY_DEFAULTS.get(k, "<missing>")), wanted.get(k, "<missing>")
         if a != b:
             out.append(f"{k}: stored {a!r}, requested {b!r}")
     return out
@@ -375,6 +387,8 @@ class RunDir:
             "torch_rng.pt": _torch_bytes(state.torch_state.clone()),
             "champion_weights.pt": _torch_bytes(state.champion.weights.detach().cpu().contiguous()),
         }
+        if state.strategy_arrays:
+            blobs[STRATEGY_FILE] = _npz_bytes(**{k: np.asarray(v) for k, v in state.strategy_arrays.items()})
         for name, data in blobs.items():
             _atomic_write(tmp / name, data)
         meta = {
@@ -387,6 +401,8 @@ class RunDir:
             "champion": _champion_record(state.champion),
             "sha256": {name: _sha256(data) for name, data in blobs.items()},
         }
+        if state.strategy_meta:
+            meta["strategy"] = state.strategy_meta
         _atomic_write(tmp / "state.json", _json_bytes(meta))
         if final.exists():
             if old.exists():
@@ -415,7 +431,7 @@ class RunDir:
         except (KeyError, TypeError, ValueError) as exc:
             raise RunDirError(f"corrupt checkpoint file {state_path}: missing or bad field {exc}") from exc
         blobs = {}
-        for name in CHECKPOINT_FILES:
+        for name in CHECKPOINT_FILES + ((STRATEGY_FILE,) if STRATEGY_FILE in sums else ()):
             blobs[name] = _read_bytes(ck / name)
             if _sha256(blobs[name]) != sums.get(name):
                 raise RunDirError(f"corrupt checkpoint file {ck / name}: checksum mismatch")
@@ -438,11 +454,22 @@ class RunDir:
             np.random.Generator(getattr(np.random, np_state["bit_generator"])()).bit_generator.state = np_state
         except Exception as exc:
             raise RunDirError(f"corrupt checkpoint file {state_path}: bad numpy RNG state ({exc})") from exc
+        strategy_arrays = {}
+        if STRATEGY_FILE in blobs:
+            try:
+                with np.load(io.BytesIO(blobs[STRATEGY_FILE]), allow_pickle=False) as z:
+                    strategy_arrays = {k: z[k] for k in z.files}
+            except Exception as exc:
+                raise RunDirError(f"corrupt checkpoint file {ck / STRATEGY_FILE}: {exc}") from exc
+        strategy_meta = meta.get("strategy", {})
+        if not isinstance(strategy_meta, dict):
+            raise RunDirError(f"corrupt checkpoint file {state_path}: 'strategy' is not an object")
         return RunState(
             generation=generation, bodies=bodies, weights=weights.to(torch.float64), fitness=fitness,
             ages=ages, ids=ids, next_id=next_id, evaluations=evaluations, wall_time=wall_time,
             np_state=np_state, torch_state=torch_state,
             champion=_champion_of(champ, champ_w.to(torch.float64), state_path),
+            strategy_meta=strategy_meta, strategy_arrays=strategy_arrays,
         )
 
 
