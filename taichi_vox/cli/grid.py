@@ -8,6 +8,7 @@ import click
 
 from .options import (arch_option, checkpoint_every_option, fail, out_option, population_option,
                       precision_option, seeds_option, steps_option)
+from .progress import graceful_interrupt
 
 
 @click.command()
@@ -31,6 +32,7 @@ def grid(settings, controllers, seeds, generations, retrain_generations, out, ra
     on the paper's settings or any EvoGym task (e.g. --settings W5,Climber-v0:5,Carrier-v0:7).
 
     Rerunning the same command skips finished stages and resumes the rest from checkpoints.
+    SIGTERM, SIGUSR1 or Ctrl-C checkpoint every running group after its current generation and exit.
     """
     from tqdm import tqdm
 
@@ -55,12 +57,17 @@ def grid(settings, controllers, seeds, generations, retrain_generations, out, ra
         bar.refresh()
 
     try:
-        state = run_grid(plan, out, ray_address=ray_address, max_parallel=max_parallel,
-                         report=grid_figures_and_report, progress=progress, use_gpu=gpu_per_task)
-    except ValueError as exc:
+        with graceful_interrupt() as stop:
+            state = run_grid(plan, out, ray_address=ray_address, max_parallel=max_parallel,
+                             report=grid_figures_and_report, progress=progress, use_gpu=gpu_per_task,
+                             should_stop=stop)
+    except (ValueError, OSError) as exc:
         bar.close()
         fail(exc)
     bar.close()
+    if state.stopped:
+        click.echo("grid stopped; every running group checkpointed. Rerun the same command to resume.", err=True)
+        raise click.exceptions.Exit(stop.exit_code or 1)
     for stage, (done, total) in state.counts().items():
         click.echo(f"{stage}: {done}/{total} done")
     click.echo(f"report: {Path(out) / 'report.md'}")

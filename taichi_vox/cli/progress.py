@@ -1,4 +1,10 @@
-"""Progress bars and Ctrl-C handling around `run_evolution`."""
+"""Progress bars and stop signals around `run_evolution`.
+
+Ctrl-C (SIGINT), SIGTERM (a scheduler's preemption) and SIGUSR1 (e.g. Slurm's `--signal`
+warning before the time limit) all ask the run to checkpoint after the current generation;
+the command then exits with status 128 + the signal's number (130, 143, 138), so a scheduler
+sees the job as unfinished. A second Ctrl-C aborts at once (the last checkpoint stays).
+"""
 from __future__ import annotations
 
 import signal
@@ -7,15 +13,26 @@ from contextlib import contextmanager
 
 import click
 
+from .options import fail
+
+
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGUSR1") if hasattr(signal, n))
+
 
 class _StopFlag:
-    """First Ctrl-C asks the run to checkpoint and stop after the current generation."""
+    """The first stop signal asks the run to checkpoint and stop after the current generation."""
 
     def __init__(self):
         self.requested = False
+        self.signum: int | None = None  # the signal that asked (None: asked in code)
 
     def __call__(self) -> bool:
         return self.requested
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal's number (the shell's convention), 0 when no signal asked."""
+        return 0 if self.signum is None else 128 + int(self.signum)
 
 
 @contextmanager
@@ -24,15 +41,21 @@ def graceful_interrupt():
 
     def handler(signum, frame):
         if flag.requested:
-            raise KeyboardInterrupt
-        flag.requested = True
-        click.echo("\ninterrupt: checkpointing after this generation (Ctrl-C again to abort)", err=True)
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            return  # already stopping
+        flag.requested, flag.signum = True, signum
+        if signum == signal.SIGINT:
+            click.echo("\ninterrupt: checkpointing after this generation (Ctrl-C again to abort)", err=True)
+        else:
+            click.echo(f"\n{signal.Signals(signum).name}: checkpointing after this generation, then exiting", err=True)
 
-    previous = signal.signal(signal.SIGINT, handler)
+    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
     try:
         yield flag
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def _progress_bar(total: int, desc: str):
@@ -49,18 +72,25 @@ def _progress_bar(total: int, desc: str):
 
 
 def run_with_progress(config, dirs, bodies=None, desc="evolve"):
-    """run_evolution with a progress bar; returns (results, stopped by Ctrl-C)."""
+    """run_evolution with a progress bar, holding the run directories' writer locks; returns
+    (results, stopped). Stopped by a signal, it exits with `_StopFlag.exit_code`; a failed write
+    (full disk, read-only directory) is a one-line error."""
     from ..evo import run_evolution
+    from ..evo.storage import lock_run_dirs
 
     bar, update = _progress_bar(config.generations, desc)
     try:
-        with graceful_interrupt() as stop:
+        with lock_run_dirs(dirs), graceful_interrupt() as stop:
             results = run_evolution(config, dirs, bodies=bodies, progress=update, should_stop=stop)
+    except OSError as exc:
+        fail(exc)
     finally:
         bar.close()
     if stop.requested:
         gen = min(r.generation for r in results)
         click.echo(f"stopped at generation {gen}; checkpoint saved. Rerun the same command to resume.", err=True)
+        if stop.exit_code:
+            raise click.exceptions.Exit(stop.exit_code)
         return results, True
     return results, False
 

@@ -16,6 +16,12 @@ the task's EvoGym limit for a task (400 for Climber-v0).
 
 A task is marked done in grid.json only once all its runs reached their generation count, and runs resume
 from their checkpoints, so rerunning the same command never redoes finished work.
+
+One writer at a time: `run_grid` holds the grid directory's lock, and each group holds its run
+directories' locks wherever it runs (`storage.lock_run_dirs`). `should_stop` (the CLI's SIGTERM,
+SIGUSR1, Ctrl-C) stops every running group after its current generation, checkpointed: in this
+process directly, on Ray through a file, OUT/stop-requested, that the groups poll once per
+generation (the run directories are on a filesystem every worker sees anyway).
 """
 from __future__ import annotations
 
@@ -29,8 +35,13 @@ from typing import Callable
 from ..controllers.constants import CONTROLLER_NAMES
 from .config import EvolutionConfig, check_env, check_size_fits, default_run_dirs, default_steps
 from .settings import normalise_setting, parse_setting
+from .storage import RunDir, lock_dir, lock_run_dirs, write_file_atomically, write_table
 
 GRID_FORMAT = 1
+STOP_FILE = "stop-requested"
+# A group rerun after its node was lost waits this long for the lost writer's lock to go stale
+# when that writer was on another host (same host: taken over at once, its PID is gone).
+LOCK_WAIT_S = 180.0
 
 
 @dataclass(frozen=True)
@@ -138,7 +149,7 @@ class GridState:
                 raise ValueError(f"{self.out} holds a grid with a different plan (differs in: "
                                  f"{', '.join(diff) or 'format'}); use another --out")
             self.tasks = {k: Task(**t) for k, t in stored.get("tasks", {}).items()}
-        elif self.out.exists() and any(self.out.iterdir()):
+        elif self.out.exists() and any(p.name not in (RunDir.LOCK, STOP_FILE) for p in self.out.iterdir()):
             raise ValueError(f"{self.out} is not empty and holds no grid.json; use another --out")
 
     def task(self, key: str, stage: str) -> Task:
@@ -150,9 +161,7 @@ class GridState:
         self.out.mkdir(parents=True, exist_ok=True)
         data = {"format": GRID_FORMAT, "plan": asdict(self.plan), "plan_compare": self.plan.comparable(),
                 "tasks": {k: asdict(t) for k, t in self.tasks.items()}}
-        tmp = self.path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(data, indent=1))
-        os.replace(tmp, self.path)
+        write_file_atomically(self.path, json.dumps(data, indent=1).encode())
 
     def counts(self) -> dict[str, tuple[int, int]]:
         out: dict[str, list[int]] = {}
@@ -163,18 +172,26 @@ class GridState:
         return {k: (v[0], v[1]) for k, v in out.items()}
 
 
-def run_group(config_dict: dict, run_dirs: list[str], bodies: list | None = None) -> dict:
-    """Run one setting x controller group to completion (in this process or a Ray worker)."""
+def run_group(config_dict: dict, run_dirs: list[str], bodies: list | None = None, stop_file: str | None = None,
+              should_stop: Callable[[], bool] | None = None) -> dict:
+    """Run one setting x controller group to completion (in this process or a Ray worker),
+    holding its run directories' locks; it stops early, checkpointed, once `should_stop()` is
+    true or `stop_file` exists ("complete" is then False)."""
     import numpy as np
 
     from .afpo import run_evolution
 
     cfg = EvolutionConfig(**config_dict)
     frozen = None if bodies is None else [np.asarray(b) for b in bodies]
+    if should_stop is None and stop_file is not None:
+        should_stop = Path(stop_file).exists
     t0 = time.perf_counter()
-    results = run_evolution(cfg, [Path(d) for d in run_dirs], bodies=frozen)
+    dirs = [Path(d) for d in run_dirs]
+    with lock_run_dirs(dirs, wait_s=LOCK_WAIT_S):
+        results = run_evolution(cfg, dirs, bodies=frozen, should_stop=should_stop)
     return {"generations": [r.generation for r in results], "seconds": time.perf_counter() - t0,
-            "champions": [float(r.champion.fitness) for r in results]}
+            "champions": [float(r.champion.fitness) for r in results],
+            "complete": all(r.generation >= cfg.generations for r in results)}
 
 
 def _config_dict(cfg: EvolutionConfig) -> dict:
@@ -204,31 +221,69 @@ class Executor:
             resources = {"num_gpus": 1} if use_gpu else {"num_cpus": 1}
             self.remote = ray.remote(max_retries=3, **resources)(run_group)
 
-    def map(self, jobs: list[tuple[str, dict, list[str], list | None]], on_done: Callable[[str, dict], None]):
+    def map(self, jobs: list[tuple[str, dict, list[str], list | None]], on_done: Callable[[str, dict], None],
+            should_stop: Callable[[], bool] | None = None, stop_file: Path | None = None) -> bool:
+        """Run `jobs`, calling `on_done(key, info)` for each that completes; False when stopped
+        by `should_stop` (no further job is started, the running ones checkpoint and return)."""
+        stopping = should_stop or (lambda: False)
         if self.ray is None:
             for key, cfg, dirs, bodies in jobs:
-                on_done(key, run_group(cfg, dirs, bodies))
-            return
+                if stopping():
+                    return False
+                info = run_group(cfg, dirs, bodies, should_stop=should_stop)
+                if not info["complete"]:
+                    return False
+                on_done(key, info)
+            return not stopping()
         pending = {}
         queue = list(jobs)
         limit = self.max_parallel or len(jobs) or 1
+        stopped = False
         while queue or pending:
+            if not stopped and stopping():
+                stopped = True
+                queue.clear()
+                stop_file.write_text("stop\n")
             while queue and len(pending) < limit:
                 key, cfg, dirs, bodies = queue.pop(0)
-                pending[self.remote.remote(cfg, dirs, bodies)] = key
-            ready, _ = self.ray.wait(list(pending), num_returns=1)
+                pending[self.remote.remote(cfg, dirs, bodies, str(stop_file))] = key
+            if not pending:
+                break
+            ready, _ = self.ray.wait(list(pending), num_returns=1, timeout=1.0)
             for ref in ready:
-                on_done(pending.pop(ref), self.ray.get(ref))
+                key = pending.pop(ref)
+                try:
+                    info = self.ray.get(ref)
+                except Exception as exc:  # a group's own error (bad input, full disk) as itself
+                    cause = getattr(exc, "cause", None)
+                    if isinstance(cause, (ValueError, OSError)):
+                        raise cause from None
+                    raise
+                if info["complete"]:
+                    on_done(key, info)
+        return not stopped
 
 
 def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_parallel: int | None = None,
              report: Callable[[Path], None] | None = None, progress: Callable[[GridState], None] | None = None,
-             use_gpu: bool = False) -> GridState:
-    """Run (or resume) the four stages of `plan` under `out`; returns the final grid state."""
+             use_gpu: bool = False, should_stop: Callable[[], bool] | None = None) -> GridState:
+    """Run (or resume) the four stages of `plan` under `out`; returns the final grid state
+    (`state.stopped` when `should_stop` stopped it: rerunning resumes). Holds the grid's lock."""
+    out = Path(out)
+    with lock_dir(out, "grid"):
+        stop_file = out / STOP_FILE
+        stop_file.unlink(missing_ok=True)  # left by a stopped run: this one starts afresh
+        try:
+            return _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, should_stop, stop_file)
+        finally:
+            stop_file.unlink(missing_ok=True)
+
+
+def _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, should_stop, stop_file) -> GridState:
     from .champions import cross_evaluate, load_champions, retrain_plans
 
-    out = Path(out)
     state = GridState(out, plan)
+    state.stopped = False
     coopt = plan.coopt_configs()
     for cfg in coopt:
         state.task(f"coopt/{cfg.experiment}", "coopt")
@@ -253,7 +308,9 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
         key = f"coopt/{cfg.experiment}"
         if state.tasks[key].state != "done":
             jobs.append((key, _config_dict(cfg), [str(d) for d in default_run_dirs(out / "coopt", cfg)], None))
-    executor.map(jobs, finish)
+    if not executor.map(jobs, finish, should_stop, stop_file):
+        state.stopped = True
+        return state
 
     # stage 2: fresh modular controllers on every co-optimised champion body
     jobs = []
@@ -266,7 +323,9 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
                                                 population=plan.population, steps=cfg.steps, arch=plan.arch,
                                                 precision=plan.precision, checkpoint_every=plan.checkpoint_every):
             jobs.append((key, _config_dict(rcfg), [str(d) for d in dirs], [b.tolist() for b in bodies]))
-    executor.map(jobs, finish)
+    if not executor.map(jobs, finish, should_stop, stop_file):
+        state.stopped = True
+        return state
 
     # stage 3: the fixed controller on the modular champions
     key = "evaluate/fixed-on-modular"
@@ -280,10 +339,7 @@ def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_paralle
             by_steps.setdefault(plan.steps_for(r.setting), []).append(r)
         table = pd.concat([cross_evaluate(recs, "fixed", steps=steps, arch=plan.arch, precision=plan.precision)
                            for steps, recs in by_steps.items()], ignore_index=True)
-        (out / "evaluate").mkdir(parents=True, exist_ok=True)
-        tmp = out / "evaluate" / "fixed-on-modular.csv.tmp"
-        table.to_csv(tmp, index=False)
-        os.replace(tmp, out / "evaluate" / "fixed-on-modular.csv")
+        write_table(out / "evaluate" / "fixed-on-modular.csv", table)
         finish(key, {"seconds": time.perf_counter() - t0, "rows": len(table)})
 
     # stage 4: figures and report (cheap: redone whenever an earlier stage changed)

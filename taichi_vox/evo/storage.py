@@ -19,11 +19,15 @@ Layout of one run directory (format 1)::
         strategy.npz    only for strategies that keep more than a population (map-elites: the
                         archive's cells; ga: the bodies seen so far), with state.json's "strategy"
                         (`evo.strategies`); AFPO's checkpoints hold neither, as before
+    writer.lock         only while a process writes the run: its host and PID (`run_lock`)
 
 Every file is written to a temporary name and renamed into place. The checkpoint directory is
 written whole as checkpoint.tmp/, then swapped in (checkpoint -> checkpoint.old,
 checkpoint.tmp -> checkpoint, checkpoint.old deleted), so a complete checkpoint always exists
-under checkpoint/ or checkpoint.old/.
+under checkpoint/ or checkpoint.old/. A write that fails (a full disk, a read-only or forbidden
+directory) raises `RunDirWriteError` naming the file and the cause; the temporary file is removed
+and the previous version, and the last complete checkpoint, stay as they were, so rerunning the
+same command once the disk has room resumes exactly.
 
 Diversity columns (`taichi_vox.evo.diversity` defines them): mean_hamming, distinct_bodies,
 material_entropy, oldest_front_age, all float64 so that NaN can mean "not recorded". Runs
@@ -38,11 +42,13 @@ message names the file; nothing is read as None in its place.
 """
 from __future__ import annotations
 
+import errno
 import hashlib
 import io
 import json
 import os
 import shutil
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,6 +57,7 @@ import pandas as pd
 import torch
 
 from .config import NEWER_KEY_DEFAULTS, RESUMABLE_KEYS
+from .run_lock import RunLock, RunLockedError
 
 FORMAT_VERSION = 1
 HISTORY_COLUMNS = {
@@ -76,6 +83,22 @@ STRATEGY_FILE = "strategy.npz"  # only in checkpoints of strategies that keep mo
 
 class RunDirError(ValueError):
     """A run-directory file is missing, unreadable or inconsistent (the message names it)."""
+
+
+class RunDirWriteError(OSError):
+    """A file could not be written (full disk, read-only or forbidden directory): one line naming
+    the file and the cause; what was there before is intact."""
+
+    def __init__(self, path, exc: OSError):
+        super().__init__(exc.errno, exc.strerror or str(exc))
+        self.filename = str(path)
+        code = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+        self.message = (f"cannot write {path}: {exc.strerror or exc}" + (f" ({code})" if code else "")
+                        + "; nothing earlier was lost: make room or fix the permissions, then rerun the "
+                          "same command to resume")
+
+    def __str__(self) -> str:
+        return self.message
 
 
 @dataclass
@@ -150,15 +173,46 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+@contextmanager
+def _writing(path: Path, *cleanup: Path):
+    """OSError inside -> RunDirWriteError naming `path`; the `cleanup` paths are removed first."""
+    try:
+        yield
+    except OSError as exc:
+        for p in cleanup:
+            try:
+                shutil.rmtree(p) if p.is_dir() else p.unlink(missing_ok=True)
+            except OSError:
+                pass
+        if isinstance(exc, RunDirWriteError):  # an inner write already named its file
+            raise
+        raise RunDirWriteError(path, exc) from exc
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
     """Write `data` to `path` via a temporary file in the same directory and a rename."""
     tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    with _writing(path, tmp):
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
     _fsync_dir(path.parent)
+
+
+def write_file_atomically(path, data: bytes) -> None:
+    """`data` to `path` through a temporary file and a rename (RunDirWriteError on failure), for
+    the files beside run directories that other modules own (grid.json)."""
+    _atomic_write(Path(path), data)
+
+
+def write_table(path, table: pd.DataFrame) -> None:
+    """A results table (evaluate-*.csv) as CSV, atomically; its directory is created."""
+    path = Path(path)
+    with _writing(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+    _atomic_write(path, table.to_csv(index=False).encode())
 
 
 def _json_bytes(obj) -> bytes:
@@ -249,6 +303,7 @@ class RunDir:
     CHAMPION = "champion.json"
     CHAMPION_WEIGHTS = "champion.pt"
     CHECKPOINT = "checkpoint"
+    LOCK = "writer.lock"
 
     def __init__(self, path):
         self.path = Path(path)
@@ -283,9 +338,14 @@ class RunDir:
     def read_config(self) -> dict:
         return _read_json(self.file(self.CONFIG))
 
+    def lock(self, wait_s: float = 0.0) -> RunLock:
+        """This run's writer lock (a context manager; see `run_lock` for who may take it over)."""
+        return RunLock(self.file(self.LOCK), what="run", wait_s=wait_s)
+
     def write_config(self, config: dict) -> None:
         """Create the directory if needed and write config.json as given."""
-        self.path.mkdir(parents=True, exist_ok=True)
+        with _writing(self.path):
+            self.path.mkdir(parents=True, exist_ok=True)
         _atomic_write(self.file(self.CONFIG), _json_bytes(config))
 
     def open_run(self, run_config: dict) -> RunState | None:
@@ -298,7 +358,7 @@ class RunDir:
         """
         if self.path.exists() and not self.path.is_dir():
             raise ValueError(f"run directory {self.path} exists and is not a directory")
-        if not self.path.exists() or not any(self.path.iterdir()):
+        if not self.path.exists() or not any(p.name != self.LOCK for p in self.path.iterdir()):
             return None
         if not self.file(self.CONFIG).exists():
             raise ValueError(
@@ -373,6 +433,10 @@ class RunDir:
         """Write `state` as checkpoint/ atomically (temporary directory, then swap)."""
         tmp, final, old = (self.path / f"{self.CHECKPOINT}.tmp", self.path / self.CHECKPOINT,
                            self.path / f"{self.CHECKPOINT}.old")
+        with _writing(final, tmp):
+            self._write_checkpoint(state, tmp, final, old)
+
+    def _write_checkpoint(self, state: RunState, tmp: Path, final: Path, old: Path) -> None:
         if tmp.exists():
             shutil.rmtree(tmp)
         tmp.mkdir()
@@ -473,5 +537,27 @@ class RunDir:
         )
 
 
-__all__ = ["RunDir", "RunDirError", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
+@contextmanager
+def lock_run_dirs(paths, wait_s: float = 0.0):
+    """Hold the writer lock of every run directory in `paths` (RunLockedError naming the holder
+    of the first one that is taken; those already taken are released)."""
+    with ExitStack() as stack:
+        for p in sorted({Path(p).resolve() for p in paths}):
+            stack.enter_context(RunDir(p).lock(wait_s=wait_s))
+        yield
+
+
+def lock_dir(path, what: str) -> RunLock:
+    """The writer lock of a directory that is not one run (a grid: `what`='grid')."""
+    return RunLock(Path(path) / RunDir.LOCK, what=what)
+
+
+def lock_table(path) -> RunLock:
+    """The writer lock of one results table, a file beside it: TABLE.lock."""
+    path = Path(path)
+    return RunLock(path.with_name(path.name + ".lock"), what="table")
+
+
+__all__ = ["RunDir", "RunDirError", "RunDirWriteError", "RunLockedError", "lock_run_dirs", "lock_dir",
+           "lock_table", "write_table", "write_file_atomically", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
            "DIVERSITY_COLUMNS", "ALL_HISTORY_COLUMNS", "history_frame", "config_differences"]
