@@ -91,15 +91,16 @@ def evaluate_cmd(sources, controller, out, arch, steps, env):
     With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
     """
     from ..evo.champions import cross_evaluate, load_champions
+    from ..evo.storage import lock_table, write_table
 
     name = f"evaluate-{controller}" + (f"-on-{env}" if env else "")
     out = Path(out) if out else Path(sources[0]) / f"{name}.csv"
     try:
-        table = cross_evaluate(load_champions(sources), controller=controller, arch=arch, steps=steps, env=env)
-    except ValueError as exc:
+        with lock_table(out):
+            table = cross_evaluate(load_champions(sources), controller=controller, arch=arch, steps=steps, env=env)
+            write_table(out, table)
+    except (ValueError, OSError) as exc:
         fail(exc)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out, index=False)
     summary = table.groupby(["setting", "run_controller"])["fitness"].mean()
     for (setting, run_ctrl), mean in summary.items():
         where = f" on {env}" if env else ""
