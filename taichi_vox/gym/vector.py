@@ -1,9 +1,12 @@
 """A batched gymnasium `VectorEnv` over one EvoGym task: every environment advances in one
 kernel call per step, and observations, rewards and flags are computed for all of them at once.
 
-Semantics follow gymnasium 1.x (next-step autoreset: an environment that terminated or was
-truncated is reset by the following `step`, which returns its first observation with reward 0)
-and EvoGym 2.0.0 (action limits, observations, rewards, termination, episode limits). Robots
+Semantics follow gymnasium 1.x (by default next-step autoreset: an environment that terminated
+or was truncated is reset by the following `step`, which returns its first observation with
+reward 0; with ``autoreset_mode="same_step"`` it is reset within the step that ended it, which
+returns its first observation, with the last one in ``infos["final_obs"]`` where
+``infos["_final_obs"]`` is set, as stable-baselines3's VecEnv expects, see `gym.sb3`) and
+EvoGym 2.0.0 (action limits, observations, rewards, termination, episode limits). Robots
 may differ per environment (`bodies=[...]`): observation and action vectors are then padded to
 the largest, and ``infos["observation_mask"]`` / ``infos["action_mask"]`` say which entries are
 real (padded actions are ignored, padded observation entries are 0).
@@ -39,7 +42,8 @@ class VoxelVectorEnv(VectorEnv):
     bodies (one per environment); connections (None, one (2, k) array for all, or one per
     body); render_mode (None, "rgb_array" or "img": frames of environment 0, drawn headless);
     arch ("auto", "cpu", "cuda"); precision ("f64" or "f32"); max_episode_steps (default the
-    task's EvoGym limit); physics (a PhysicsConfig); as_torch (return torch tensors).
+    task's EvoGym limit); physics (a PhysicsConfig); as_torch (return torch tensors);
+    autoreset_mode ("next_step", the default, or "same_step").
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": list(RENDER_MODES)}
@@ -47,7 +51,7 @@ class VoxelVectorEnv(VectorEnv):
     def __init__(self, task_id: str, num_envs: int = 1, body=None, bodies=None, connections=None,
                  render_mode: str | None = None, arch: str = "auto", precision: str = "f64",
                  max_episode_steps: int | None = None, physics: PhysicsConfig = EVOGYM_PHYSICS,
-                 as_torch: bool = False, catcher_offsets=None):
+                 as_torch: bool = False, catcher_offsets=None, autoreset_mode: str | AutoresetMode = "next_step"):
         # a registered task by id, or a Task given directly (its task_id places the world)
         self.task = task_id if isinstance(task_id, Task) else get_task(task_id)
         task_id = self.task.task_id
@@ -68,6 +72,11 @@ class VoxelVectorEnv(VectorEnv):
             connections = [connections] * len(bodies)
         if len(connections) != len(bodies):
             raise ValueError(f"connections must be one (2, k) array or one entry per body, got {len(connections)}")
+        modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
+        mode = modes.get(autoreset_mode, autoreset_mode)
+        if mode not in modes.values():
+            raise ValueError(f"autoreset_mode {autoreset_mode!r} is not offered: expected 'next_step' or 'same_step'")
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.num_envs = len(bodies)
         self.render_mode = render_mode
         self.max_episode_steps = int(max_episode_steps or info.max_episode_steps)
@@ -201,16 +210,11 @@ class VoxelVectorEnv(VectorEnv):
         if not np.all(np.isfinite(actions)):
             raise ValueError("actions contain NaN or infinite values")
         resetting = self._needs_reset.copy()
-        if resetting.any() and self.task.init_state:  # the task's draws for the new episodes
-            fresh = self.task.init_state(self._rng, self.num_envs)
-            for k, v in fresh.items():
-                self._state[k][resetting] = v[resetting]
+        self._draw_new_episodes(resetting)
         # (the kernel clips the multipliers to [0.6, 1.6], as EvoGym's step does)
         for k, (sim, idx) in enumerate(self._parts):
             if self._world_per_env and resetting[idx[0]]:  # a new placement: a new batch
-                sim = self._simulation(self._catcher_world(int(idx[0])), idx)
-                sim.start(self.max_episode_steps)
-                self._parts[k] = (sim, idx)
+                self._new_placement(k)
             else:
                 sim.step(actions[idx, :sim.batch.n_actuators.max()], reset=resetting[idx])
         now = self._snapshot()
@@ -231,8 +235,46 @@ class VoxelVectorEnv(VectorEnv):
         self._needs_reset = terminated | truncated
         self._before = after
         infos = {"observation_mask": obs.valid, "action_mask": self._action_mask.copy()}
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and self._needs_reset.any():
+            ended = self._needs_reset.copy()
+            infos["final_obs"], infos["_final_obs"] = self._out(obs.values.copy()), ended
+            obs = self._reset_now(ended, obs)
+            infos["observation_mask"] = obs.valid
         return (self._out(obs.values), self._out(reward.astype(np.float64)), self._out(terminated),
                 self._out(truncated), infos)
+
+    def _draw_new_episodes(self, mask: np.ndarray) -> None:
+        """The task's draws (Catcher's placement, BidirectionalWalker's goals) for new episodes."""
+        if mask.any() and self.task.init_state:
+            fresh = self.task.init_state(self._rng, self.num_envs)
+            for k, v in fresh.items():
+                self._state[k][mask] = v[mask]
+
+    def _new_placement(self, k: int) -> None:
+        """Catcher-v0: part k's environment in a new world (its new draw), as a new batch."""
+        idx = self._parts[k][1]
+        sim = self._simulation(self._catcher_world(int(idx[0])), idx)
+        sim.start(self.max_episode_steps)
+        self._parts[k] = (sim, idx)
+
+    def _reset_now(self, mask: np.ndarray, obs):
+        """Same-step autoreset: reset the environments in `mask` now (one kernel call, no step
+        for the others) and return `obs` with their first observations in place."""
+        self._draw_new_episodes(mask)
+        for k, (sim, idx) in enumerate(self._parts):
+            if not mask[idx].any():
+                continue
+            if self._world_per_env:
+                self._new_placement(k)
+            else:
+                sim.reset_instances(mask[idx])
+        now = self._snapshot()
+        self._initial = self._select(mask, now, self._initial)
+        self._before = self._select(mask, now, self._before)
+        self._needs_reset[:] = False
+        first = self.task.observe(self._view(self._initial, self._initial, np.zeros(self.num_envs, dtype=bool)))
+        return type(obs)(np.where(mask[:, None], first.values, obs.values),
+                         np.where(mask[:, None], first.valid, obs.valid))
 
     def render(self):
         if self.render_mode is None:

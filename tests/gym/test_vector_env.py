@@ -93,3 +93,29 @@ def test_rgb_frames_are_drawn_headless():
     frame = env.render()
     assert frame.shape == (320, 640, 3) and frame.dtype == np.uint8
     assert (frame < 100).any() and (frame == 255).any()  # dark ground and robot cells on white
+
+
+def test_same_step_autoreset_equals_next_step_with_the_reset_step_left_out():
+    acts = np.random.default_rng(2).uniform(0.6, 1.6, size=(6, 2, 5))
+    nxt = VoxelVectorEnv(DX_TASK, 2, body=BIPED, arch="cpu", max_episode_steps=3)
+    same = VoxelVectorEnv(DX_TASK, 2, body=BIPED, arch="cpu", max_episode_steps=3, autoreset_mode="same_step")
+    first, _ = nxt.reset(seed=0)
+    np.testing.assert_array_equal(same.reset(seed=0)[0], first)
+    next_steps = [nxt.step(a) for a in acts[:3]]
+    reset_step = nxt.step(acts[3])  # next-step autoreset: this step only resets (reward 0)
+    np.testing.assert_array_equal(reset_step[0], first)
+    next_steps += [nxt.step(a) for a in acts[3:]]
+    for t, a in enumerate(acts):
+        obs, reward, term, trunc, info = same.step(a)
+        n_obs, n_reward, n_term, n_trunc, _ = next_steps[t]
+        np.testing.assert_array_equal(reward, n_reward)
+        assert (term == n_term).all() and (trunc == n_trunc).all()
+        if t in (2, 5):  # an episode's last step: its first observation of the next, the last in info
+            assert trunc.all() and info["_final_obs"].all()
+            np.testing.assert_array_equal(info["final_obs"], n_obs)
+            np.testing.assert_array_equal(obs, first)
+        else:
+            np.testing.assert_array_equal(obs, n_obs)
+            assert "_final_obs" not in info
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        VoxelVectorEnv(DX_TASK, 1, body=BIPED, arch="cpu", autoreset_mode="disabled")
