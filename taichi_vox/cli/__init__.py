@@ -13,6 +13,7 @@ import click
 from .analysis import figures, render
 from .evolve import evaluate_cmd, evolve, retrain
 from .grid import grid
+from .landscape import landscape
 from .simulate import simulate
 
 
@@ -27,7 +28,7 @@ def main(verbose):
         os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 
 
-for _command in (simulate, evolve, retrain, evaluate_cmd, figures, render, grid):
+for _command in (simulate, evolve, retrain, evaluate_cmd, figures, render, grid, landscape):
     main.add_command(_command)
 
 __all__ = ["main"]

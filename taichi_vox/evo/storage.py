@@ -558,6 +558,109 @@ def lock_table(path) -> RunLock:
     return RunLock(path.with_name(path.name + ".lock"), what="table")
 
 
+# ---------------------------------------------------------------- landscape directories
+
+LANDSCAPE_COLUMNS = {"body_id": "int64", "generation": "int64", "best_fitness": "float64"}
+
+
+class LandscapeDir:
+    """A `tvox landscape` directory (`evo.landscape`): the only code that reads or writes it::
+
+        landscape.json           the plan (compared on rerun: another plan is refused)
+        chunks/chunk-00012.parquet   one finished chunk: LANDSCAPE_COLUMNS, one row per body and
+                                 generation 0..G (best fitness of the survivors, +5-shifted R)
+        work/chunk-00012/body{id}/   an unfinished chunk's run directories (`RunDir`, resumable);
+                                 deleted once its parquet is written
+        landscape.parquet        every chunk, sorted by body_id and generation, once all are done
+
+    Shards of one plan may share the directory: each writes only its own chunks.
+    """
+
+    PLAN = "landscape.json"
+    MERGED = "landscape.parquet"
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def chunk_path(self, chunk: int) -> Path:
+        return self.path / "chunks" / f"chunk-{int(chunk):05d}.parquet"
+
+    def work_dir(self, chunk: int) -> Path:
+        return self.path / "work" / f"chunk-{int(chunk):05d}"
+
+    def has_chunk(self, chunk: int) -> bool:
+        return self.chunk_path(chunk).is_file()
+
+    def has_merged(self) -> bool:
+        return (self.path / self.MERGED).is_file()
+
+    def remove_empty_work(self) -> None:
+        """Delete work/ once no chunk is left in it."""
+        work = self.path / "work"
+        if work.is_dir() and not any(work.iterdir()):
+            work.rmdir()
+
+    def read_plan(self) -> dict:
+        return _read_json(self.path / self.PLAN)
+
+    def open(self, plan: dict) -> None:
+        """Check (read-only) that this directory is empty, new or holds the same plan."""
+        if self.path.exists() and not self.path.is_dir():
+            raise ValueError(f"landscape directory {self.path} exists and is not a directory")
+        if not self.path.exists() or not any(self.path.iterdir()):
+            return
+        if not (self.path / self.PLAN).is_file():
+            raise ValueError(f"refusing to use non-empty directory {self.path}: it holds no {self.PLAN} "
+                             "(choose an empty or new directory)")
+        stored = self.read_plan()
+        diffs = [f"{k}: stored {stored.get(k, '<missing>')!r}, requested {plan.get(k, '<missing>')!r}"
+                 for k in sorted(set(stored) | set(plan)) if stored.get(k, "<missing>") != plan.get(k, "<missing>")]
+        if diffs:
+            raise ValueError(f"refusing to reuse {self.path}: it holds a landscape with another plan ("
+                             + "; ".join(diffs) + "). Use another output directory.")
+
+    def write_plan(self, plan: dict) -> None:
+        (self.path / "chunks").mkdir(parents=True, exist_ok=True)
+        _atomic_write(self.path / self.PLAN, _json_bytes(plan))
+
+    def write_chunk(self, chunk: int, frame: pd.DataFrame) -> None:
+        """One finished chunk's rows, atomically (a reader sees the whole file or none)."""
+        path = self.chunk_path(chunk)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _atomic_write(path, _parquet_bytes(frame[list(LANDSCAPE_COLUMNS)].astype(LANDSCAPE_COLUMNS)))
+
+    def read_chunk(self, chunk: int) -> pd.DataFrame:
+        return _read_landscape_table(self.chunk_path(chunk))
+
+    def write_merged(self, chunks) -> None:
+        frame = pd.concat([self.read_chunk(c) for c in chunks], ignore_index=True)
+        frame = frame.sort_values(["body_id", "generation"], kind="stable").reset_index(drop=True)
+        _atomic_write(self.path / self.MERGED, _parquet_bytes(frame))
+
+    def read(self) -> pd.DataFrame:
+        """Every finished body: landscape.parquet when written, else the finished chunks."""
+        if self.has_merged():
+            return _read_landscape_table(self.path / self.MERGED)
+        parts = [_read_landscape_table(p) for p in sorted((self.path / "chunks").glob("chunk-*.parquet"))]
+        if not parts:
+            raise RunDirError(f"{self.path} holds no finished landscape chunk")
+        frame = pd.concat(parts, ignore_index=True)
+        return frame.sort_values(["body_id", "generation"], kind="stable").reset_index(drop=True)
+
+
+def _read_landscape_table(path: Path) -> pd.DataFrame:
+    data = _read_bytes(path)
+    try:
+        df = pd.read_parquet(io.BytesIO(data))
+    except Exception as exc:
+        raise RunDirError(f"cannot read {path}: {exc}") from exc
+    missing = set(LANDSCAPE_COLUMNS) - set(df.columns)
+    if missing:
+        raise RunDirError(f"corrupt landscape file {path}: missing columns {sorted(missing)}")
+    return df[list(LANDSCAPE_COLUMNS)].astype(LANDSCAPE_COLUMNS)
+
+
 __all__ = ["RunDir", "RunDirError", "RunDirWriteError", "RunLockedError", "lock_run_dirs", "lock_dir",
            "lock_table", "write_table", "write_file_atomically", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
            "DIVERSITY_COLUMNS", "ALL_HISTORY_COLUMNS", "history_frame", "config_differences"]
+__all__ += ["LandscapeDir", "LANDSCAPE_COLUMNS"]
