@@ -148,27 +148,63 @@ def record_trajectory(body, env="walker", controller="fixed", weights=None, step
                       arch="auto", precision="f64"):
     """Simulate one robot and return (robot points (T+1, n, 2), terrain points (T+1, m, 2), result).
 
-    Runs one kernel call per env step: meant for rendering a single champion, not for speed.
+    `record_trajectories` of one body, every env step: meant for rendering a single champion.
     """
+    w = None if weights is None else torch.as_tensor(weights).reshape(1, -1)
+    rec = record_trajectories([body], env, controller, w, steps, arch, precision)
+    n_r = rec.robot_points[0]
+    return rec.robot[0, :, :n_r], rec.world[0], rec.result
+
+
+@dataclass
+class Trajectories:
+    """Point positions of a batch recorded every few env steps (`record_trajectories`).
+
+    ``robot`` is (N, F, max robot points, 2), NaN past a body's own ``robot_points[i]``;
+    ``world`` is (N, F, world points, 2) in the world's merged point order; frame k is the
+    state after ``frame_steps[k]`` env steps (frame 0 the rest state). An instance's frames
+    past its own ``result.steps`` hold its final state.
+    """
+
+    robot: np.ndarray
+    world: np.ndarray
+    robot_points: np.ndarray  # (N,) points of each robot
+    frame_steps: np.ndarray  # (F,) env steps done at each frame
+    result: EvaluationResult
+
+
+def record_trajectories(bodies, env="walker", controller="fixed", weights=None, steps=None,
+                        arch="auto", precision="f64", every: int = 1) -> Trajectories:
+    """Simulate every body in one batch and record every object's points every `every` env
+    steps (one kernel call per `every` steps, one read-back after each; the whole deck is
+    simulated so the frames show it moving). `weights` (N, P) as for `evaluate`."""
     if weights is not None and not isinstance(controller, str):
         raise ValueError("weights go with a named controller")
-    w = None if weights is None else torch.as_tensor(weights).reshape(1, -1)
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f"every must be a positive integer, got {every!r}")
     steps = default_steps(env) if steps is None else steps
-    sim, plan = _prepare([body], env, controller, steps, arch, precision, None, w, False,
-                         lazy_deck=False)  # frames show the whole deck as it moves
-    n_r = sim.batch.count[0, ROBOT_COUNT.points]
+    sim, plan = _prepare(bodies, env, controller, steps, arch, precision, None, weights, False,
+                         lazy_deck=False)
+    n_r = sim.batch.count[:, ROBOT_COUNT.points].astype(np.int64)
     PR = sim.batch.pos0.shape[1]
     n_t = sim.world.terrain.n_points
-    frames = [(sim.batch.pos0[0, :n_r].copy(), sim.world.terrain.positions.copy())]
+    robot0 = sim.batch.pos0.astype(np.float64).copy()
+    for i, n in enumerate(n_r):
+        robot0[i, n:] = np.nan
+    robot, world = [robot0], [np.broadcast_to(sim.world.terrain.positions, (len(n_r), n_t, 2)).copy()]
+    frame_steps = [0]
 
-    def grab(s, _done):
-        pos = s.positions()[0]
-        frames.append((pos[:n_r].copy(), pos[PR:PR + n_t].copy()))
+    def grab(s, done_steps):
+        pos = s.positions()
+        r = pos[:, :PR].copy()
+        r[np.isnan(robot0)] = np.nan
+        robot.append(r)
+        world.append(pos[:, PR:PR + n_t].copy())
+        frame_steps.append(done_steps)
 
-    sim.run(steps, plan, chunk=1, on_chunk=grab, task=scoring_task(env))
-    robot_frames = np.stack([f[0] for f in frames])
-    terrain_frames = np.stack([f[1] for f in frames])
-    return robot_frames, terrain_frames, episode_result(sim)
+    sim.run(steps, plan, chunk=every, on_chunk=grab, task=scoring_task(env))
+    return Trajectories(np.stack(robot, axis=1), np.stack(world, axis=1), n_r, np.asarray(frame_steps),
+                        episode_result(sim))
 
 
 def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weights, record,

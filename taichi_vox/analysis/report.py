@@ -235,10 +235,14 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
 
 def grid_figures_and_report(grid_dir) -> Path:
     """Stage 4 of `tvox grid`: the figures of GRID_DIR/coopt (and retrain/) under figures/, then
-    report.md."""
+    report.md and, beside it, the browser page view.html (`view.write_view`: champions
+    re-simulated on each run's own arch)."""
     from .figures import make_all_figures
+    from .view import VIEW_NAME, write_view
 
     grid_dir = Path(grid_dir)
     sources = [grid_dir / "coopt"] + ([grid_dir / "retrain"] if (grid_dir / "retrain").exists() else [])
     make_all_figures(sources, grid_dir / "figures")
-    return write_report(grid_dir, grid_dir / "figures")
+    report = write_report(grid_dir, grid_dir / "figures")
+    write_view([grid_dir], grid_dir / VIEW_NAME)
+    return report

@@ -15,6 +15,7 @@ from .evolve import evaluate_cmd, evolve, retrain
 from .grid import grid
 from .landscape import landscape
 from .simulate import simulate
+from .view import view
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -28,7 +29,7 @@ def main(verbose):
         os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 
 
-for _command in (simulate, evolve, retrain, evaluate_cmd, figures, render, grid, landscape):
+for _command in (simulate, evolve, retrain, evaluate_cmd, figures, render, grid, view, landscape):
     main.add_command(_command)
 
 __all__ = ["main"]

@@ -71,3 +71,4 @@ def grid(settings, controllers, seeds, generations, retrain_generations, out, ra
     for stage, (done, total) in state.counts().items():
         click.echo(f"{stage}: {done}/{total} done")
     click.echo(f"report: {Path(out) / 'report.md'}")
+    click.echo(f"browser page: {Path(out) / 'view.html'} (tvox view {out} --serve to watch it live)")

@@ -5,7 +5,7 @@ A grid directory holds ``grid.json`` (the plan and each task's state) and one fo
     OUT/coopt/{experiment}/seed{k}/                      stage 1: AFPO co-optimisation
     OUT/retrain/{experiment}-retrain-modular/seed{k}/     stage 2: frozen champion bodies
     OUT/evaluate/fixed-on-modular.csv                     stage 3: fixed controller on modular champions
-    OUT/figures/, OUT/report.md                           stage 4: figures and the headline table
+    OUT/figures/, OUT/report.md, OUT/view.html            stage 4: figures, the headline table, the browser page
 
 Tasks of stages 1 and 2 are one setting x controller group each (all its seeds run in lockstep,
 one kernel call per generation). They run locally one after another, or as Ray tasks. A task is
