@@ -41,6 +41,15 @@ Figures (file names):
                        by default only when either kind is loaded; asked for by name without
                        them it is skipped with a note
 
+  archive_heatmap      the final MAP-Elites archives (`tvox evolve --algorithm map-elites`): per
+                       setting and controller, the best elite fitness per cell of voxel count x
+                       actuator fraction over the seeds, with the mean coverage; drawn by default
+                       only when such runs are loaded
+
+Co-optimisation groups are the controllers (AFPO runs) and, for runs of another search
+strategy, '<controller> (<algorithm>)', e.g. 'fixed (map-elites)': every figure that draws
+co-optimisation groups draws and labels those too.
+
 Fitness is the stored (shifted, +5) fitness throughout.
 """
 from __future__ import annotations
@@ -129,8 +138,25 @@ def _row(figure: str, setting, group, statistic: str, value, **kw) -> dict:
     return d
 
 
+def algorithm_group(group: str) -> tuple[str, str] | None:
+    """(controller, algorithm) of a co-optimisation group of another search strategy than AFPO
+    ('fixed (map-elites)' -> ('fixed', 'map-elites'), as `evo.loop.run_config_of` names them),
+    else None."""
+    from ..evo.settings import ALGORITHM_NAMES
+
+    head, _, tail = str(group).partition(" (")
+    if head in COOPT_GROUPS and tail.endswith(")") and tail[:-1] in ALGORITHM_NAMES:
+        return head, tail[:-1]
+    return None
+
+
+def coopt_groups(groups) -> list[str]:
+    """The co-optimisation groups among `groups`: the controllers (AFPO) and every algorithm's."""
+    return [g for g in groups if g in COOPT_GROUPS or algorithm_group(g) is not None]
+
+
 def _coopt(data: RunData, groups=None) -> RunData:
-    groups = list(COOPT_GROUPS if groups is None else groups)
+    groups = list(coopt_groups(data.runs["group"].unique()) if groups is None else groups)
     return data.subset(data.runs["group"].isin(groups))
 
 
@@ -623,6 +649,68 @@ def fig_transfer_matrix(data, out_dir, *, n_boot: int = 1000, seed: int = 0,
     return rows
 
 
+# ---------------------------------------------------------------- (8) MAP-Elites archives
+
+def _map_elites_runs(data: RunData) -> pd.DataFrame:
+    runs = data.runs
+    return runs[runs["group"].map(lambda g: (algorithm_group(g) or ("", ""))[1] == "map-elites")]
+
+
+def has_archive_runs(data) -> bool:
+    """Whether any MAP-Elites run is loaded (the archive heat map is drawn then)."""
+    return not _map_elites_runs(as_run_data(data)).empty
+
+
+def fig_archive_heatmap(data, out_dir, *, name: str = "archive_heatmap") -> list[dict]:
+    """The final MAP-Elites archives: one panel per setting and controller, each cell the best
+    elite fitness over the group's seeds (blank: no seed filled it), over the archive's
+    descriptors (`evo.strategies.map_elites`: voxel count x actuator fraction); the title gives
+    the mean coverage over seeds. Read from each run's last checkpoint (the archive's elites)."""
+    from ..evo.storage import RunDir
+    from ..evo.strategies.map_elites import ACTUATOR_BINS, Params, descriptors, new_archive
+
+    data = as_run_data(data)
+    runs = _map_elites_runs(data)
+    if runs.empty:
+        raise FigureSkipped("no map-elites runs loaded")
+    panels = [(s, g) for s in order_settings(runs["setting"].unique())
+              for g in order_groups(runs.loc[runs["setting"] == s, "group"].unique())]
+    fig, axes = _panels(len(panels), panel_size=(5.0, 3.6), max_cols=3)
+    rows = []
+    for ax, (setting, group) in zip(axes, panels):
+        rg = runs[(runs["setting"] == setting) & (runs["group"] == group)]
+        size = int(rg["size"].iloc[0])
+        params = Params(population=1, size=size, n_params=0)
+        best = np.full(params.dims, -np.inf)
+        coverage = []
+        for path in rg["path"]:
+            state = RunDir(path).load_checkpoint()
+            if state is None:
+                continue
+            archive = new_archive(params)
+            cells = archive.index_of(descriptors(state.bodies))
+            grid = np.unravel_index(cells, params.dims)
+            np.maximum.at(best, grid, state.fitness)
+            coverage.append(len(set(cells.tolist())) / archive.cells)
+        shown = np.ma.masked_invalid(np.where(np.isfinite(best), best, np.nan))
+        lo_v, hi_v = params.ranges[1]
+        im = ax.imshow(shown, origin="lower", aspect="auto", cmap="viridis",
+                       extent=(lo_v, hi_v, 0.0, 1.0))
+        fig.colorbar(im, ax=ax, label="best elite fitness")
+        ax.set_xlabel("voxel count")
+        ax.set_ylabel(f"actuator fraction ({ACTUATOR_BINS} bins)")
+        controller = algorithm_group(group)[0]
+        mean_cov = float(np.mean(coverage)) if coverage else float("nan")
+        ax.set_title(f"{_title(setting)}\n{controller} controller, MAP-Elites archive "
+                     f"({len(coverage)} seeds, coverage {mean_cov:.0%})", fontsize=9)
+        rows.append(_row(name, setting, group, "archive_coverage", mean_cov, n=len(coverage)))
+        rows.append(_row(name, setting, group, "archive_best_fitness",
+                         float(best[np.isfinite(best)].max()) if np.isfinite(best).any() else None, n=len(coverage)))
+    fig.tight_layout()
+    _save(fig, out_dir, name)
+    return rows
+
+
 # ---------------------------------------------------------------- everything
 
 FIGURES = {
@@ -634,12 +722,13 @@ FIGURES = {
     "champion_bodies": fig_champion_bodies,
     "retrain": fig_retrain,
     "transfer_matrix": fig_transfer_matrix,
+    "archive_heatmap": fig_archive_heatmap,
 }
 _TAKES_BOOT = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "retrain",
                "transfer_matrix"}
 _TAKES_SEED = {"fitness_over_time", "diversity_over_time", "final_fitness", "generations_to_85", "tsne",
                "retrain", "transfer_matrix"}
-_ONLY_WITH_DATA = {"transfer_matrix": has_transfer_runs}  # in the default set only when its data exists
+_ONLY_WITH_DATA = {"transfer_matrix": has_transfer_runs, "archive_heatmap": has_archive_runs}  # in the default set only when its data exists
 
 
 def summary_frame(rows: list[dict]) -> pd.DataFrame:
@@ -713,4 +802,5 @@ __all__ = [
     "fig_champion_bodies", "fig_retrain", "fig_transfer_matrix", "transfer_cells", "has_transfer_runs",
     "has_transfer_data", "TRANSFER_COLUMNS", "TRANSFER_KINDS", "make_all_figures", "retrain_columns", "summary_frame",
     "runs_table", "FIGURES", "SUMMARY_COLUMNS", "GROUP_COLORS", "group_color",
+    "fig_archive_heatmap", "has_archive_runs", "algorithm_group", "coopt_groups",
 ]

@@ -1,5 +1,5 @@
-"""`report.md`: the headline table of a grid, the paper's claims, marked reproduced or not, and
-when the populations' bodies collapsed."""
+"""`report.md`: the headline table of a grid, the paper's claims, marked reproduced or not,
+when the populations' bodies collapsed and, when several search strategies ran, a table by algorithm."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,7 +9,7 @@ import pandas as pd
 
 from . import stats as S
 from ..evo.settings import is_paper_setting, setting_label
-from .runs import as_run_data, order_settings
+from .runs import as_run_data, order_groups, order_settings
 
 PAPER_FIXED_ON_MODULAR = {"W5": 4.88, "W7": 6.31, "B5": 2.64, "B7": 2.47}
 RETRAIN_ON_FIXED = "modular retrained on fixed bodies"
@@ -169,6 +169,59 @@ def _diversity_lines(data) -> list[str]:
     return lines
 
 
+def strategies_table(data) -> pd.DataFrame:
+    """Per setting and co-optimisation group, when runs of more than one search strategy are
+    loaded: the algorithm, the final fitness (mean and median over seeds), the rank-sum P-value
+    against the same controller's AFPO runs, the final mean pairwise Hamming distance and, for
+    MAP-Elites, the final archive coverage and QD score (means over seeds). Empty otherwise."""
+    from .figures import algorithm_group, coopt_groups
+
+    data = as_run_data(data)
+    runs = data.runs[data.runs["mode"] == "coopt"]
+    if not any(algorithm_group(g) for g in runs["group"].unique()):
+        return pd.DataFrame()
+    last = data.history.sort_values("generation").groupby("run").tail(1).set_index("run")
+    rows = []
+    for setting in order_settings(runs["setting"].unique()):
+        r = runs[runs["setting"] == setting]
+        for group in coopt_groups(order_groups(r["group"].unique())):
+            controller, algorithm = algorithm_group(group) or (group, "afpo")
+            f = r.loc[r["group"] == group, "final_fitness"].to_numpy(float)
+            base = r.loc[r["group"] == controller, "final_fitness"].to_numpy(float)
+            lg = last.loc[last.index.intersection(r.loc[r["group"] == group, "run"])]
+            row = {"setting": setting, "controller": controller, "algorithm": algorithm, "n": len(f),
+                   "final_mean": float(np.mean(f)) if len(f) else np.nan,
+                   "final_median": float(np.median(f)) if len(f) else np.nan,
+                   "p_vs_afpo": (S.ranksum_test(f, base)[1] if algorithm != "afpo" and len(f) and len(base)
+                                 else np.nan),
+                   "hamming_final": float(lg["mean_hamming"].mean()) if "mean_hamming" in lg else np.nan}
+            for col in ("archive_coverage", "qd_score"):
+                row[col] = float(lg[col].mean()) if col in lg and lg[col].notna().any() else np.nan
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _strategy_lines(data) -> list[str]:
+    table = strategies_table(data)
+    if table.empty:
+        return []
+    lines = ["", "## Search strategies", "",
+             "Co-optimisation by each search strategy (`tvox evolve --algorithm`, `tvox grid --algorithms`):",
+             "final fitness over seeds, P: two-sided rank-sum test against the same controller's AFPO runs;",
+             "Hamming: the final mean pairwise Hamming distance of the kept bodies (AFPO, innovation protection,",
+             "GA: the population; MAP-Elites: the archive's elites); coverage and QD score: MAP-Elites' final",
+             "archive (means over seeds).", "",
+             "| setting | controller | algorithm | n | final fitness mean / median | P vs afpo | Hamming (last) "
+             "| archive coverage | QD score |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        lines.append(
+            f"| {r['setting']} | {r['controller']} | {r['algorithm']} | {r['n']} | {_fmt(r['final_mean'])} / "
+            f"{_fmt(r['final_median'])} | {_p(r['p_vs_afpo'])} | {_fmt(r['hamming_final'])} "
+            f"| {_fmt(r['archive_coverage'])} | {_fmt(r['qd_score'], 1)} |")
+    return lines
+
+
 def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid report") -> Path:
     """Write GRID_DIR/report.md from the runs below it (and evaluate/*.csv when present)."""
     grid_dir = Path(grid_dir)
@@ -220,6 +273,7 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
         for c in task_claims:
             lines.append(f"| {c['claim']} | {c['setting']} | {marks[c['holds']]} | {c['detail']} |")
     lines += _diversity_lines(data)
+    lines += _strategy_lines(data)
     figs = sorted(p.name for p in figures_dir.glob("*.png")) if figures_dir.exists() else []
     if figs:
         lines += ["", "## Figures", ""]

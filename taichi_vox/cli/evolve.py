@@ -5,7 +5,7 @@ from pathlib import Path
 
 import click
 
-from .options import (arch_option, checkpoint_every_option, controller_option, env_option, fail,
+from .options import (algorithm_option, arch_option, checkpoint_every_option, controller_option, env_option, fail,
                       from_champions_option, generations_option, learnable_controller_option, out_option,
                       population_option, precision_option, seeds_option, steps_option)
 from .progress import echo_results, run_with_progress
@@ -19,13 +19,16 @@ from .progress import echo_results, run_with_progress
 @generations_option(default=10000)
 @population_option()
 @out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k} for walker and bridge, "
-                    "OUT/{task id}-{size}-{controller}/seed{k} for a task (e.g. Climber-v0-5-fixed).")
+                    "OUT/{task id}-{size}-{controller}/seed{k} for a task (e.g. Climber-v0-5-fixed); "
+                    "an algorithm other than afpo is appended (OUT/walker5-fixed-map-elites/seed{k}).")
 @arch_option()
 @precision_option()
 @checkpoint_every_option()
 @steps_option()
-def evolve(env, size, controller, seeds, generations, population, out, arch, precision, checkpoint_every, steps):
-    """Co-optimise bodies and controllers with AFPO; rerunning the same command resumes.
+@algorithm_option()
+def evolve(env, size, controller, seeds, generations, population, out, arch, precision, checkpoint_every, steps,
+           algorithm):
+    """Co-optimise bodies and controllers with AFPO (or --algorithm); rerunning the same command resumes.
 
     Ctrl-C checkpoints after the current generation and exits cleanly.
     """
@@ -34,7 +37,7 @@ def evolve(env, size, controller, seeds, generations, population, out, arch, pre
     try:
         config = EvolutionConfig(env=env, size=size, controller=controller, generations=generations,
                                  seeds=seeds, population=population, checkpoint_every=checkpoint_every,
-                                 arch=arch, precision=precision, steps=steps)
+                                 arch=arch, precision=precision, steps=steps, algorithm=algorithm)
         results, _ = run_with_progress(config, default_run_dirs(out, config), desc=config.experiment)
     except ValueError as exc:
         fail(exc)

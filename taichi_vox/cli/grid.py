@@ -14,6 +14,9 @@ from .progress import graceful_interrupt
 @click.command()
 @click.option("--settings", default="W5,W7,B5,B7", show_default=True, help="Comma-separated settings: the paper's (W=walker, B=bridge, then the size: W5) or an EvoGym task id, a colon and the size (Climber-v0:5).")
 @click.option("--controllers", default="fixed,modular", show_default=True, help="Comma-separated co-optimised controllers.")
+@click.option("--algorithms", default="afpo", show_default=True,
+              help="Comma-separated search strategies, one more grid axis: afpo, innovation-protection, map-elites, ga "
+                   "(co-optimisation groups of other algorithms than afpo go to coopt/{experiment}-{algorithm}).")
 @seeds_option(help="Seeds per setting x controller, e.g. 1-10.")
 @click.option("--generations", type=click.IntRange(1), default=10000, show_default=True, help="Co-optimisation generations.")
 @click.option("--retrain-generations", type=click.IntRange(1), default=5000, show_default=True, help="Retraining generations.")
@@ -26,7 +29,7 @@ from .progress import graceful_interrupt
 @precision_option()
 @checkpoint_every_option()
 @click.option("--gpu-per-task/--no-gpu-per-task", default=False, show_default=True, help="On Ray, give each group one GPU instead of one CPU.")
-def grid(settings, controllers, seeds, generations, retrain_generations, out, ray_address, max_parallel,
+def grid(settings, controllers, algorithms, seeds, generations, retrain_generations, out, ray_address, max_parallel,
          population, steps, arch, precision, checkpoint_every, gpu_per_task):
     """The whole paper: co-optimisation, retraining, fixed-on-modular, figures and report.md,
     on the paper's settings or any EvoGym task (e.g. --settings W5,Climber-v0:5,Carrier-v0:7).
@@ -42,6 +45,7 @@ def grid(settings, controllers, seeds, generations, retrain_generations, out, ra
     try:
         plan = GridPlan(settings=tuple(s for s in settings.split(",") if s.strip()),
                         controllers=tuple(c.strip() for c in controllers.split(",") if c.strip()),
+                        algorithms=tuple(a.strip() for a in algorithms.split(",") if a.strip()),
                         seeds=seeds, generations=generations, retrain_generations=retrain_generations,
                         population=population, steps=steps, arch=arch, precision=precision,
                         checkpoint_every=checkpoint_every)

@@ -81,6 +81,10 @@ population_option = _option("--population", type=click.IntRange(1), default=16, 
                             help="Parents kept each generation.")
 checkpoint_every_option = _option("--checkpoint-every", type=click.IntRange(1), default=50, show_default=True,
                                   help="Checkpoint interval in generations.")
+ALGORITHM_HELP = ("Search strategy: afpo (the paper's age-fitness Pareto optimisation), innovation-protection "
+                  "(AFPO, a body mutation resets the age), map-elites (an archive over actuator fraction x voxel "
+                  "count) or ga (EvoGym's GA baseline); see taichi_vox/evo/strategies.")
+algorithm_option = _option("--algorithm", default="afpo", show_default=True, metavar="NAME", help=ALGORITHM_HELP)
 generations_option = _option("--generations", type=click.IntRange(1), show_default=True, help="AFPO generations.")
 seeds_option = _option("--seeds", default="1-10", show_default=True, callback=lambda ctx, param, v: parse_seeds(v),
                        help="Seeds run in lockstep, e.g. 1-10 or 1,3,5.")

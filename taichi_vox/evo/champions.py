@@ -10,7 +10,7 @@ import pandas as pd
 import torch
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
-from .config import EvolutionConfig, check_env, check_size_fits
+from .config import NEWER_KEY_DEFAULTS, EvolutionConfig, check_env, check_size_fits
 from .settings import experiment_name, retrain_experiment_name, setting_name
 from .storage import RunDir, RunDirError
 
@@ -30,6 +30,7 @@ class ChampionRecord:
     fitness: float
     generation: int
     source: str
+    algorithm: str = "afpo"  # the search strategy of the run (config.json's; runs without it: afpo)
 
     @property
     def setting(self) -> str:
@@ -38,8 +39,8 @@ class ChampionRecord:
 
     @property
     def experiment(self) -> str:
-        """'walker5-fixed': the experiment this champion's run belongs to."""
-        return experiment_name(self.env, self.size, self.controller, self.mode)
+        """'walker5-fixed' (or 'walker5-fixed-map-elites'): the experiment this champion's run belongs to."""
+        return experiment_name(self.env, self.size, self.controller, self.mode, self.algorithm)
 
 
 def find_run_dirs(paths: Sequence) -> list[Path]:
@@ -65,7 +66,7 @@ def load_champion(run_dir) -> ChampionRecord:
     return ChampionRecord(
         run_dir=rd.path, env=env, size=size, controller=controller, mode=cfg.get("mode", "coopt"), seed=seed,
         body=champ.body, weights=champ.weights, fitness=champ.fitness, generation=champ.generation,
-        source=cfg.get("source", ""),
+        source=cfg.get("source", ""), algorithm=str(cfg.get("algorithm", NEWER_KEY_DEFAULTS["algorithm"])),
     )
 
 

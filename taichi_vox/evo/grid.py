@@ -34,7 +34,7 @@ from typing import Callable
 
 from ..controllers.constants import CONTROLLER_NAMES
 from .config import EvolutionConfig, check_env, check_size_fits, default_run_dirs, default_steps
-from .settings import normalise_setting, parse_setting
+from .settings import ALGORITHM_NAMES, DEFAULT_ALGORITHM, normalise_setting, parse_setting
 from .storage import RunDir, lock_dir, lock_run_dirs, write_file_atomically, write_table
 
 GRID_FORMAT = 1
@@ -58,11 +58,13 @@ class GridPlan:
     arch: str = "auto"
     precision: str = "f64"
     checkpoint_every: int = 50
+    algorithms: tuple[str, ...] = (DEFAULT_ALGORITHM,)  # search strategies, one more grid axis
 
     def __post_init__(self):
         settings = tuple(normalise_setting(s) for s in self.settings)  # ValueError for a bad name
         object.__setattr__(self, "settings", settings)
         object.__setattr__(self, "controllers", tuple(self.controllers))
+        object.__setattr__(self, "algorithms", tuple(self.algorithms))
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
         if not self.settings or not self.controllers:
             raise ValueError("a grid needs at least one setting and one controller")
@@ -89,6 +91,12 @@ class GridPlan:
                 raise ValueError(f"unknown controller {c!r}: expected one of {', '.join(CONTROLLER_NAMES)}")
         if self.retrain_generations < 1 or self.generations < 1:
             raise ValueError("generations and retrain generations must be >= 1")
+        for a in self.algorithms:
+            if a not in ALGORITHM_NAMES:
+                raise ValueError(f"unknown algorithm {a!r}: expected one of {', '.join(ALGORITHM_NAMES)}")
+        if not self.algorithms or len(set(self.algorithms)) != len(self.algorithms):
+            raise ValueError(f"algorithms must list distinct names, got {', '.join(self.algorithms) or 'none'}")
+        self.coopt_configs()  # every group's configuration is valid (ga: population >= 3) before anything runs
 
     def steps_for(self, setting: str) -> int:
         """Episode length of `setting`'s runs: `steps` when set, else the setting's default."""
@@ -103,6 +111,8 @@ class GridPlan:
         d = asdict(self)
         d.pop("checkpoint_every")
         d.pop("arch")  # where it runs does not change what is run
+        if list(d["algorithms"]) == [DEFAULT_ALGORITHM]:  # AFPO-only plans are stored as before the axis existed
+            d.pop("algorithms")
         if self.steps is None:
             d["steps_per_setting"] = {s: self.steps_for(s) for s in self.settings}
         return json.loads(json.dumps(d))
@@ -111,12 +121,13 @@ class GridPlan:
         out = []
         for s in self.settings:
             env, size = parse_setting(s)
-            for c in self.controllers:
-                out.append(EvolutionConfig(env=env, size=size, controller=c, generations=self.generations,
-                                           seeds=self.seeds, population=self.population,
-                                           steps=self.steps_for(s),
-                                           arch=self.arch, precision=self.precision,
-                                           checkpoint_every=self.checkpoint_every))
+            for a in self.algorithms:
+                for c in self.controllers:
+                    out.append(EvolutionConfig(env=env, size=size, controller=c, generations=self.generations,
+                                               seeds=self.seeds, population=self.population,
+                                               steps=self.steps_for(s),
+                                               arch=self.arch, precision=self.precision,
+                                               checkpoint_every=self.checkpoint_every, algorithm=a))
         return out
 
 
