@@ -174,3 +174,17 @@ def test_figures_from_a_run(unsharded, tmp_path):
     assert table.set_index("body_id")["final_fitness"].to_dict() == final.to_dict()
     for name in ("landscape_distribution", "landscape_features", "landscape_curves", "landscape_top_bodies"):
         assert (tmp_path / f"{name}.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_shards_on_local_ray_are_the_unsharded_run(unsharded, tmp_path):
+    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'taichi_vox[cluster]')")
+    from taichi_vox.evo.landscape import run_shards_on_ray
+
+    ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    try:
+        summaries = run_shards_on_ray(LandscapePlan(chunk_size=2, **TINY), tmp_path, 2, checkpoint_every=1)
+    finally:
+        ray.shutdown()
+    assert [s["chunks_run"] for s in summaries] == [2, 1, 0] and summaries[-1]["complete"]
+    pd.testing.assert_frame_equal(_frame(tmp_path), _frame(unsharded))
