@@ -13,6 +13,7 @@ import click
 from .analysis import figures, render
 from .evolve import evaluate_cmd, evolve, retrain
 from .grid import grid
+from .ppo import ppo
 from .landscape import landscape
 from .simulate import simulate
 from .view import view
@@ -29,7 +30,7 @@ def main(verbose):
         os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 
 
-for _command in (simulate, evolve, retrain, evaluate_cmd, figures, render, grid, view, landscape):
+for _command in (simulate, evolve, retrain, evaluate_cmd, figures, render, grid, view, landscape, ppo):
     main.add_command(_command)
 
 __all__ = ["main"]
