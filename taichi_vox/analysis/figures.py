@@ -775,7 +775,7 @@ def make_all_figures(paths, out_dir, *, figures: Sequence[str] | None = None, n_
         try:
             rows += FIGURES[n](data, out_dir, **kw)
         except FigureSkipped as exc:
-            log.warning("figure %s skipped: %s", n, exc)
+            log.warning("skipped %s: %s", n, exc)  # the one place the note is printed (tvox figures too)
             skipped[n] = str(exc)
             continue
         files[n] = [out_dir / f"{n}.png", out_dir / f"{n}.pdf"]

@@ -2,7 +2,8 @@
 
 `options` declares the shared options once; `progress` wraps run_evolution with a progress bar
 and Ctrl-C handling. Commands import the library inside their bodies, so `tvox --help` and
-argument errors never load Taichi or torch; Taichi's start-up banner shows only with --verbose.
+argument errors never load Taichi or torch. Taichi's start-up banner shows only with
+--taichi-banner (or TVOX_TAICHI_BANNER=1); --verbose shows the package's notes besides its warnings.
 """
 from __future__ import annotations
 
@@ -21,13 +22,16 @@ from .view import view
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="taichi_vox")
-@click.option("--verbose", "-v", is_flag=True, help="Show Taichi's start-up banner.")
-def main(verbose):
+@click.option("--verbose", "-v", is_flag=True, help="Also print the package's notes (e.g. figures not drawn).")
+@click.option("--taichi-banner", is_flag=True, help="Show Taichi's start-up banner ([Taichi] version, Starting on arch).")
+def main(verbose, taichi_banner):
     """Batched EvoGym-faithful voxel soft robots and AFPO brain-body co-optimisation."""
-    if verbose:
+    from .progress import configure_logging
+
+    if taichi_banner:
+        os.environ["TVOX_TAICHI_BANNER"] = "1"
         os.environ["ENABLE_TAICHI_HEADER_PRINT"] = "True"
-    else:
-        os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
+    configure_logging(verbose)
 
 
 for _command in (simulate, evolve, retrain, evaluate_cmd, figures, render, grid, view, landscape, ppo):

@@ -21,8 +21,7 @@ def figures(results, out):
         fail(exc)
     for name in written.get("files", []) if isinstance(written, dict) else []:
         click.echo(str(name))
-    for name, reason in (written.get("skipped", {}) if isinstance(written, dict) else {}).items():
-        click.echo(f"skipped {name}: {reason}")
+    # each skipped figure's note was printed once already, as the library's warning
     click.echo(f"figures in {out}")
 
 

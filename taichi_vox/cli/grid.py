@@ -1,14 +1,13 @@
 """`tvox grid`: the paper's whole protocol in one resumable command."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
 from .options import (arch_option, checkpoint_every_option, fail, out_option, population_option,
                       precision_option, seeds_option, steps_option)
-from .progress import graceful_interrupt
+from .progress import ProgressLine, graceful_interrupt
 
 
 @click.command()
@@ -37,8 +36,6 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
     Rerunning the same command skips finished stages and resumes the rest from checkpoints.
     SIGTERM, SIGUSR1 or Ctrl-C checkpoint every running group after its current generation and exit.
     """
-    from tqdm import tqdm
-
     from ..analysis.report import grid_figures_and_report
     from ..evo.grid import GridPlan, run_grid
 
@@ -51,14 +48,12 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
                         checkpoint_every=checkpoint_every)
     except ValueError as exc:
         fail(exc)
-    bar = tqdm(desc="grid", unit="task", file=sys.stderr, dynamic_ncols=True)
+    bar = ProgressLine("grid", "tasks")
 
     def progress(state):
         counts = state.counts()
-        bar.total = sum(n for _, n in counts.values())
-        bar.n = sum(d for d, _ in counts.values())
-        bar.set_postfix_str(" ".join(f"{k} {d}/{n}" for k, (d, n) in counts.items()))
-        bar.refresh()
+        bar.update(sum(d for d, _ in counts.values()), " ".join(f"{k} {d}/{n}" for k, (d, n) in counts.items()),
+                   total=sum(n for _, n in counts.values()))
 
     try:
         with graceful_interrupt() as stop:

@@ -7,6 +7,7 @@ sees the job as unfinished. A second Ctrl-C aborts at once (the last checkpoint 
 """
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 from contextlib import contextmanager
@@ -58,17 +59,67 @@ def graceful_interrupt():
             signal.signal(s, h)
 
 
-def _progress_bar(total: int, desc: str):
-    from tqdm import tqdm
+class ProgressLine:
+    """Progress on stderr: a tqdm bar on a terminal; on a pipe or a log file one plain line per
+    update (a bar there writes each update twice, joined by carriage returns)."""
 
-    bar = tqdm(total=total, desc=desc, unit="gen", dynamic_ncols=True, file=sys.stderr)
+    def __init__(self, desc: str, unit: str, total: int | None = None):
+        self.desc, self.unit, self.total = desc, unit, total
+        self._last = None
+        self._bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True, file=sys.stderr)
+
+    def update(self, n: int, postfix: str = "", total: int | None = None) -> None:
+        if total is not None:
+            self.total = total
+        if self._bar is not None:
+            self._bar.total, self._bar.n = self.total, n
+            self._bar.set_postfix_str(postfix, refresh=False)
+            self._bar.refresh()
+            return
+        line = f"{self.desc}: {n}/{self.total if self.total is not None else '?'} {self.unit}"
+        line += f", {postfix}" if postfix else ""
+        if line != self._last:  # one line per update, none for a repeat
+            click.echo(line, err=True)
+            self._last = line
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _progress_bar(total: int, desc: str):
+    bar = ProgressLine(desc, "gen", total)
 
     def update(p):
-        bar.n = p.generation
-        bar.set_postfix(best=f"{p.best_fitness:.3f}", evals_per_s=f"{p.evaluations_per_second:.1f}")
-        bar.refresh()
+        bar.update(p.generation, f"best={p.best_fitness:.3f}, evals_per_s={p.evaluations_per_second:.1f}")
 
     return bar, update
+
+
+class _EchoHandler(logging.Handler):
+    """The package's log records, one plain line each on the stderr of the moment."""
+
+    def emit(self, record):
+        try:
+            click.echo(self.format(record), err=True)
+        except Exception:  # pragma: no cover - as logging.Handler does
+            self.handleError(record)
+
+
+def configure_logging(verbose: bool) -> None:
+    """Print the package's warnings (and with `verbose` its notes) once each, as plain lines;
+    without this, Python's last-resort handler prints warnings and the CLI may echo them again."""
+    logger = logging.getLogger("taichi_vox")
+    handler = next((h for h in logger.handlers if isinstance(h, _EchoHandler)), None)
+    if handler is None:
+        handler = _EchoHandler()
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        logger.addHandler(handler)
+    logger.setLevel(logging.INFO if verbose else logging.WARNING)
 
 
 def run_with_progress(config, dirs, bodies=None, desc="evolve"):
