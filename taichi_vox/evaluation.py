@@ -32,6 +32,7 @@ from .physics_config import EVOGYM_PHYSICS, PhysicsConfig
 DECISION_COST = 0.05  # protocol: each decision costs 0.05 (spec section 8)
 FITNESS_SHIFT = 5.0  # the paper's R = the code's fitness + 5 (spec section 8)
 PAPER_TASKS = ("Walker-v0", "BridgeWalker-v0")  # task ids that keep the paper's fitness R
+MAX_STEPS = 1_000_000  # longest episode `evaluate` runs (EvoGym's task limits are 1000 at most)
 
 
 @dataclass
@@ -88,6 +89,8 @@ def _check_options(env, steps, precision):
     scoring_task(env)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    if steps > MAX_STEPS:  # the COM trace alone is 16 bytes per robot and step, allocated up front
+        raise ValueError(f"steps must be at most {MAX_STEPS} env steps per episode, got {steps}")
     if precision not in PRECISIONS:
         raise ValueError(f"unknown precision {precision!r}: expected 'f64' or 'f32'")
 
@@ -217,9 +220,10 @@ def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weig
     if connections is None:
         robots = [build_voxel_object(b, origin) for b in bodies]
     else:
-        if len(connections) != len(bodies):
+        given = len(connections) if hasattr(connections, "__len__") and not isinstance(connections, str) else None
+        if given != len(bodies):
             raise ValueError(f"connections must give one entry (None or a (2, k) array) per body: "
-                             f"{len(connections)} for {len(bodies)} bodies")
+                             f"{type(connections).__name__ if given is None else given} for {len(bodies)} bodies")
         robots = [build_voxel_object(b, origin) if c is None else build_voxel_object(b, origin, connections=c)
                   for b, c in zip(bodies, connections)]
     batch = pack_robots(robots)
@@ -292,6 +296,14 @@ def rollout_points(bodies, world, actions, connections=None, arch="cpu", precisi
     return Rollout(points, obj_trace, ist[:, INSTANCE.unstable] != 0, ist[:, INSTANCE.t].astype(np.int64), sim)
 
 
+def _shape_of(x, what: str) -> tuple:
+    """np.shape(x), or ValueError naming `what` when x's rows differ in length."""
+    try:
+        return tuple(np.shape(x))
+    except ValueError:
+        raise ValueError(f"{what} must be an array; its rows differ in length") from None
+
+
 def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record: bool) -> ControllerPlan:
     N = batch.size
     dummy_w = np.zeros((1, 1))
@@ -302,24 +314,35 @@ def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record:
                 "or an action array")
         kind = CONTROLLER_KIND[controller]
         if kind == CONTROLLER.fixed:
-            if weights is not None and np.prod(np.shape(weights)) > 0:
+            if weights is not None and np.prod(_shape_of(weights, "weights")) > 0:
                 raise ValueError("the fixed controller takes no weights")
             return ControllerPlan(kind, np.zeros((1, 1, 1)), dummy_w, record=record)
         spec = get_controller(controller, grid_shape=batch.max_shape)
         expected = (N, spec.n_params)
         if weights is None:
             raise ValueError(f"controller {controller!r} needs weights of shape {expected}")
-        if tuple(np.shape(weights)) != expected:
+        if _shape_of(weights, "weights") != expected:
             raise ValueError(
                 f"weights for controller {controller!r} must have shape {expected}, "
                 f"got {tuple(np.shape(weights))}")
-        w = weights if isinstance(weights, torch.Tensor) else torch.as_tensor(np.asarray(weights))
+        if not isinstance(weights, torch.Tensor):
+            arr = np.asarray(weights)
+            if arr.dtype.kind not in "iuf":
+                raise ValueError(f"weights must be real numbers, got dtype {arr.dtype}")
+            weights = torch.as_tensor(arr)
+        elif weights.is_complex() or weights.dtype == torch.bool:
+            raise ValueError(f"weights must be real numbers, got dtype {weights.dtype}")
+        w = weights
         if not torch.isfinite(w).all():
             raise ValueError("weights contain NaN or infinite values")
         return ControllerPlan(kind, np.zeros((1, 1, 1)), w.detach(), spec.n_inputs, batch.max_shape, record)
     if record:
         raise ValueError("record_decisions needs a fixed, modular or global controller")
-    actions = np.asarray(controller, dtype=np.float64)
+    try:
+        actions = np.asarray(controller, dtype=np.float64)
+    except (ValueError, TypeError):
+        raise ValueError(f"controller must be {', '.join(map(repr, CONTROLLER_KIND))} or an action array "
+                         f"(N, steps, actuators) of numbers, got {type(controller).__name__}") from None
     need = (N, steps, int(batch.n_actuators.max()))
     if actions.ndim != 3 or actions.shape[0] != N or actions.shape[1] < steps or actions.shape[2] < need[2]:
         raise ValueError(f"action array must have shape {need}, got {actions.shape}")

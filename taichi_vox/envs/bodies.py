@@ -34,7 +34,10 @@ def has_actuator(body: np.ndarray) -> bool:
 
 def body_problem(body) -> str | None:
     """Describe why `body` cannot be simulated, or return None when it can."""
-    arr = np.asarray(body)
+    try:
+        arr = np.asarray(body)
+    except (ValueError, TypeError):  # ragged nested lists
+        return "must be a 2-D matrix of material codes (its rows differ in length or hold non-numbers)"
     if arr.ndim != 2:
         return f"must be a 2-D matrix, got {arr.ndim} dimension(s)"
     if arr.size == 0:
@@ -44,10 +47,11 @@ def body_problem(body) -> str | None:
             pass
         else:
             return f"must hold integer material codes, got dtype {arr.dtype}"
-    arr = arr.astype(np.int64)
-    if arr.min() < 0 or arr.max() >= N_MATERIALS:
-        bad = sorted(set(arr[(arr < 0) | (arr >= N_MATERIALS)].tolist()))
+    outside = (arr < 0) | (arr >= N_MATERIALS)  # before any cast, so a huge code is reported as itself
+    if outside.any():
+        bad = sorted({v.item() for v in arr[outside][:5]})
         return f"has material codes {bad} outside 0..{N_MATERIALS - 1}"
+    arr = arr.astype(np.int64)
     if arr.shape[0] > MAX_BODY_SIDE or arr.shape[1] > MAX_BODY_SIDE:
         return f"is {arr.shape[0]}x{arr.shape[1]}, larger than {MAX_BODY_SIDE}x{MAX_BODY_SIDE}"
     if not (arr != 0).any():
@@ -63,6 +67,8 @@ def validate_bodies(bodies: Sequence) -> list[np.ndarray]:
     """Return the bodies as int64 arrays, or raise ValueError naming the first bad one."""
     if isinstance(bodies, np.ndarray) and bodies.ndim == 2:
         raise ValueError("bodies must be a sequence of 2-D matrices; wrap a single body in a list")
+    if isinstance(bodies, (str, bytes, dict)) or not hasattr(bodies, "__iter__"):
+        raise ValueError(f"bodies must be a sequence of 2-D matrices, got {type(bodies).__name__}")
     out = []
     for i, body in enumerate(bodies):
         problem = body_problem(body)

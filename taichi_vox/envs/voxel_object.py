@@ -110,12 +110,20 @@ def _links_from_connections(filled: np.ndarray, connections) -> np.ndarray:
     refused. Duplicates and either order are accepted (the flags are the same).
     """
     H, W = filled.shape
-    arr = np.asarray(connections)
+    try:
+        arr = np.asarray(connections)
+    except (ValueError, TypeError):  # ragged nested lists
+        raise ValueError("connections must be a (2, k) array of local cell indices (its rows differ in length)") from None
     if arr.ndim != 2 or arr.shape[0] != 2:
         raise ValueError(f"connections must be a (2, k) array of local cell indices, got shape {arr.shape}")
     if arr.size and arr.dtype.kind not in "iu":
         if arr.dtype.kind != "f" or not np.all(np.isfinite(arr)) or not np.all(arr == np.round(arr)):
             raise ValueError(f"connections must hold integer cell indices, got dtype {arr.dtype}")
+    outside = ((arr < 0) | (arr >= H * W)).any(axis=0) if arr.size else np.zeros(0, dtype=bool)
+    if outside.any():  # checked before the cast, so a huge index is reported as itself
+        a, b = (v.item() for v in arr[:, np.flatnonzero(outside)[0]])
+        idx = a if not 0 <= a < H * W else b
+        raise ValueError(f"connection ({a}, {b}): index {idx} is outside the {H}x{W} grid (0..{H * W - 1})")
     pairs = arr.astype(np.int64).T
     flat = filled.reshape(-1)
     links = np.zeros((H * W, 4), dtype=bool)

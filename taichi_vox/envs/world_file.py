@@ -26,6 +26,9 @@ WORLD_FILE_NAMES = (
 )  # the stems of EvoGym 2.0.0's envs/sim_files/*.json, shipped in world_files/
 
 
+MAX_OBJECT_CELLS = 1_000_000  # an object's bounding box, W * H cells: its matrix is allocated whole
+
+
 class WorldFileError(ValueError):
     """A world file that cannot be read; the message names the file and the field."""
 
@@ -170,7 +173,11 @@ def load_world_file(path: str | Path) -> WorldSpec:
     Raises WorldFileError naming the file and the field for anything malformed.
     """
     path = Path(path)
-    return parse_world(path.read_text(), source=str(path), name=path.stem)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise WorldFileError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start})") from None
+    return parse_world(text, source=str(path), name=path.stem)
 
 
 def packaged_world(name: str) -> WorldSpec:
@@ -188,6 +195,10 @@ def parse_world(text: str, source: str, name: str) -> WorldSpec:
         data = json.loads(text)
     except json.JSONDecodeError as err:
         raise WorldFileError(f"{source}: not valid JSON ({err})") from None
+    except RecursionError:
+        raise WorldFileError(f"{source}: not a world file (JSON nested too deeply)") from None
+    except ValueError as err:  # e.g. an integer of more digits than Python converts
+        raise WorldFileError(f"{source}: not valid JSON ({str(err).splitlines()[0]})") from None
     if not isinstance(data, dict):
         raise WorldFileError(f"{source}: top level must be a JSON object, got {type(data).__name__}")
     width = _positive_int(data, "grid_width", source)
@@ -259,6 +270,9 @@ def _parse_object(obj_name: str, obj, width: int, height: int, source: str) -> W
     xs, ys = [i % width for i in indices], [i // width for i in indices]
     x0, y0 = min(xs), min(ys)
     W, H = max(xs) - x0 + 1, max(ys) - y0 + 1
+    if W * H > MAX_OBJECT_CELLS:
+        raise WorldFileError(f"{source}: {where}.indices: the object's bounding box is {W}x{H} cells, more than "
+                             f"{MAX_OBJECT_CELLS} (EvoGym's largest object spans 750)")
 
     def local(index: int) -> int:
         return (H - 1 - (index // width - y0)) * W + (index % width - x0)
