@@ -147,3 +147,18 @@ def test_the_single_envs_info_has_no_masks():
                        bodies=[BIPED, np.array([[3, 3, 3], [3, 0, 3]])], arch="cpu")
     _, info = vec.reset(seed=0)
     assert info["action_mask"].sum(axis=1).tolist() == [22, 5]
+
+
+def test_the_readmes_side_by_side_is_evogyms_example_and_this_port():
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    section = readme[readme.index("## Coming from EvoGym"):]
+    evogym, ours = re.findall(r"<td>\s*```python\n(.*?)```", section, flags=re.S)[:2]
+    assert evogym == EVOGYM_README_EXAMPLE
+    port = evogym
+    for before, after in PORT.items():
+        if before != "while True:":  # the README keeps EvoGym's endless loop
+            port = port.replace(before, after)
+    assert ours == port
