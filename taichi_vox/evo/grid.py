@@ -4,8 +4,12 @@ A grid directory holds ``grid.json`` (the plan and each task's state) and one fo
 
     OUT/coopt/{experiment}/seed{k}/                      stage 1: AFPO co-optimisation
     OUT/retrain/{experiment}-retrain-modular/seed{k}/     stage 2: frozen champion bodies
-    OUT/evaluate/fixed-on-modular.csv                     stage 3: fixed controller on modular champions
+    OUT/evaluate/fixed-on-modular.csv                     stage 3: fixed controller on modular (AFPO) champions
     OUT/figures/, OUT/report.md, OUT/view.html            stage 4: figures, the headline table, the browser page
+
+With `algorithms` (`tvox grid --algorithms afpo,map-elites`) every setting x controller group runs
+once per search strategy; other strategies' experiments are named 'walker5-fixed-map-elites', their
+champions are retrained (by AFPO) like AFPO's, and stage 3 takes AFPO's modular champions only.
 
 Tasks of stages 1 and 2 are one setting x controller group each (all its seeds run in lockstep,
 one kernel call per generation). They run locally one after another, or as Ray tasks. A task is
@@ -300,7 +304,7 @@ def _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, s
         state.task(f"coopt/{cfg.experiment}", "coopt")
     for cfg in coopt:
         state.task(f"retrain/{cfg.experiment}", "retrain")
-    if "modular" in plan.controllers:
+    if "modular" in plan.controllers and DEFAULT_ALGORITHM in plan.algorithms:  # the paper's: AFPO's champions
         state.task("evaluate/fixed-on-modular", "evaluate")
     state.task("figures", "figures")
     state.save()
@@ -344,7 +348,8 @@ def _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, s
         t0 = time.perf_counter()
         import pandas as pd
 
-        records = [r for r in load_champions([out / "coopt"]) if r.controller == "modular"]
+        records = [r for r in load_champions([out / "coopt"])
+                   if r.controller == "modular" and r.algorithm == DEFAULT_ALGORITHM]
         by_steps: dict[int, list] = {}  # one batched call per episode length (and env, inside)
         for r in records:
             by_steps.setdefault(plan.steps_for(r.setting), []).append(r)
