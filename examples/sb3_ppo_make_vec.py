@@ -9,7 +9,9 @@ one kernel call, and its policy runs on (num_envs, obs) batches.
 
 It prints the training speed (timesteps/s, compile included) and the deterministic policy's
 return over one episode, as EvoGym's PPO examples evaluate it. The robot is the 5x5 biped of the
-paper's Walker runs.
+paper's Walker runs. Actions are rescaled to [-1, 1] for the policy (gymnasium's RescaleAction):
+SB3's Gaussian policy starts with mean 0, which in the env's own [0.6, 1.6] would be clipped
+to 0.6 on every actuator.
 """
 import argparse
 import time
@@ -31,7 +33,7 @@ BIPED = np.array([[3, 3, 3, 3, 3],
 
 def evaluate(model, env_id: str, arch: str) -> float:
     """Return of one episode under the deterministic policy."""
-    env = gym.make(env_id, body=BIPED, arch=arch)
+    env = gym.wrappers.RescaleAction(gym.make(env_id, body=BIPED, arch=arch), -1.0, 1.0)
     obs, _ = env.reset(seed=0)
     total, done = 0.0, False
     while not done:
@@ -54,11 +56,13 @@ def main():
 
     start = time.perf_counter()
     if args.single:
-        venv = DummyVecEnv([lambda: gym.make(args.env, body=BIPED, arch=args.arch)])
+        venv = DummyVecEnv([lambda: gym.wrappers.RescaleAction(gym.make(args.env, body=BIPED, arch=args.arch),
+                                                               -1.0, 1.0)])
         kwargs = dict(n_steps=args.n_steps, batch_size=min(64, args.n_steps))
     else:
-        venv = SB3VecEnv(gym.make_vec(args.env, num_envs=args.envs, vectorization_mode="vector_entry_point",
-                                      body=BIPED, arch=args.arch, autoreset_mode="same_step"))
+        batch = gym.make_vec(args.env, num_envs=args.envs, vectorization_mode="vector_entry_point",
+                             body=BIPED, arch=args.arch, autoreset_mode="same_step")
+        venv = SB3VecEnv(gym.wrappers.vector.RescaleAction(batch, -1.0, 1.0))
         rollout = args.envs * args.n_steps
         kwargs = dict(n_steps=args.n_steps, batch_size=min(2048, rollout), n_epochs=4)
     model = PPO("MlpPolicy", venv, learning_rate=3e-4, clip_range=0.1, ent_coef=0.01, seed=args.seed, **kwargs)
