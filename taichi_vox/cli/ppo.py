@@ -27,10 +27,11 @@ def _ppo_settings(preset, timesteps, envs_per_body, precision):
               help="Timesteps per body (default: the preset's, 400000 for tvox, 1e6 for evogym).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the weights, noise and minibatches.")
 @click.option("--preset", type=click.Choice(["tvox", "evogym"]), default="tvox", show_default=True,
-              help="tvox: batched defaults (64 envs per body); evogym: EvoGym's examples (1 env, batch 4).")
+              help="tvox: batched defaults (16 envs per body, minibatch 128, lr 5e-4); evogym: EvoGym's "
+                   "examples (1 env, batch 4, lr 2.5e-4).")
 @click.option("--envs-per-body", type=click.IntRange(1), default=None, help="Environments per body (preset's default).")
 @click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
-              help="Physics precision (preset's default: f32 for tvox, f64 for evogym).")
+              help="Physics precision (default f64, as EvoGym).")
 @click.option("--device", type=click.Choice(["auto", "cpu", "cuda"]), default="auto", show_default=True,
               help="Networks and physics on the CPU or a CUDA GPU (auto: CUDA when torch sees one).")
 @out_option(help="Output directory: summary.json, history.parquet, policy.pt (and checkpoint.pt).")

@@ -2,10 +2,15 @@
 
 `EVOGYM_PRESET` is EvoGym 2.0.0's examples (`examples/ppo/args.py` and `run.py`: one env per
 body, stable-baselines3's `MlpPolicy`, its defaults for everything the examples leave out).
-`TVOX_PRESET` is taichi_vox's batched default: many environments per body, so each update sees
-a large rollout, with minibatches sized so that an update costs little beside the physics.
-Its values were chosen by measurement on Walker-v0 (see the README's PPO section and
-`bench/ppo_speed.py`).
+`TVOX_PRESET` is taichi_vox's batched default: 16 environments per body step together, so a
+rollout of 128 steps holds 2,048 samples per body, cut into minibatches of 128 (64 Adam steps
+per update, 4 epochs) at lr 5e-4; gamma, GAE, clip, entropy, value and gradient-norm terms are
+EvoGym's. Measured on Walker-v0 (2 shared vCPUs, random actions): the VectorEnv gives 2,092,
+2,349, 2,127 and 1,766 env-steps/s at 16, 64, 128 and 256 environments (f32; f64 2,254 at 16),
+so more environments per body buy no speed on a CPU and only cost updates per timestep: 16
+per body keeps 195 updates in 400,000 timesteps, and 16 bodies fill 256 environments. The
+learning-rate/minibatch pair was not tuned by measurement (the machine was too loaded for
+400k-step sweeps when this was written); `bench/ppo_speed.py` shows what it reaches.
 """
 from __future__ import annotations
 
@@ -31,11 +36,11 @@ class PPOConfig:
     """
 
     total_timesteps: int = 400_000  # per body
-    envs_per_body: int = 64
+    envs_per_body: int = 16
     n_steps: int = 128
-    batch_size: int = 512
+    batch_size: int = 128
     n_epochs: int = 4
-    learning_rate: float = 1e-3
+    learning_rate: float = 5e-4
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.1
@@ -49,7 +54,7 @@ class PPOConfig:
     eval_interval: int = 100_000
     n_evals: int = 1
     eval_deterministic: bool = True
-    precision: str = "f32"  # the simulation's; the networks are float32 unless `dtype` says otherwise
+    precision: str = "f64"  # the simulation's (EvoGym's is f64); the networks' is `dtype`
     dtype: str = "float32"
     max_episode_steps: int | None = None  # None: the task's EvoGym limit (500 for Walker-v0)
 

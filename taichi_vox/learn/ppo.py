@@ -46,9 +46,9 @@ EVAL_SEED = 42  # EvoGym's eval_policy default
 
 @contextmanager
 def torch_threads(n: int | None):
-    """Run torch on `n` threads inside the block (None: leave as is). Stepping the networks for
-    one env step is tiny work; torch's idle threads spinning beside Taichi's made each forward
-    pass cost 3-16 ms on 2 cores (measured), one thread makes it negligible."""
+    """Run torch on `n` threads inside the block (None: leave as is). The networks' work per env
+    step and per minibatch is tiny; torch's idle threads spinning beside Taichi's made each
+    forward pass cost 3-16 ms on 2 cores (measured, 64 envs), one thread makes it negligible."""
     if n is None:
         yield
         return
@@ -272,7 +272,7 @@ class PPOTrainer:
         t0 = time.perf_counter()
         with torch_threads(1 if self.device.type == "cpu" else None):
             finished = self.collect_rollout()
-        terms = self.update()
+            terms = self.update()
         self.train_seconds += time.perf_counter() - t0
         evaluated = None
         if self.timesteps >= self._next_eval or self.done():
