@@ -136,12 +136,16 @@ class RunState:
 
 
 def history_frame(rows) -> pd.DataFrame:
-    """History rows (dicts or a DataFrame) as a frame with the format's columns and dtypes.
+    """History rows (a list of dicts, a dict of columns or a DataFrame) as a frame with the
+    format's columns and dtypes.
 
     Every column of HISTORY_COLUMNS must be there; a diversity column a row lacks is NaN. A
     strategy's own columns (map-elites: archive_coverage, qd_score) follow as float64.
     """
-    first = rows.columns if isinstance(rows, pd.DataFrame) else (rows[0] if len(rows) else {})
+    if isinstance(rows, (pd.DataFrame, dict)):
+        first = rows.keys()  # a frame's or a dict's column names
+    else:
+        first = rows[0] if len(rows) else {}
     extra = [c for c in first if c not in ALL_HISTORY_COLUMNS]
     df = pd.DataFrame(rows, columns=list(ALL_HISTORY_COLUMNS) + extra)
     return df.astype({**ALL_HISTORY_COLUMNS, **{c: "float64" for c in extra}})
