@@ -390,14 +390,7 @@ class RunDir:
     def read_history(self, upto_generation: int | None = None) -> pd.DataFrame:
         """Rows for generations 0..upto_generation (default: every row), one per generation."""
         path = self.file(self.HISTORY)
-        data = _read_bytes(path)
-        try:
-            df = pd.read_parquet(io.BytesIO(data))
-        except Exception as exc:
-            raise RunDirError(f"cannot read {path}: {exc}") from exc
-        missing = set(HISTORY_COLUMNS) - set(df.columns)
-        if missing:
-            raise RunDirError(f"corrupt history file {path}: missing columns {sorted(missing)}")
+        df = _read_parquet(path, HISTORY_COLUMNS, "history")
         if upto_generation is not None:
             df = df[df["generation"] <= upto_generation]
         df = df.sort_values("generation")
@@ -652,15 +645,21 @@ class LandscapeDir:
         return frame.sort_values(["body_id", "generation"], kind="stable").reset_index(drop=True)
 
 
-def _read_landscape_table(path: Path) -> pd.DataFrame:
+def _read_parquet(path: Path, required, kind: str) -> pd.DataFrame:
+    """A parquet file holding at least the `required` columns (RunDirError naming the file)."""
     data = _read_bytes(path)
     try:
         df = pd.read_parquet(io.BytesIO(data))
     except Exception as exc:
         raise RunDirError(f"cannot read {path}: {exc}") from exc
-    missing = set(LANDSCAPE_COLUMNS) - set(df.columns)
+    missing = set(required) - set(df.columns)
     if missing:
-        raise RunDirError(f"corrupt landscape file {path}: missing columns {sorted(missing)}")
+        raise RunDirError(f"corrupt {kind} file {path}: missing columns {sorted(missing)}")
+    return df
+
+
+def _read_landscape_table(path: Path) -> pd.DataFrame:
+    df = _read_parquet(path, LANDSCAPE_COLUMNS, "landscape")
     return df[list(LANDSCAPE_COLUMNS)].astype(LANDSCAPE_COLUMNS)
 
 
