@@ -38,7 +38,6 @@ dominating individuals, this package peels Pareto levels (`evo.selection`).
 """
 from __future__ import annotations
 
-import math
 import shutil
 from dataclasses import asdict, dataclass
 from functools import lru_cache
@@ -394,12 +393,7 @@ def evaluations_per_body(generations: int, population: int = 16) -> int:
     return population + generations * (population + 1)
 
 
-def hours_for(bodies: int, generations: int, body_generations_per_hour: float) -> float:
-    """Wall hours for `bodies` x (generations + 1) body-generations at a measured rate."""
-    return bodies * (generations + 1) / body_generations_per_hour if body_generations_per_hour > 0 else math.inf
-
-
 __all__ = ["LandscapePlan", "LandscapeProgress", "run_landscape", "run_shards_on_ray", "enumerate_bodies",
            "sample_bodies", "valid_mask", "body_ids", "bodies_of", "body_string", "body_features",
            "parse_shard", "shard_chunks", "landscape_frame", "box_matrices", "evaluations_per_body",
-           "hours_for", "MAX_ENUMERATED", "MIN_VOXELS", "MIN_ACTUATORS"]
+           "MAX_ENUMERATED", "MIN_VOXELS", "MIN_ACTUATORS"]
