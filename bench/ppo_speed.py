@@ -82,6 +82,7 @@ parser = argparse.ArgumentParser()
 add_ppo_args(parser)
 args = parser.parse_args(["--total-timesteps", str(timesteps), "--verbose-ppo", "0"])
 body = np.array(BIPED_JSON)
+import evogym.envs  # registers the tasks, as the examples do
 from evogym import get_full_connectivity
 connections = get_full_connectivity(body)
 save = os.path.join(out, "model")
@@ -119,6 +120,15 @@ def _tvox_env(cold: bool, tmp: str) -> dict:
     return env
 
 
+def _summary_or_raise(proc, out: Path) -> dict:
+    """summary.json of a finished run (a crash at interpreter exit after it was written, which
+    Taichi does now and then, still leaves a complete run; the rc is recorded)."""
+    path = out / "summary.json"
+    if not path.exists():
+        raise RuntimeError(f"tvox ppo failed (rc {proc.returncode}): {proc.stderr.strip().splitlines()[-3:]}")
+    return json.loads(path.read_text())
+
+
 def run_tvox(seed: int, timesteps: int, cold: bool, timeout: float, extra=()) -> dict:
     with tempfile.TemporaryDirectory(prefix="ppo_speed_tvox_") as tmp:
         body = Path(tmp) / "biped.json"
@@ -129,10 +139,8 @@ def run_tvox(seed: int, timesteps: int, cold: bool, timeout: float, extra=()) ->
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=_tvox_env(cold, tmp))
         wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            raise RuntimeError(f"tvox ppo failed (rc {proc.returncode}): {proc.stderr.strip().splitlines()[-3:]}")
-        summary = json.loads((out / "summary.json").read_text())
-    return {"eval_return": summary["eval_return"][0], "final_eval_return": summary["final_eval_return"][0],
+        summary = _summary_or_raise(proc, out)
+    return {"rc": proc.returncode, "eval_return": summary["eval_return"][0], "final_eval_return": summary["final_eval_return"][0],
             "wall_s": wall, "train_seconds": summary["train_seconds"], "eval_seconds": summary["eval_seconds"],
             "setup_seconds": summary["setup_seconds_this_process"], "env_steps_per_s": summary["env_steps_per_s"],
             "num_envs": summary["num_envs"], "timesteps": summary["timesteps"], "cold_compile": cold}
@@ -184,9 +192,7 @@ def run_batch16(seed: int, timeout: float) -> dict:
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
         wall = time.perf_counter() - t0
-        if proc.returncode != 0:
-            raise RuntimeError(f"tvox ppo --bodies failed: {proc.stderr.strip().splitlines()[-3:]}")
-        summary = json.loads((out / "summary.json").read_text())
+        summary = _summary_or_raise(proc, out)
     after = raw_vector_env(bodies, TVOX_PRESET.envs_per_body, TVOX_PRESET.precision)
     raw = (before["env_steps_per_s"] + after["env_steps_per_s"]) / 2
     return {"env_steps_per_s": summary["env_steps_per_s"], "num_envs": summary["num_envs"],

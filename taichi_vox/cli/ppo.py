@@ -1,12 +1,10 @@
 """`tvox ppo`: PPO controllers for one body or many bodies trained in one batch."""
 from __future__ import annotations
 
-import sys
-
 import click
 
 from .options import fail, out_option
-from .progress import graceful_interrupt
+from .progress import ProgressLine, graceful_interrupt
 
 
 def _ppo_settings(preset, timesteps, envs_per_body, precision):
@@ -59,13 +57,8 @@ def ppo(task_id, body_file, bodies_file, timesteps, seed, preset, envs_per_body,
 
     def update(p):
         if not bars:
-            from tqdm import tqdm
-
-            bars.append(tqdm(total=config.total_timesteps, desc="ppo", unit="step", dynamic_ncols=True,
-                             file=sys.stderr))
-        bars[0].n = p.timesteps
-        bars[0].set_postfix(ret=f"{p.mean_return:.3f}", env_steps_per_s=f"{p.env_steps_per_s:.0f}")
-        bars[0].refresh()
+            bars.append(ProgressLine("ppo", "timesteps per body", config.total_timesteps))
+        bars[0].update(p.timesteps, f"return={p.mean_return:.3f}, env_steps_per_s={p.env_steps_per_s:.0f}")
 
     try:
         with graceful_interrupt() as stop:
