@@ -41,7 +41,8 @@ def test_survivors_by_fitness_and_their_children(fake_spec):
     bodies = [body(n, 3) for n in (6, 8, 10, 12, 14, 16)]
     pop = population(bodies, [3.0, 9.0, 1.0, 7.0, 5.0, 8.0], [0] * 6, [0, 1, 2, 3, 4, 5])
     ranked = pop.take(np.argsort(-pop.fitness, kind="stable"))  # tell keeps a generation best first
-    state = strategy.State(ranked, evaluations=6, seen=pop.bodies, plan=(5, params.max_evaluations))
+    state = strategy.State(ranked, evaluations=6, seen={b.tobytes(): None for b in pop.bodies},
+                           plan=(5, params.max_evaluations))
     n_surv = num_survivors(6, 6, params.max_evaluations)
     parents = strategy.parents(params, state)
     assert parents.ids.tolist() == [1, 5, 3, 4][:n_surv]  # the fittest, best first

@@ -81,6 +81,19 @@ def schedule(population: int, generations: int) -> int:
     return lo
 
 
+class SeenBodies:
+    """The run's seen bodies plus those drawn in this generation (a lookup, not a copy)."""
+
+    def __init__(self, seen: dict | None):
+        self.before, self.now = seen or {}, set()
+
+    def __contains__(self, key: bytes) -> bool:
+        return key in self.before or key in self.now
+
+    def add(self, key: bytes) -> None:
+        self.now.add(key)
+
+
 @dataclass(frozen=True)
 class Params:
     population: int  # P
@@ -92,7 +105,7 @@ class Params:
 class State:
     population: Population | None = None  # the scored population, best first
     evaluations: int = 0  # bodies scored so far (E)
-    seen: np.ndarray | None = None  # (n, s, s) every body scored in the run (no body twice)
+    seen: dict | None = None  # every body scored in the run, as int64 bytes, in scoring order (no body twice)
     plan: tuple[int, int] = (0, 0)  # (G, E_max) the schedule was made for
 
 
@@ -123,7 +136,7 @@ class GA(Strategy):
         budget ends); for each, a survivor drawn uniformly and its body mutated, both redrawn
         until the body is new to the run (run.py's child loop); the child's controller is that
         parent's, mutated, and its age the parent's."""
-        seen = set() if state.seen is None else {b.tobytes() for b in state.seen}
+        seen = SeenBodies(state.seen)
         if state.population is None:
             bodies = []
             for _ in range(params.population):
@@ -161,7 +174,8 @@ class GA(Strategy):
         (run.py sorts by fitness); every scored body joins the run's seen bodies."""
         new = offspring.scored()
         pool = new if state.population is None else self.parents(params, state).concat(new)
-        seen = new.bodies if state.seen is None else np.concatenate([state.seen, new.bodies])
+        seen = dict(state.seen or {})  # one copy of the keys per generation; the arrays are not copied
+        seen.update((b.tobytes(), None) for b in np.asarray(new.bodies, dtype=np.int64))
         ranked = pool.take(best_order(pool.fitness, pool.ages, pool.ids))
         return State(ranked, state.evaluations + len(new), seen, state.plan)
 
@@ -175,7 +189,8 @@ class GA(Strategy):
                 "max_evaluations": int(state.plan[1])}
 
     def state_arrays(self, state: State) -> dict:
-        return {"seen": state.seen.astype(np.int8)}
+        shape = (-1, *state.population.bodies.shape[1:])
+        return {"seen": np.frombuffer(b"".join(state.seen), dtype=np.int64).reshape(shape).astype(np.int8)}
 
     def restore(self, params: Params, kept: Population, meta: dict, arrays: dict) -> State:
         if meta.get("algorithm") != self.name:
@@ -184,7 +199,8 @@ class GA(Strategy):
         if plan != (params.generations, params.max_evaluations):
             raise ValueError(f"a GA run's survival schedule is fixed by its generation count ({plan[0]}): "
                              f"resume it with --generations {plan[0]}, not {params.generations}")
-        return State(kept, int(meta["evaluations"]), np.asarray(arrays["seen"], dtype=np.int64), plan)
+        seen = {b.tobytes(): None for b in np.asarray(arrays["seen"], dtype=np.int64)}
+        return State(kept, int(meta["evaluations"]), seen, plan)
 
 
 __all__ = ["GA", "Params", "State", "schedule", "num_survivors", "percent_survival", "children_per_generation"]
