@@ -112,7 +112,7 @@ def pack_robots(robots: list[VoxelObject]) -> RobotBatch:
     return RobotBatch(count, edge, edgef, cell, lists, pos0, n_act, ctrl, (Hmax, Wmax))
 
 
-def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
+def pack_terrain(world: World, point_offset: int, coupled: tuple[tuple[int, int], ...] = ()) -> TerrainArrays:
     """Terrain topology, with the deformable part split into independent groups.
 
     Fixed points only matter through springs to movable points: the movable points and their
@@ -122,6 +122,10 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
     e.g. the bridge's spans between two pillars -- that interact only by contact. The kernel
     can then leave a group that no robot is near on a shared trajectory (see ``deck``).
     Dynamic points and edges are ordered by group, keeping their order within a group.
+    `coupled`: pairs of groups (numbered as without it) that touch each other when no robot is
+    near (Traverser-v0's stacked blocks), merged into one group each: a lazy deck can then
+    leave them on the shared trajectory together. The simulation of every point is the same
+    with or without merging (a point's edges keep their order; contacts go in box order).
     """
     t = world.terrain
     surf = t.surface_cells
@@ -138,6 +142,12 @@ def pack_terrain(world: World, point_offset: int) -> TerrainArrays:
         _, first = np.unique(dyn_label, return_index=True)
         renumber = {int(dyn_label[i]): k for k, i in enumerate(np.sort(first))}
         point_group[dyn] = [renumber[int(x)] for x in dyn_label]
+        if coupled:
+            merged = connected_components(len(renumber), np.asarray(coupled, dtype=np.int64).reshape(-1, 2))
+            dyn_group = merged[point_group[dyn]]
+            _, first = np.unique(dyn_group, return_index=True)
+            order = {int(dyn_group[i]): k for k, i in enumerate(np.sort(first))}
+            point_group[dyn] = [order[int(x)] for x in dyn_group]
     G = int(point_group.max()) + 1
     dyn_idx = np.flatnonzero(dyn)
     dyn_idx = dyn_idx[np.argsort(point_group[dyn_idx], kind="stable")]

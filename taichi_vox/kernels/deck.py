@@ -171,6 +171,25 @@ def build_deck(real, ix, geo, cl):
             trace_state[t, 2, j] = point_state[ix.point(d, b, POINT.vel_true, i)]
 
     @ti.func
+    def sync_untouched_groups(point_state: ti.template(), instance_state: ti.template(), world_ints: ti.template(),
+                              trace_state: ti.template(), d, b, t):
+        """Lazy, with read-back: the points of the groups this instance leaves on the shared
+        trajectory take its state after env step t, so that whatever reads the instance's points
+        (read-back, observations, the host) sees the world an eager run has. A copy per env step
+        of the untouched points, in place of simulating them every substep."""
+        G = world_ints[d.world_table_groups]
+        GP, GE, GC, CL = group_offsets(G)
+        groups = d.world_table_groups
+        mask = instance_state[ix.instance(b, INSTANCE.active_groups)]
+        for g in range(G):
+            if ((mask >> g) & 1) == 0:
+                for j in range(world_ints[groups + GP + g], world_ints[groups + GP + g + 1]):
+                    i = world_ints[d.world_table_dynamic + j]
+                    point_state[ix.point(d, b, POINT.pos, i)] = trace_state[t, 0, j]
+                    point_state[ix.point(d, b, POINT.vel, i)] = trace_state[t, 1, j]
+                    point_state[ix.point(d, b, POINT.vel_true, i)] = trace_state[t, 2, j]
+
+    @ti.func
     def update_group_boxes(point_state: ti.template(), instance_state: ti.template(), robot_ints: ti.template(),
                            world_ints: ti.template(), boxes: ti.template(), trace_box: ti.template(), d, b, t,
                            robot_box):
@@ -213,4 +232,5 @@ def build_deck(real, ix, geo, cl):
 
     return SimpleNamespace(group_simulated=group_simulated, check_contact=check_contact, activate=activate,
                            activate_all=activate_all, take_over_reached_groups=take_over_reached_groups,
-                           record_state=record_state, update_group_boxes=update_group_boxes)
+                           record_state=record_state, sync_untouched_groups=sync_untouched_groups,
+                           update_group_boxes=update_group_boxes)

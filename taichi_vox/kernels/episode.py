@@ -203,6 +203,9 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
                     deck.record_state(point_state, world_ints, trace_state, d, b, t + 1)
                 if ti.static(with_readback):
                     if d.readback != 0:
+                        if d.deck_mode == DECK.lazy:  # what reads the world sees its untouched groups' state
+                            deck.sync_untouched_groups(point_state, instance_state, world_ints, trace_state, d, b,
+                                                       t + 1)
                         readback_.shift(readback, world_ints, d, b)  # the step's start
                 if unstable:  # EvoGym keeps the last snapshot, and the step ends the episode
                     instance_state[ix.instance(b, INSTANCE.unstable)] = 1

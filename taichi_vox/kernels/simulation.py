@@ -62,6 +62,7 @@ class SharedDeck:
 
     state: np.ndarray
     boxes: np.ndarray
+    coupled: tuple[tuple[int, int], ...] = ()  # groups merged for it (`batch.pack_terrain`)
 
 
 def _probe_robot(world: World):
@@ -70,30 +71,62 @@ def _probe_robot(world: World):
     return pack_robots([build_voxel_object(np.array([[1]]), (x_cells, 1))])
 
 
+COUPLING_ROUNDS = 3  # recordings of a deck whose groups touch, merging the touching ones each time
+
+
 @lru_cache(maxsize=8)
 def shared_deck(world: World, precision: str, arch: str, steps: int,
                 physics: PhysicsConfig = EVOGYM_PHYSICS) -> SharedDeck | None:
     """Record the untouched movable world of `world` for `steps` env steps (None when nothing
-    moves, when there are more groups than a lazy deck tracks, or when a contact couples two
-    groups: then every instance simulates all of them)."""
+    moves, when a world places its objects per instance, or when there are more groups than a
+    lazy deck tracks: then every instance simulates all of them).
+
+    Groups that touch each other on the untouched trajectory (a contact couples them:
+    Traverser-v0's stacked blocks) are merged and the deck recorded again: first those whose
+    cells' boxes meet at some env step, then, if a contact still couples two, those whose boxes
+    grown by the static cells touching their points meet.
+    """
     arch = ensure_runtime(arch)
+    if not world.soft_terrain or getattr(world, "placements", None) is not None:
+        return None
     probe = BatchSimulation(_probe_robot(world), world, precision, arch, lazy_deck=False, physics=physics)
-    t = probe.terrain
-    if not world.soft_terrain or t.n_groups == 0 or t.n_groups > MAX_GROUPS:
-        return None
-    real = ti.f64 if precision == "f64" else ti.f32
-    nt = int(t.count[WORLD_COUNT.dynamic_points])
-    state = ti.ndarray(dtype=ti.types.vector(2, real), shape=(steps + 1, 3, nt))
-    boxes = np.tile(np.array([np.inf, -np.inf, np.inf, -np.inf] * 2, dtype=probe.real_np), (steps, t.n_groups, 1))
-    probe.run(steps, FIXED_PLAN, deck_mode=DECK.record, trace=(state, boxes), goal_x=np.inf)
-    if probe.istate[0, INSTANCE.violated] != 0:
-        return None
-    infl = t.influence_box
-    boxes[:, :, 4] = np.minimum(boxes[:, :, 0], infl[:, 0])
-    boxes[:, :, 5] = np.maximum(boxes[:, :, 1], infl[:, 1])
-    boxes[:, :, 6] = np.minimum(boxes[:, :, 2], infl[:, 2])
-    boxes[:, :, 7] = np.maximum(boxes[:, :, 3], infl[:, 3])
-    return SharedDeck(state.to_numpy(), boxes)
+    plain = probe.terrain.point_group
+    coupled: tuple[tuple[int, int], ...] = ()
+    for round_ in range(COUPLING_ROUNDS):
+        probe.use_coupled_groups(coupled)
+        t = probe.terrain
+        if t.n_groups == 0 or t.n_groups > MAX_GROUPS:
+            return None
+        real = ti.f64 if precision == "f64" else ti.f32
+        nt = int(t.count[WORLD_COUNT.dynamic_points])
+        state = ti.ndarray(dtype=ti.types.vector(2, real), shape=(steps + 1, 3, nt))
+        boxes = np.tile(np.array([np.inf, -np.inf, np.inf, -np.inf] * 2, dtype=probe.real_np),
+                        (steps, t.n_groups, 1))
+        probe.run(steps, FIXED_PLAN, deck_mode=DECK.record, trace=(state, boxes), goal_x=np.inf)
+        infl = t.influence_box
+        boxes[:, :, 4] = np.minimum(boxes[:, :, 0], infl[:, 0])
+        boxes[:, :, 5] = np.maximum(boxes[:, :, 1], infl[:, 1])
+        boxes[:, :, 6] = np.minimum(boxes[:, :, 2], infl[:, 2])
+        boxes[:, :, 7] = np.maximum(boxes[:, :, 3], infl[:, 3])
+        if probe.istate[0, INSTANCE.violated] == 0:
+            return SharedDeck(state.to_numpy(), boxes, coupled)
+        touching = _touching_groups(boxes[:, :, 4 if round_ > 0 else 0:][:, :, :4])
+        if len(touching) == 0:
+            return None
+        # the merged groups' pairs, named by a plain group of each (pack_terrain's numbering)
+        dyn = plain >= 0
+        plain_of = np.zeros(t.n_groups, dtype=np.int64)
+        plain_of[t.point_group[dyn]] = plain[dyn]
+        coupled = tuple(sorted(set(coupled) | {(int(plain_of[g]), int(plain_of[h])) for g, h in touching}))
+    return None
+
+
+def _touching_groups(boxes: np.ndarray) -> np.ndarray:
+    """Pairs (g, h), g < h, of groups whose boxes (T, G, 4: x0 x1 y0 y1) meet at some step."""
+    x0, x1, y0, y1 = (boxes[:, :, k] for k in range(4))
+    meet = ((x0[:, :, None] <= x1[:, None, :]) & (x0[:, None, :] <= x1[:, :, None])
+            & (y0[:, :, None] <= y1[:, None, :]) & (y0[:, None, :] <= y1[:, :, None])).any(axis=0)
+    return np.argwhere(np.triu(meet, 1))
 
 
 def _pool(tables: dict[str, np.ndarray], order: tuple[str, ...], per_instance: bool, dtype):
@@ -145,6 +178,14 @@ class BatchSimulation:
         self._snapshot_buffer = None  # compact (pos, vel) copy for the stepping API, made on first use
         self._pack_topology()
 
+    def use_coupled_groups(self, coupled: tuple[tuple[int, int], ...]):
+        """Pack the world with the movable groups `coupled` merged (`batch.pack_terrain`), as the
+        shared deck that this batch follows was recorded."""
+        if coupled != getattr(self, "_coupled", ()):
+            self._coupled = coupled
+            self.terrain = pack_terrain(self.world, self.batch.pos0.shape[1], coupled)
+            self._pack_topology()
+
     def _pack_topology(self):
         b, t = self.batch, self.terrain
         self.robot_ints, robot_off, self.robot_int_stride = _pool(
@@ -182,8 +223,8 @@ class BatchSimulation:
         `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames);
         the whole deck is then simulated, so that it sees the world's true state. With
         `readback`, every object's COM, COM velocity, orientation and extents are written at
-        reset and after every env step (``object_state()``); the whole deck is simulated then
-        too. With `task` (kernels.rewards), the kernel scores every env step with that task's
+        reset and after every env step (``object_state()``; a lazy deck's untouched groups
+        then take their recorded state every env step). With `task` (kernels.rewards), the kernel scores every env step with that task's
         reward (``episode_return``) and ends episodes by its termination rules instead of the
         world's goal line (read-back on).
         """
@@ -191,11 +232,13 @@ class BatchSimulation:
             readback = True
         if deck_mode is None:
             deck_mode = DECK.eager
-            if self.lazy_deck and self.world.soft_terrain and on_chunk is None and not readback:
+            if self.lazy_deck and self.world.soft_terrain and on_chunk is None:
                 self.deck = shared_deck(self.world, self.precision, self.arch, max(steps, EPISODE_STEPS),
                                         self.physics)
                 if self.deck is not None:
                     deck_mode = DECK.lazy
+                    self.use_coupled_groups(self.deck.coupled)
+        self._readback = readback
         self._allocate(steps, plan, deck_mode, trace, goal_x, readback, task)
         chunk = chunk or steps
         done_steps = 0
@@ -360,7 +403,7 @@ class BatchSimulation:
         self.eager_reruns = len(idx)
         sub = BatchSimulation(self.batch.subset(idx), self.world, self.precision, self.arch, lazy_deck=False,
                               physics=self.physics)
-        sub.run(steps, plan.subset(idx), task=self.task)
+        sub.run(steps, plan.subset(idx), readback=self._readback, task=self.task)
         self.istate[idx] = sub.istate
         self.com_trace[idx] = sub.com_trace
         self.episode_return[idx] = sub.episode_return
@@ -370,6 +413,10 @@ class BatchSimulation:
         pstate = self.pstate_array()
         pstate[idx] = sub.pstate_array()
         self.pstate.from_numpy(pstate.reshape(-1, 2))
+        if self._readback:
+            rows = self.obj_state.to_numpy().reshape(self.batch.size, -1)
+            rows[idx] = sub.obj_state.to_numpy().reshape(len(idx), -1)
+            self.obj_state.from_numpy(rows.reshape(-1))
 
     def object_state(self) -> np.ndarray:
         """(N, 1 + world objects, READBACK.count) read-back after the last env step (robot
