@@ -46,6 +46,7 @@ import argparse
 import datetime as _dt
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -96,6 +97,15 @@ print("RESULT " + json.dumps({"eval_return": float(best), "eval_return_determini
 """
 
 
+def _run_child(cmd, timeout: float, env=None):
+    """subprocess.run, plus the child's CPU seconds (user + system, all its threads): on this
+    shared machine the wall time mostly says how many other processes ran."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return proc, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
 def run_sb3(venv: Path, timesteps: int, seed: int, timeout: float) -> dict:
     with tempfile.TemporaryDirectory(prefix="ppo_speed_sb3_") as tmp:
         copy = Path(tmp) / "examples"
@@ -103,13 +113,13 @@ def run_sb3(venv: Path, timesteps: int, seed: int, timeout: float) -> dict:
         script = Path(tmp) / "child.py"
         script.write_text(SB3_CHILD.replace("BIPED_JSON", json.dumps(BIPED)))
         t0 = time.perf_counter()
-        proc = subprocess.run([str(venv / "bin" / "python"), str(script), str(copy), str(timesteps), str(seed), tmp],
-                              capture_output=True, text=True, timeout=timeout)
+        proc, cpu = _run_child([str(venv / "bin" / "python"), str(script), str(copy), str(timesteps), str(seed), tmp],
+                               timeout)
         outer = time.perf_counter() - t0
     line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")), None)
     if proc.returncode != 0 or line is None:
         raise RuntimeError(f"SB3 child failed (rc {proc.returncode}): {proc.stderr.strip().splitlines()[-3:]}")
-    return {**json.loads(line[7:]), "outer_wall_s": outer}
+    return {**json.loads(line[7:]), "outer_wall_s": outer, "cpu_s": cpu}
 
 
 # --------------------------------------------------------------------------- taichi_vox side
@@ -137,10 +147,10 @@ def run_tvox(seed: int, timesteps: int, cold: bool, timeout: float, extra=()) ->
         cmd = [sys.executable, "-c", "from taichi_vox.cli import main; main()", "ppo", "--env", "Walker-v0", "--body", str(body),
                "--timesteps", str(timesteps), "--seed", str(seed), "--device", "cpu", "--out", str(out), *extra]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=_tvox_env(cold, tmp))
+        proc, cpu = _run_child(cmd, timeout, env=_tvox_env(cold, tmp))
         wall = time.perf_counter() - t0
         summary = _summary_or_raise(proc, out)
-    return {"rc": proc.returncode, "eval_return": summary["eval_return"][0], "final_eval_return": summary["final_eval_return"][0],
+    return {"rc": proc.returncode, "cpu_s": cpu, "eval_return": summary["eval_return"][0], "final_eval_return": summary["final_eval_return"][0],
             "wall_s": wall, "train_seconds": summary["train_seconds"], "eval_seconds": summary["eval_seconds"],
             "setup_seconds": summary["setup_seconds_this_process"], "env_steps_per_s": summary["env_steps_per_s"],
             "num_envs": summary["num_envs"], "timesteps": summary["timesteps"], "cold_compile": cold}
@@ -190,7 +200,7 @@ def run_batch16(seed: int, timeout: float) -> dict:
         cmd = [sys.executable, "-c", "from taichi_vox.cli import main; main()", "ppo", "--env", "Walker-v0", "--bodies", str(path),
                "--timesteps", str(BATCH_TIMESTEPS), "--seed", str(seed), "--device", "cpu", "--out", str(out)]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        proc, cpu = _run_child(cmd, timeout)
         wall = time.perf_counter() - t0
         summary = _summary_or_raise(proc, out)
     after = raw_vector_env(bodies, TVOX_PRESET.envs_per_body, TVOX_PRESET.precision)
@@ -198,7 +208,7 @@ def run_batch16(seed: int, timeout: float) -> dict:
     return {"env_steps_per_s": summary["env_steps_per_s"], "num_envs": summary["num_envs"],
             "raw_env_steps_per_s_before": before["env_steps_per_s"], "raw_env_steps_per_s_after": after["env_steps_per_s"],
             "raw_env_steps_per_s": raw, "ratio": summary["env_steps_per_s"] / raw, "wall_s": wall,
-            "eval_return": summary["eval_return"], "timesteps": summary["timesteps"]}
+            "eval_return": summary["eval_return"], "timesteps": summary["timesteps"], "cpu_s": cpu}
 
 
 # --------------------------------------------------------------------------- cache and table
@@ -232,21 +242,22 @@ def _median(rows, key):
 
 
 def table(results: dict[str, list[dict]]) -> str:
-    lines = ["| run | seeds | eval return (median; per seed) | deterministic eval (median) | wall s (median; max) | ran at (UTC) |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| run | seeds | eval return (median; per seed) | deterministic eval (median) | wall s (median; max) "
+             "| CPU s (median) | ran at (UTC) |",
+             "|---|---|---|---|---|---|---|"]
     labels = {"sb3-1e4": "SB3 on EvoGym 2.0.0, EvoGym defaults, 1e4 timesteps",
               "sb3-1e5": "SB3 on EvoGym 2.0.0, EvoGym defaults, 1e5 timesteps",
               "tvox": f"tvox ppo, taichi_vox defaults, {TVOX_TIMESTEPS:.0e} timesteps"}
     for p, label in labels.items():
         rows = results[p]
         if not rows:
-            lines.append(f"| {label} | 0 | not run | | | |")
+            lines.append(f"| {label} | 0 | not run | | | | |")
             continue
         det_key = "eval_return_deterministic" if p.startswith("sb3") else "eval_return"
         per_seed = ", ".join(f"{r['eval_return']:.3f}" for r in rows)
         lines.append(f"| {label} | {','.join(str(r['seed']) for r in rows)} | {_median(rows, 'eval_return'):.3f}; {per_seed} "
                      f"| {_median(rows, det_key):.3f} | {_median(rows, 'wall_s'):.1f}; {max(r['wall_s'] for r in rows):.1f} "
-                     f"| {', '.join(r['ran_at'][11:16] for r in rows)} |")
+                     f"| {_median(rows, 'cpu_s'):.1f} | {', '.join(r['ran_at'][11:16] for r in rows)} |")
     tv, s4, s5 = results["tvox"], results["sb3-1e4"], results["sb3-1e5"]
     lines.append("")
     if tv and s5:
@@ -259,6 +270,10 @@ def table(results: dict[str, list[dict]]) -> str:
         lines.append(f"- wall time, slowest tvox run / median SB3 at 1e4: {worst:.1f} / {_median(s4, 'wall_s'):.1f} s "
                      f"= {worst / _median(s4, 'wall_s'):.2f} (target <= 1 -> "
                      f"{'met' if worst <= _median(s4, 'wall_s') else 'NOT met'})")
+    if tv and s4 and all("cpu_s" in r for r in tv + s4):
+        worst = max(r["cpu_s"] for r in tv)
+        lines.append(f"- CPU time, most costly tvox run / median SB3 at 1e4: {worst:.1f} / {_median(s4, 'cpu_s'):.1f} s "
+                     f"= {worst / _median(s4, 'cpu_s'):.2f}")
     if tv and s5:
         lines.append(f"- wall time, median SB3 at 1e5 / median tvox: {_median(s5, 'wall_s'):.1f} / "
                      f"{_median(tv, 'wall_s'):.1f} s = {_median(s5, 'wall_s') / _median(tv, 'wall_s'):.1f}x")
