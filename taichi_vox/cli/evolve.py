@@ -30,7 +30,7 @@ def evolve(env, size, controller, seeds, generations, population, out, arch, pre
            algorithm):
     """Co-optimise bodies and controllers with AFPO (or --algorithm); rerunning the same command resumes.
 
-    Ctrl-C checkpoints after the current generation and exits cleanly.
+    Ctrl-C, SIGTERM or SIGUSR1 checkpoint after the current generation and exit (status 128 + the signal).
     """
     from ..evo import EvolutionConfig, default_run_dirs
 
