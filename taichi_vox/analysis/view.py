@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..evo.storage import RunDir, RunDirError
 from .render import MATERIAL_COLORS, MATERIAL_NAMES
 from .runs import RunData, discover_runs, load_runs, order_groups, order_settings
 
@@ -143,13 +144,14 @@ def replay_entry(body, env: str, robot_frames, world_frames=None, *, frame_steps
     return entry
 
 
-def _champion_inputs(run) -> tuple:
-    from ..evo.storage import RunDir
-
-    rd = RunDir(run.path)
-    cfg = rd.read_config()
-    champ = rd.read_champion()
-    return cfg, champ
+def _champion_stamp(path, every: int, arch) -> tuple | None:
+    """What identifies a recorded replay: the run, the frame spacing, the arch and its champion files."""
+    rd = RunDir(path)
+    try:
+        files = [rd.file(name).stat() for name in (RunDir.CHAMPION, RunDir.CHAMPION_WEIGHTS, RunDir.CONFIG)]
+    except OSError:
+        return None
+    return (str(path), every, arch, *((f.st_mtime_ns, f.st_size) for f in files))
 
 
 def record_replays(runs: pd.DataFrame, *, every: int = DEFAULT_EVERY, arch: str | None = None,
@@ -163,20 +165,15 @@ def record_replays(runs: pd.DataFrame, *, every: int = DEFAULT_EVERY, arch: str 
     """
     from ..envs.bodies import body_problem
     from ..evaluation import record_trajectories
-    from ..evo.storage import RunDir, RunDirError
 
     entries, notes, groups = {}, [], {}
     for run in runs.itertuples():
-        champion_file = RunDir(run.path).file(RunDir.CHAMPION_WEIGHTS)
-        try:
-            stamp = (str(run.path), every, champion_file.stat().st_mtime_ns, champion_file.stat().st_size)
-        except OSError:
-            stamp = None
+        stamp = _champion_stamp(run.path, every, arch)
         if cache is not None and stamp is not None and stamp in cache:
             entries[run.run] = cache[stamp]
             continue
         try:
-            cfg, champ = _champion_inputs(run)
+            cfg, champ = RunDir(run.path).read_config(), RunDir(run.path).read_champion()
         except RunDirError as exc:
             notes.append(f"{run.path}: no replay ({exc})")
             continue
@@ -301,9 +298,9 @@ def _transfer(data: RunData) -> list[dict]:
     if not has_transfer_data(data):
         return []
     cells = transfer_cells(data, n_boot=500)
-    return [{k: (_finite(v, 4) if isinstance(v, (float, np.floating)) else
-                 (bool(v) if isinstance(v, (bool, np.bool_)) else (int(v) if isinstance(v, (np.integer,)) else v)))
-             for k, v in row.items()} for row in cells.to_dict("records")]
+    return [{"panel": c.panel, "kind": c.kind, "source": c.source, "target": c.target, "diagonal": bool(c.diagonal),
+             "median": _finite(c.median, 4), "low": _finite(c.low, 4), "high": _finite(c.high, 4), "n": int(c.n)}
+            for c in cells.itertuples()]
 
 
 def _load(paths) -> tuple[RunData, list[dict]]:

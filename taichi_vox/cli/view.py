@@ -36,6 +36,7 @@ def view(paths, out, serve, host, port, interval, every, replays, arch):
 
     kwargs = {"replays": replays, "every": every, "arch": arch}
     if serve:
+        click.echo(f"building the page of {', '.join(paths)}" + (" (re-simulating the champions)" if replays else ""))
         try:
             server = ViewServer(list(paths), host=host, port=port, interval=interval, **kwargs)
         except OSError as exc:

@@ -13,6 +13,7 @@ from click.testing import CliRunner
 from taichi_vox.analysis import view as V
 from taichi_vox.analysis.runs import load_runs
 from taichi_vox.cli import main
+from taichi_vox.envs import get_world
 
 GRID = Path(__file__).resolve().parents[1] / "data" / "grid_v0_1_0"
 
@@ -140,14 +141,16 @@ def test_replay_html_for_notebooks():
     from taichi_vox.evaluation import record_trajectories
 
     bodies = [np.array([[3, 3], [4, 4]]), np.array([[4, 0, 4], [3, 3, 3]])]
-    rec = record_trajectories(bodies, "walker", "fixed", steps=30, arch="cpu", every=3)
-    view = V.replay_html(bodies, list(rec.robot), labels=["square", "arch"], fitness=rec.result.fitness,
-                         frame_steps=rec.frame_steps)
+    rec = record_trajectories(bodies, "bridge", "fixed", steps=30, arch="cpu", every=3)
+    view = V.replay_html(bodies, list(rec.robot), "bridge", labels=["square", "arch"], fitness=rec.result.fitness,
+                         world_trajectories=list(rec.world), frame_steps=rec.frame_steps)
     html = view._repr_html_()
     assert html.startswith("<iframe srcdoc=") and "sandbox=\"allow-scripts\"" in html
     data = json.loads(view.page.split('type="application/json">')[1].split("</script>")[0])
     assert data["replay_only"] and [r["label"] for r in data["replays"]] == ["square", "arch"]
     assert data["replays"][1]["frame_steps"][-1] == 30
+    deck = V.decode_track(data["replays"][0]["world_track"], 11, len(data["worlds"]["bridge"]["dynamic"]))
+    assert np.abs(deck - rec.world[0][:, ~np.array(get_world("bridge").terrain.fixed)]).max() <= V.QUANTUM / 2 + 1e-12
     with pytest.raises(ValueError, match="one trajectory per body"):
         V.replay_html(bodies, list(rec.robot)[:1])
 
