@@ -174,7 +174,7 @@ print("RESULT " + json.dumps({"env_steps_per_s": env.num_envs * steps / (time.pe
 """
 
 
-def raw_vector_env(bodies, per_body: int, precision: str, steps: int = 300) -> dict:
+def raw_vector_env(bodies, per_body: int, precision: str, steps: int) -> dict:
     proc = subprocess.run([sys.executable, "-c", RAW_CHILD, json.dumps(bodies), str(per_body), precision, str(steps)],
                           capture_output=True, text=True, timeout=1800)
     line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")), None)
@@ -183,7 +183,7 @@ def raw_vector_env(bodies, per_body: int, precision: str, steps: int = 300) -> d
     return json.loads(line[7:])
 
 
-def run_batch16(seed: int, timeout: float) -> dict:
+def run_batch16(seed: int, timeout: float, timesteps: int = BATCH_TIMESTEPS, raw_steps: int = 300) -> dict:
     sys.path.insert(0, str(HERE))
     try:
         from parity_worlds import sample_bodies
@@ -192,18 +192,18 @@ def run_batch16(seed: int, timeout: float) -> dict:
     from taichi_vox.learn.config import TVOX_PRESET
 
     bodies = [np.asarray(b).tolist() for b in sample_bodies(BATCH_BODIES, 17, 17)]
-    before = raw_vector_env(bodies, TVOX_PRESET.envs_per_body, TVOX_PRESET.precision)
+    before = raw_vector_env(bodies, TVOX_PRESET.envs_per_body, TVOX_PRESET.precision, raw_steps)
     with tempfile.TemporaryDirectory(prefix="ppo_speed_batch_") as tmp:
         path = Path(tmp) / "bodies.json"
         path.write_text(json.dumps(bodies))
         out = Path(tmp) / "run"
         cmd = [sys.executable, "-c", "from taichi_vox.cli import main; main()", "ppo", "--env", "Walker-v0", "--bodies", str(path),
-               "--timesteps", str(BATCH_TIMESTEPS), "--seed", str(seed), "--device", "cpu", "--out", str(out)]
+               "--timesteps", str(timesteps), "--seed", str(seed), "--device", "cpu", "--out", str(out)]
         t0 = time.perf_counter()
         proc, cpu = _run_child(cmd, timeout)
         wall = time.perf_counter() - t0
         summary = _summary_or_raise(proc, out)
-    after = raw_vector_env(bodies, TVOX_PRESET.envs_per_body, TVOX_PRESET.precision)
+    after = raw_vector_env(bodies, TVOX_PRESET.envs_per_body, TVOX_PRESET.precision, raw_steps)
     raw = (before["env_steps_per_s"] + after["env_steps_per_s"]) / 2
     return {"env_steps_per_s": summary["env_steps_per_s"], "num_envs": summary["num_envs"],
             "raw_env_steps_per_s_before": before["env_steps_per_s"], "raw_env_steps_per_s_after": after["env_steps_per_s"],
@@ -224,7 +224,7 @@ def run_part(part: str, seed: int, args) -> dict:
     if part == "tvox":
         return run_tvox(seed, args.tvox_timesteps, args.cold, args.timeout)
     if part == "batch16":
-        return run_batch16(seed, args.timeout)
+        return run_batch16(seed, args.timeout, args.batch_timesteps, args.raw_steps)
     raise ValueError(part)
 
 
@@ -295,6 +295,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", type=Path, default=HERE / "out" / "ppo_speed")
     ap.add_argument("--force", action="store_true", help="rerun parts whose result is cached")
     ap.add_argument("--tvox-timesteps", type=int, default=TVOX_TIMESTEPS)
+    ap.add_argument("--batch-timesteps", type=int, default=BATCH_TIMESTEPS, help="batch16: timesteps per body")
+    ap.add_argument("--raw-steps", type=int, default=300, help="batch16: steps of each raw VectorEnv measurement")
     ap.add_argument("--cold", action=argparse.BooleanOptionalAction, default=True,
                     help="tvox runs compile the kernels from scratch (fresh Taichi offline cache)")
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds per child run")
