@@ -152,7 +152,7 @@ def main(argv=None) -> int:
     fits = int(budget / cost)
     notes.append(f"cost per body-generation (taichi_vox, chunk of {best['bodies']}): {cost:.2f} s, so "
                  f"{args.budget_min:g} min hold {fits:,} body-generations: " + ", ".join(
-                     f"{fits // (g + 1):,} bodies x {g + 1} generations" for g in (299, 99, 49, 19)))
+                     f"{fits / (g + 1):,.1f} bodies x {g + 1} generations" for g in (299, 99, 49, 19)))
     notes.append("the machine is shared with other work: timings drift (about +-20 %); both sides ran in "
                  "this one process, one after the other")
     for n in notes:

@@ -94,19 +94,15 @@ def landscape(env, size, generations, controller, sample, seed, shard, chunk_siz
 
 
 def _run_with_progress(plan, out, part, arch, checkpoint_every, run_landscape, graceful_interrupt):
-    """run_landscape with a progress bar in bodies (a running chunk counts by its generations)."""
-    from tqdm import tqdm
+    """run_landscape with a progress line in bodies (a running chunk counts by its generations)."""
+    from .progress import ProgressLine
 
-    bar = tqdm(total=None, desc=f"landscape {part[0]}/{part[1]}", unit="body", dynamic_ncols=True,
-               file=sys.stderr, bar_format="{l_bar}{bar}| {n:.1f}/{total_fmt} [{elapsed}<{remaining}{postfix}]")
+    bar = ProgressLine(f"landscape {part[0]}/{part[1]}", "bodies")
 
     def update(p):
-        bar.total = p.bodies_total
-        bar.n = p.bodies_done
         rate = (p.bodies_done - p.bodies_skipped) / max(p.elapsed, 1e-9)
-        bar.set_postfix_str(f"chunk {p.chunk} gen {p.generation}/{p.generations}, {rate:.3g} bodies/s, "
-                            f"{p.evaluations_per_second:.0f} evals/s", refresh=False)
-        bar.refresh()
+        bar.update(round(p.bodies_done, 1), f"chunk {p.chunk} gen {p.generation}/{p.generations}, "
+                   f"{rate:.3g} bodies/s, {p.evaluations_per_second:.0f} evals/s", total=p.bodies_total)
 
     try:
         with graceful_interrupt() as stop:
