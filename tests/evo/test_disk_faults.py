@@ -99,7 +99,7 @@ CASES = [  # (errno, file whose write fails, which call of it, primitive)
 @pytest.fixture(scope="module")
 def straight(tmp_path_factory):
     """The uninterrupted runs every faulted one must end equal to."""
-    from conftest import FakeEvaluate, FakeSpec
+    from evo_fakes import FakeEvaluate, FakeSpec
 
     out = tmp_path_factory.mktemp("straight")
     dirs = [out / "s1", out / "s2"]
