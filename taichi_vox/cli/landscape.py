@@ -22,6 +22,9 @@ from .options import (ENV_HELP, arch_option, fail, out_option, population_option
 @click.option("--sample", type=click.IntRange(1), default=None,
               help="Evolve N valid bodies drawn uniformly with --seed instead of all of them.")
 @click.option("--seed", type=click.IntRange(0), default=0, show_default=True, help="Seed of the --sample draw.")
+@click.option("--from-champions", "sources", type=click.Path(exists=True, file_okay=False), multiple=True,
+              help="Evolve the champion bodies of these `evolve`/`grid` runs instead (repeatable): their place "
+                   "in a landscape of the same protocol.")
 @click.option("--shard", default=None, metavar="K/N",
               help="Run only chunks K-1, K-1+N, ... (shard K of N); shards may share --out.")
 @click.option("--chunk-size", type=click.IntRange(1), default=1024, show_default=True,
@@ -38,21 +41,26 @@ from .options import (ENV_HELP, arch_option, fail, out_option, population_option
 @click.option("--shards", type=click.IntRange(1), default=None, help="With --ray-address: how many shards.")
 @click.option("--figures/--no-figures", default=True, show_default=True,
               help="Draw the figures once every chunk is finished.")
-def landscape(env, size, generations, controller, sample, seed, shard, chunk_size, population, steps, arch,
+def landscape(env, size, generations, controller, sample, seed, sources, shard, chunk_size, population, steps, arch,
               precision, checkpoint_every, out, ray_address, shards, figures):
     """Evolve a controller for each valid body of a box, the body fixed (Mertan & Cheney 2025).
 
     Bodies: 4-connected, >= 3 voxels, >= 3 actuators; 1,305,840 in the 3x3 box. Rerunning the
     same command skips finished chunks and resumes the others, also after kill -9.
     """
-    from ..evo.landscape import LandscapePlan, parse_shard, run_landscape, run_shards_on_ray
+    from ..evo.landscape import LandscapePlan, champion_body_ids, parse_shard, run_landscape, run_shards_on_ray
     from ..evo.storage import LandscapeDir
     from .progress import graceful_interrupt
 
     try:
+        bodies, outside = champion_body_ids(sources, size) if sources else (None, [])
+        if outside:
+            click.echo(f"left out {len(outside)} champion bodies with fewer than 3 voxels or actuators "
+                       f"(not landscape bodies): ids {', '.join(map(str, outside))}", err=True)
+        bodies = tuple(bodies) if bodies is not None else None
         plan = LandscapePlan(env=env, size=size, controller=controller, generations=generations,
                              population=population, steps=steps, sample=sample, seed=seed, chunk_size=chunk_size,
-                             precision=precision)
+                             precision=precision, bodies=bodies)
         part = parse_shard(shard) if shard is not None else (1, 1)
         if ray_address is not None and shard is not None:
             raise ValueError("give either --shard (this process runs one shard) or --ray-address with --shards")
@@ -62,7 +70,8 @@ def landscape(env, size, generations, controller, sample, seed, shard, chunk_siz
         n_bodies = len(plan.body_ids())
     except ValueError as exc:
         fail(exc)
-    click.echo(f"{n_bodies:,} bodies ({'all valid' if sample is None else f'sample of {sample}, seed {seed}'}) "
+    which = "champions" if sources else ("all valid" if sample is None else f"sample of {sample}, seed {seed}")
+    click.echo(f"{n_bodies:,} bodies ({which}) "
                f"of {size}x{size} in {env}, {generations} generations each, chunks of {chunk_size}", err=True)
     if ray_address is not None:
         summaries = run_shards_on_ray(plan, out, shards or 1, ray_address=ray_address, arch=arch,

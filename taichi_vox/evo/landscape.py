@@ -203,6 +203,7 @@ class LandscapePlan:
     """What a landscape run evaluates; stored in landscape.json and compared on rerun.
 
     sample None: every valid body (size**2 <= 9 only); else `sample` bodies drawn with `seed`.
+    bodies: instead, these body ids (e.g. co-optimisation champions, to rank them in a landscape).
     generations: AFPO generations after the initial population (the study's 300 recorded
     generations are generations=299).
     """
@@ -218,6 +219,7 @@ class LandscapePlan:
     chunk_size: int = 1024
     precision: str = "f64"
     weight_sigma: float = 0.1
+    bodies: tuple[int, ...] | None = None
 
     def __post_init__(self):
         check_env(self.env)
@@ -228,7 +230,9 @@ class LandscapePlan:
             raise ValueError(f"landscape size must be in 3..{MAX_ID_SIZE} (a body id must fit 64 bits), "
                              f"got {self.size!r}")
         check_size_fits(self.env, self.size)
-        if self.sample is None and box_matrices(self.size) > MAX_ENUMERATED:
+        if self.bodies is not None:
+            self._check_bodies()
+        elif self.sample is None and box_matrices(self.size) > MAX_ENUMERATED:
             raise ValueError(_too_many(self.size))
         if self.sample is not None and (isinstance(self.sample, bool) or int(self.sample) < 1):
             raise ValueError(f"--sample must be >= 1, got {self.sample!r}")
@@ -237,6 +241,21 @@ class LandscapePlan:
         if self.steps is None:
             object.__setattr__(self, "steps", self.base_config(1).steps)
         self.base_config(1)  # generations, population, steps, precision, sigma: EvolutionConfig's checks
+
+    def _check_bodies(self) -> None:
+        if self.sample is not None:
+            raise ValueError("give either --sample or the bodies to evolve, not both")
+        ids = sorted({int(i) for i in self.bodies})
+        if not ids:
+            raise ValueError("no bodies to evolve")
+        bad = [i for i in ids if not 0 <= i < box_matrices(self.size)]
+        if not bad:
+            ok = valid_mask(bodies_of(ids, self.size))
+            bad = [i for i, good in zip(ids, ok) if not good]
+        if bad:
+            raise ValueError(f"body id {bad[0]} is not a valid {self.size}x{self.size} landscape body (4-connected, "
+                             f">= {MIN_VOXELS} voxels, >= {MIN_ACTUATORS} actuators)")
+        object.__setattr__(self, "bodies", tuple(ids))
 
     def base_config(self, checkpoint_every: int, arch: str = "cpu") -> EvolutionConfig:
         """The retrain-mode EvolutionConfig every chunk shares (seeds filled in per chunk)."""
@@ -248,10 +267,16 @@ class LandscapePlan:
     def comparable(self) -> dict:
         d = asdict(self)
         d["format"] = LANDSCAPE_FORMAT
+        if self.bodies is None:  # plans without explicit bodies are stored as before
+            del d["bodies"]
+        else:
+            d["bodies"] = list(self.bodies)
         return d
 
     def body_ids(self) -> np.ndarray:
         """The plan's bodies, sorted by id."""
+        if self.bodies is not None:
+            return np.asarray(self.bodies, dtype=np.int64)
         if self.sample is None:
             return enumerate_bodies(self.size)
         return sample_bodies(self.size, int(self.sample), self.seed)
@@ -388,6 +413,19 @@ def _run_shard(plan: dict, out: str, shard: tuple[int, int], arch: str, checkpoi
     return run_landscape(LandscapePlan(**plan), out, shard=shard, arch=arch, checkpoint_every=checkpoint_every)
 
 
+def champion_body_ids(sources, size: int) -> tuple[list[int], list[int]]:
+    """(ids of the champion bodies of the co-optimisation runs under `sources` of this size that
+    are landscape bodies, ids of those that are not: co-optimisation allows 2 voxels or actuators)."""
+    from .champions import load_champions
+
+    records = [r for r in load_champions(sources) if r.size == size]
+    if not records:
+        raise ValueError(f"no {size}x{size} co-optimisation champions under {', '.join(map(str, sources))}")
+    ids = np.unique([int(body_ids(r.body)) for r in records])
+    ok = valid_mask(bodies_of(ids, size))
+    return ids[ok].tolist(), ids[~ok].tolist()
+
+
 def evaluations_per_body(generations: int, population: int = 16) -> int:
     """Episodes one body's controller evolution scores: P initial, then P + 1 a generation."""
     return population + generations * (population + 1)
@@ -395,5 +433,5 @@ def evaluations_per_body(generations: int, population: int = 16) -> int:
 
 __all__ = ["LandscapePlan", "LandscapeProgress", "run_landscape", "run_shards_on_ray", "enumerate_bodies",
            "sample_bodies", "valid_mask", "body_ids", "bodies_of", "body_string", "body_features",
-           "parse_shard", "shard_chunks", "landscape_frame", "box_matrices", "evaluations_per_body",
+           "parse_shard", "shard_chunks", "champion_body_ids", "landscape_frame", "box_matrices", "evaluations_per_body",
            "MAX_ENUMERATED", "MIN_VOXELS", "MIN_ACTUATORS"]

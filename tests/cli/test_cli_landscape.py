@@ -5,6 +5,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -82,3 +83,31 @@ def test_a_finished_run_is_not_redone_and_another_plan_is_refused(tmp_path):
     assert (out / "landscape.parquet").stat().st_mtime_ns == merged
     res = invoke(["landscape", *TINY[:-4], "--steps", "11", "--arch", "cpu", "--out", str(out)])
     assert res.exit_code != 0 and "another plan (steps: stored 10, requested 11)" in res.output
+
+
+
+def _champion_run(path, body, seed):
+    """A co-optimisation run directory holding only its config and champion (hand-made)."""
+    import torch
+
+    from taichi_vox.evo.storage import Champion, RunDir
+
+    rd = RunDir(path)
+    rd.write_config({"env": "walker", "size": 3, "controller": "fixed", "seed": seed, "mode": "coopt"})
+    rd.write_champion(Champion(np.asarray(body), torch.zeros(0, dtype=torch.float64), 5.0, 1, 0))
+
+
+def test_co_optimisation_champions_get_the_landscape_protocol(tmp_path):
+    runs = tmp_path / "runs" / "walker3-fixed"
+    _champion_run(runs / "seed1", [[0, 0, 0], [3, 4, 0], [3, 1, 2]], 1)  # a landscape body
+    _champion_run(runs / "seed2", [[0, 0, 0], [0, 0, 0], [3, 4, 1]], 2)  # 2 actuators: co-opt allows it
+    _champion_run(runs / "seed3", [[0, 0, 0], [3, 4, 0], [3, 1, 2]], 3)  # the same body again
+    out = tmp_path / "ranked"
+    res = invoke(["landscape", "--from-champions", str(tmp_path / "runs"), *TINY[2:], "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert f"left out 1 champion bodies with fewer than 3 voxels or actuators (not landscape bodies): ids " \
+           f"{int('000000341', 5)}" in res.output
+    assert LandscapeDir(out).read()["body_id"].unique().tolist() == [int("000340312", 5)]
+    assert LandscapeDir(out).read_plan()["bodies"] == [int("000340312", 5)]
+    res = invoke(["landscape", "--from-champions", str(tmp_path / "runs"), *TINY, "--out", str(tmp_path / "both")])
+    assert res.exit_code != 0 and "either --sample or the bodies" in res.output

@@ -109,6 +109,13 @@ def test_plans_refuse_what_cannot_run():
     with pytest.raises(ValueError, match="evolves controllers"):
         LandscapePlan(controller="fixed", sample=3)
     assert LandscapePlan(size=4, sample=3).steps == 500
+    with pytest.raises(ValueError, match="body id 12 is not a valid 3x3 landscape body"):
+        LandscapePlan(bodies=(93, 12))  # 12 = 000000022: no actuator
+    with pytest.raises(ValueError, match="either --sample or the bodies"):
+        LandscapePlan(bodies=(93,), sample=3)
+    plan = LandscapePlan(size=4, bodies=(int("3" * 16, 5), 93))  # explicit bodies: no --sample needed
+    assert plan.body_ids().tolist() == [93, int("3" * 16, 5)] and plan.comparable()["bodies"] == [93, int("3" * 16, 5)]
+    assert "bodies" not in LandscapePlan(sample=3).comparable()  # plans without them are stored as before
 
 
 # ---------------------------------------------------------------- runs (tiny budgets)
