@@ -176,3 +176,13 @@ def test_server_rebuilds_when_a_run_appears(tmp_path):
     finally:
         server.shutdown()
         thread.join(5)
+
+
+def test_grid_stage_four_writes_the_page_beside_the_report(grid_copy):
+    from taichi_vox.analysis.report import grid_figures_and_report
+
+    report = grid_figures_and_report(grid_copy)
+    page = grid_copy / V.VIEW_NAME
+    assert report.parent == page.parent and page.exists()
+    data = json.loads(page.read_text().split('type="application/json">')[1].split("</script>")[0])
+    assert len(data["runs"]) == 8 and len(data["replays"]) == 8 and data["claims"]
