@@ -70,8 +70,11 @@ class VoxelVectorEnv(VectorEnv):
         bodies = validate_bodies(bodies)
         if connections is None or (isinstance(connections, np.ndarray) and connections.ndim == 2):
             connections = [connections] * len(bodies)
-        if len(connections) != len(bodies):
-            raise ValueError(f"connections must be one (2, k) array or one entry per body, got {len(connections)}")
+        elif isinstance(connections, np.ndarray) and connections.ndim == 3:
+            connections = list(connections)
+        if not isinstance(connections, (list, tuple)) or len(connections) != len(bodies):
+            got = f"{len(connections)} entries" if isinstance(connections, (list, tuple)) else type(connections).__name__
+            raise ValueError(f"connections must be None, one (2, k) array or one entry per body, got {got}")
         modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
         mode = modes.get(autoreset_mode, autoreset_mode)
         if mode not in modes.values():
