@@ -20,13 +20,12 @@ from .controllers import get_controller
 from .controllers.constants import MAX_MULTIPLIER, MIN_MULTIPLIER
 from .envs.bodies import validate_bodies
 from .envs.task_worlds import TASK_IDS, task_info
-from .envs.voxel_object import build_voxel_object
 from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, task_world_model
-from .kernels.batch import RobotBatch, pack_robots
-from .kernels.layout import CONTROLLER, CONTROLLER_KIND, DECISION_PERIOD, INSTANCE, READBACK, ROBOT_COUNT
+from .kernels.batch import RobotBatch
 from .kernels.rewards import TaskRules, task_rules
-from .kernels.runtime import PRECISIONS, ensure_runtime
-from .kernels.simulation import BatchSimulation, ControllerPlan, shared_deck  # noqa: F401 (re-exported)
+from .kernels.runtime import PRECISIONS
+from .kernels.simulation import (CONTROLLER, CONTROLLER_KIND, DECISION_PERIOD, READBACK_FIELDS, BatchSimulation,
+                                 ControllerPlan, shared_deck)  # noqa: F401 (ControllerPlan, shared_deck re-exported)
 from .physics_config import EVOGYM_PHYSICS, PhysicsConfig
 
 DECISION_COST = 0.05  # protocol: each decision costs 0.05 (spec section 8)
@@ -188,7 +187,7 @@ def record_trajectories(bodies, env="walker", controller="fixed", weights=None, 
     steps = default_steps(env) if steps is None else steps
     sim, plan = _prepare(bodies, env, controller, steps, arch, precision, None, weights, False,
                          lazy_deck=False)
-    n_r = sim.batch.count[:, ROBOT_COUNT.points].astype(np.int64)
+    n_r = sim.robot_points()
     PR = sim.batch.pos0.shape[1]
     n_t = sim.world.terrain.n_points
     robot0 = sim.batch.pos0.astype(np.float64).copy()
@@ -216,21 +215,16 @@ def _prepare(bodies, env, controller, steps, arch, precision, robot_origin, weig
     _check_options(env, steps, precision)
     bodies = validate_bodies(bodies)
     world = resolve_world(env)
-    origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
-    if connections is None:
-        robots = [build_voxel_object(b, origin) for b in bodies]
-    else:
+    if connections is not None:
         given = len(connections) if hasattr(connections, "__len__") and not isinstance(connections, str) else None
         if given != len(bodies):
             raise ValueError(f"connections must give one entry (None or a (2, k) array) per body: "
                              f"{type(connections).__name__ if given is None else given} for {len(bodies)} bodies")
-        robots = [build_voxel_object(b, origin) if c is None else build_voxel_object(b, origin, connections=c)
-                  for b, c in zip(bodies, connections)]
-    batch = pack_robots(robots)
-    plan = _controller_plan(controller, weights, batch, steps, record)
     if not isinstance(physics, PhysicsConfig):
         raise TypeError(f"physics must be a PhysicsConfig, got {type(physics).__name__}")
-    return BatchSimulation(batch, world, precision, ensure_runtime(arch), lazy_deck, physics), plan
+    sim = BatchSimulation.from_bodies(bodies, world, connections=connections, robot_origin=robot_origin,
+                                      precision=precision, arch=arch, lazy_deck=lazy_deck, physics=physics)
+    return sim, _controller_plan(controller, weights, sim.batch, steps, record)
 
 
 @dataclass
@@ -264,21 +258,21 @@ def rollout_points(bodies, world, actions, connections=None, arch="cpu", precisi
     sim, plan = _prepare(bodies, world, actions, steps, arch, precision, robot_origin, None, False,
                          lazy_deck=False, connections=connections, physics=physics)
     N, w = sim.batch.size, sim.world
-    n_r = sim.batch.count[:, ROBOT_COUNT.points]
+    n_r = sim.robot_points()
     PR = sim.batch.pos0.shape[1]
     slots = [("robot", 0, int(n_r.max()))] + [
         (o.name, PR + lo, PR + hi) for o, (lo, hi) in zip(w.objects, w.point_ranges)]
     pos_trace = np.full((N, steps + 1, PR + w.terrain.n_points, 2), np.nan)
-    obj_trace = np.full((N, steps + 1, len(w.objects) + 1, READBACK.count), np.nan)
+    obj_trace = np.full((N, steps + 1, len(w.objects) + 1, len(READBACK_FIELDS)), np.nan)
 
     def grab(s, done_steps):
-        t_now = s.istate[:, INSTANCE.t]
-        pos, obj = s.positions(), s.object_state()
+        t_now = s.time()
+        pos, obj, unstable = s.positions(), s.object_state(), s.unstable()
         for i in range(N):
             row = done_steps if done_steps > 0 else 0
             if done_steps > 0 and t_now[i] != done_steps:
                 continue  # this instance had already ended
-            if done_steps > 0 and s.istate[i, INSTANCE.unstable]:
+            if done_steps > 0 and unstable[i]:
                 pos_trace[i, row] = pos_trace[i, row - 1]
                 obj_trace[i, row] = obj_trace[i, row - 1]
             else:
@@ -292,8 +286,7 @@ def rollout_points(bodies, world, actions, connections=None, arch="cpu", precisi
         points[name] = pos_trace[:, :, lo:hi].copy()
     for i in range(N):  # padding past a smaller robot's points
         points["robot"][i, :, n_r[i]:] = np.nan
-    ist = sim.istate
-    return Rollout(points, obj_trace, ist[:, INSTANCE.unstable] != 0, ist[:, INSTANCE.t].astype(np.int64), sim)
+    return Rollout(points, obj_trace, sim.unstable(), sim.time(), sim)
 
 
 def _shape_of(x, what: str) -> tuple:
@@ -356,10 +349,9 @@ def episode_result(sim: BatchSimulation) -> EvaluationResult:
     """Scores of the episodes `sim` ran, with the COM trace (and decisions if recorded): the
     research fitness dx + goal - 3 unstable - 0.05 per decision, + 5 (spec section 8), or,
     where the kernel scored a task, its episode return (no decision cost, no shift)."""
-    ist = sim.istate
-    simulated = ist[:, INSTANCE.t].astype(np.int64)
-    goal = ist[:, INSTANCE.goal] != 0
-    unstable = ist[:, INSTANCE.unstable] != 0
+    simulated = sim.time()
+    goal = sim.goal_reached()
+    unstable = sim.unstable()
     com = sim.com_trace.astype(np.float64)
     final_x = com[np.arange(len(com)), simulated, 0]
     dx = final_x - com[:, 0, 0]

@@ -9,6 +9,7 @@ import pandas as pd
 
 from . import stats as S
 from ..evo.settings import is_paper_setting, setting_label
+from ..evo.storage import read_table
 from .runs import as_run_data, order_groups, order_settings
 
 PAPER_FIXED_ON_MODULAR = {"W5": 4.88, "W7": 6.31, "B5": 2.64, "B7": 2.47}
@@ -228,7 +229,7 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
     figures_dir = Path(figures_dir) if figures_dir else grid_dir / "figures"
     data = as_run_data([grid_dir])
     fom_path = grid_dir / "evaluate" / "fixed-on-modular.csv"
-    fom = pd.read_csv(fom_path) if fom_path.exists() else None
+    fom = read_table(fom_path) if fom_path.exists() else None
     table, claims = headline(data, fom)
     settings = list(table["setting"]) if len(table) else []
     paper = [s for s in settings if _is_paper(s)]

@@ -42,7 +42,7 @@ import pandas as pd
 
 from ..controllers.constants import CONTROLLER_NAMES
 from ..evo.settings import setting_name, setting_order_key
-from ..evo.storage import RunDir, RunDirError
+from ..evo.storage import EVALUATE_TABLE_PATTERN, RunDir, RunDirError, TableReadError, read_table
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +63,7 @@ RUN_COLUMNS = [
 ]
 
 # `tvox evaluate --env OTHER` tables (see `taichi_vox.evo.champions.cross_evaluate`)
-TRANSFER_TABLE_PATTERN = "evaluate-*-on-*.csv"
+TRANSFER_TABLE_PATTERN = EVALUATE_TABLE_PATTERN
 TRANSFER_TABLE_REQUIRED = ("env", "size", "run_controller", "controller", "fitness", "target_env")
 TRANSFER_EVALUATION_COLUMNS = [
     "file", "setting", "env", "size", "run_controller", "seed", "run_dir", "evolved_fitness",
@@ -351,9 +351,9 @@ def read_transfer_table(path) -> pd.DataFrame:
     size / fitness where a row needs one."""
     path = Path(path)
     try:
-        t = pd.read_csv(path)
-    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError) as exc:  # EmptyDataError too
-        raise TransferTableError(f"unreadable file {path}: {exc}") from exc
+        t = read_table(path)
+    except TableReadError as exc:
+        raise TransferTableError(f"unreadable file {path}: {exc.__cause__}") from exc
     missing = [c for c in TRANSFER_TABLE_REQUIRED if c not in t.columns]
     if missing:
         raise TransferTableError(f"corrupt file {path}: missing column(s) {', '.join(missing)}")

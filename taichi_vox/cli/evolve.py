@@ -94,10 +94,9 @@ def evaluate_cmd(sources, controller, out, arch, steps, env):
     With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
     """
     from ..evo.champions import cross_evaluate, load_champions
-    from ..evo.storage import lock_table, write_table
+    from ..evo.storage import evaluate_table_path, lock_table, write_table
 
-    name = f"evaluate-{controller}" + (f"-on-{env}" if env else "")
-    out = Path(out) if out else Path(sources[0]) / f"{name}.csv"
+    out = Path(out) if out else evaluate_table_path(sources[0], controller, env)
     try:
         with lock_table(out):
             table = cross_evaluate(load_champions(sources), controller=controller, arch=arch, steps=steps, env=env)

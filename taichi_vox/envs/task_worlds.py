@@ -13,9 +13,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .constants import ROBOT_NAME
 from .world_file import WorldObjectSpec, WorldSpec, packaged_world
-
-ROBOT_NAME = "robot"  # the name every EvoGym task gives its robot
 
 
 @dataclass(frozen=True)
@@ -130,7 +129,8 @@ def catcher_objects(offsets: tuple[int, int] = CATCHER_DEFAULT_OFFSETS) -> tuple
     )
 
 
-def _placed(obj: PlacedObject) -> WorldObjectSpec:
+def placed_spec(obj: PlacedObject) -> WorldObjectSpec:
+    """The object `obj` loads, renamed and at its cell."""
     (spec,) = packaged_world(obj.world_file).objects  # each of these files holds one object
     return replace(spec, name=obj.name, origin=(obj.x, obj.y))
 
@@ -156,5 +156,5 @@ def task_world(
         world.add_from_array(ROBOT_NAME, body, *task.robot_origin, connections=connections)
     extras = catcher_objects(catcher_offsets) if task_id == "Catcher-v0" else task.extra_objects
     for obj in extras:
-        world.add_object(_placed(obj))
+        world.add_object(placed_spec(obj))
     return world, task.robot_origin

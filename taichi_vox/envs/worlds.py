@@ -17,14 +17,14 @@ from functools import lru_cache
 
 import numpy as np
 
-from .task_worlds import TASK_IDS, task_world
+from .constants import GOAL_BONUS, ROBOT_NAME, UNSTABLE_PENALTY as _UNSTABLE_PENALTY  # noqa: F401 (GOAL_BONUS: evaluation's)
+from .task_worlds import (CATCHER_DEFAULT_OFFSETS, CATCHER_DX_RANGE, CATCHER_DY_RANGE, TASK_IDS, catcher_objects,
+                          placed_spec, task_world)
 from .voxel_object import ACT_H, ACT_V, VOXEL, VoxelObject, build_voxel_object, connected_components
 from .world_file import WorldSpec
 
 EPISODE_STEPS = 500
-GOAL_BONUS = 1.0
-UNSTABLE_PENALTY = -3.0
-ROBOT_NAME = "robot"
+UNSTABLE_PENALTY = -_UNSTABLE_PENALTY  # signed: the paper's fitness adds it (evaluation.fitness)
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,12 @@ class World:
     object k's slice of the merged points (EvoGym's point order within the object), and
     ``cell_component`` numbers the simulated objects (connected components) of the merged
     cells from 0.
+
+    A world may start its instances from different placements of some objects (Catcher-v0's
+    package and pegs): ``placements[k]`` holds the initial positions of the merged points
+    ``placed_points`` = [lo, hi) in placement k, ``placement_keys[k]`` names it (Catcher's
+    (dx, dy)); the topology is the same in every placement. ``terrain`` is placement
+    ``default_placement``.
     """
 
     name: str
@@ -52,6 +58,17 @@ class World:
     terrain: VoxelObject
     point_ranges: tuple[tuple[int, int], ...]
     cell_component: np.ndarray
+    placements: np.ndarray | None = None  # (K, hi - lo, 2)
+    placed_points: tuple[int, int] = (0, 0)
+    placement_keys: tuple = ()
+    default_placement: int = 0
+
+    def placement_index(self, key) -> int:
+        """The placement named `key`; ValueError naming the valid ones."""
+        key = tuple(int(v) for v in key)
+        if key not in self.placement_keys:
+            raise ValueError(f"world {self.name!r} has no placement {key!r}: expected one of {self.placement_keys}")
+        return self.placement_keys.index(key)
 
     @property
     def soft_terrain(self) -> bool:
@@ -176,15 +193,41 @@ def get_world(name: str) -> World:
 
 
 def task_world_model(task_id: str, catcher_offsets: tuple[int, int] | None = None) -> World:
-    """The world of an EvoGym task, with Catcher-v0's package and pegs at `catcher_offsets`."""
-    if catcher_offsets is None or task_id != "Catcher-v0":
+    """The world of an EvoGym task; Catcher-v0's with its package and pegs at `catcher_offsets`,
+    or, without, with every placement EvoGym draws (`World.placements`)."""
+    if task_id != "Catcher-v0":
         return get_world(task_id)
+    if catcher_offsets is None:
+        return catcher_placements_world()
     return _catcher_world(tuple(int(v) for v in catcher_offsets))
 
 
 @lru_cache(maxsize=64)
 def _catcher_world(offsets: tuple[int, int]) -> World:
     return world_from_spec(*task_world("Catcher-v0", catcher_offsets=offsets))
+
+
+@lru_cache(maxsize=None)
+def catcher_placements_world() -> World:
+    """Catcher-v0's world with every placement of its package and pegs that EvoGym draws (dx in
+    -6..4, dy in 0..5), so that environments with different draws share one batch. Each
+    placement's points are built as EvoGym's constructor builds them (cell origins shifted),
+    so each equals the world built at that offset bit for bit."""
+    base = _catcher_world(CATCHER_DEFAULT_OFFSETS)
+    placed = [o.name for o in catcher_objects()]
+    ranges = [base.object_points(n) for n in sorted(placed)]
+    lo, hi = ranges[0].start, ranges[-1].stop
+    if [r.start for r in ranges[1:]] != [r.stop for r in ranges[:-1]] or hi != base.terrain.n_points:
+        raise RuntimeError("Catcher-v0's placed objects are not the last merged points")  # pragma: no cover
+    (dx_lo, dx_hi), (dy_lo, dy_hi) = CATCHER_DX_RANGE, CATCHER_DY_RANGE
+    keys = tuple((dx, dy) for dx in range(dx_lo, dx_hi + 1) for dy in range(dy_lo, dy_hi + 1))
+    blocks = []
+    for key in keys:
+        objects = sorted((placed_spec(o) for o in catcher_objects(key)), key=lambda o: o.name)
+        blocks.append(np.concatenate([build_voxel_object(o.grid, o.origin, o.connections).positions
+                                      for o in objects]))
+    return replace(base, placements=np.stack(blocks), placed_points=(lo, hi), placement_keys=keys,
+                   default_placement=keys.index(tuple(CATCHER_DEFAULT_OFFSETS)))
 
 
 WORLD_NAMES = tuple(PAPER_WORLDS)  # the paper's short names

@@ -219,6 +219,30 @@ def write_table(path, table: pd.DataFrame) -> None:
     _atomic_write(path, table.to_csv(index=False).encode())
 
 
+EVALUATE_TABLE_PATTERN = "evaluate-*-on-*.csv"  # tables of champions scored in another task
+
+
+def evaluate_table_path(source, controller: str, env: str | None = None) -> Path:
+    """Where `tvox evaluate` writes the table of `controller` scoring the champions below
+    `source`: ``evaluate-{controller}.csv``, or ``evaluate-{controller}-on-{env}.csv`` in another
+    task (the grid's stage 3 writes ``evaluate/fixed-on-modular.csv`` through `write_table` too)."""
+    return Path(source) / (f"evaluate-{controller}" + (f"-on-{env}" if env else "") + ".csv")
+
+
+class TableReadError(ValueError):
+    """A results table cannot be read (the message names the file and why)."""
+
+
+def read_table(path) -> pd.DataFrame:
+    """A results table that `write_table` wrote; TableReadError naming the file when it is
+    missing, empty or not CSV."""
+    path = Path(path)
+    try:
+        return pd.read_csv(path)
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError) as exc:  # EmptyDataError too
+        raise TableReadError(f"cannot read the table {path}: {exc}") from exc
+
+
 def _json_bytes(obj) -> bytes:
     return (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode()
 
@@ -664,6 +688,7 @@ def _read_landscape_table(path: Path) -> pd.DataFrame:
 
 
 __all__ = ["RunDir", "RunDirError", "RunDirWriteError", "RunLockedError", "lock_run_dirs", "lock_dir",
-           "lock_table", "write_table", "write_file_atomically", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
+           "lock_table", "write_table", "read_table", "evaluate_table_path", "EVALUATE_TABLE_PATTERN",
+           "TableReadError", "write_file_atomically", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
            "DIVERSITY_COLUMNS", "ALL_HISTORY_COLUMNS", "history_frame", "config_differences"]
 __all__ += ["LandscapeDir", "LANDSCAPE_COLUMNS"]

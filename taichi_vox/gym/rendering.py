@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..kernels.layout import CELL, ROBOT_COUNT
-
 RENDER_MODES = ("rgb_array", "img")
 
 
@@ -22,21 +20,11 @@ FRAME_SIZE = (640, 320)  # pixels (width, height)
 VIEW_WIDTH = 4.0  # simulation units across the frame (40 voxels)
 
 
-def _quads(sim, i: int) -> tuple[np.ndarray, np.ndarray]:
-    """Corner point indices (n_cells, 4) TL, TR, BR, BL and materials of env i's robot and world."""
-    n_cells = int(sim.batch.count[i, ROBOT_COUNT.cells])
-    robot = sim.batch.cell[i, :n_cells]
-    world = sim.terrain.cell
-    corners = np.concatenate([robot[:, CELL.tl:CELL.tl + 4], world[:, CELL.tl:CELL.tl + 4]])
-    materials = np.concatenate([robot[:, CELL.material], world[:, CELL.material]])
-    return corners, materials
-
-
 def render_frame(sim, i: int, mode: str = "rgb_array") -> np.ndarray:
     """An (H, W, 3) uint8 frame of environment i, centred on its robot."""
     check_render_mode(mode)
     pos = sim.point_state()[i, 0]
-    n_robot = int(sim.batch.count[i, ROBOT_COUNT.points])
+    n_robot = int(sim.robot_points()[i])
     com = pos[:n_robot].mean(axis=0)
     W, H = FRAME_SIZE
     scale = W / VIEW_WIDTH
@@ -44,7 +32,7 @@ def render_frame(sim, i: int, mode: str = "rgb_array") -> np.ndarray:
     y0 = max(0.0, com[1] - 0.3 * H / scale) - 0.05  # keep the ground in view when near it
     img = Image.new("RGB", FRAME_SIZE, (255, 255, 255))
     draw = ImageDraw.Draw(img)
-    corners, materials = _quads(sim, i)
+    corners, materials = sim.cell_quads(i)
     px = (pos[:, 0] - x0) * scale
     py = H - (pos[:, 1] - y0) * scale
     for quad, m in zip(corners, materials):

@@ -13,8 +13,6 @@ real (padded actions are ignored, padded observation entries are 0).
 """
 from __future__ import annotations
 
-from dataclasses import replace
-
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -22,13 +20,11 @@ from gymnasium.vector.utils import batch_space
 
 from ..controllers.constants import MAX_MULTIPLIER, MIN_MULTIPLIER
 from ..envs.bodies import validate_bodies
-from ..envs.tasks import Snapshot, StepView, Task
+from ..envs.tasks import Task
 from ..envs.tasks.registry import get_task
 from ..envs.task_worlds import task_info
-from ..envs.voxel_object import build_voxel_object
 from ..envs.worlds import task_world_model
-from ..kernels.batch import pack_robots
-from ..kernels.layout import INSTANCE
+from ..kernels.rewards import compile_rule
 from ..kernels.runtime import PRECISIONS, ensure_runtime
 from ..kernels.simulation import BatchSimulation
 from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
@@ -42,8 +38,17 @@ class VoxelVectorEnv(VectorEnv):
     bodies (one per environment); connections (None, one (2, k) array for all, or one per
     body); render_mode (None, "rgb_array" or "img": frames of environment 0, drawn headless);
     arch ("auto", "cpu", "cuda"); precision ("f64" or "f32"); max_episode_steps (default the
-    task's EvoGym limit); physics (a PhysicsConfig); as_torch (return torch tensors);
-    autoreset_mode ("next_step", the default, or "same_step").
+    task's EvoGym limit); physics (a PhysicsConfig); as_torch (return torch tensors: on CUDA
+    they are the kernel's own output rows on the device, copied there, never through the
+    host); autoreset_mode ("next_step", the default, or "same_step"); catcher_offsets
+    (Catcher-v0: one fixed (dx, dy) for every episode instead of EvoGym's draw per episode).
+
+    A `step` is one kernel call, which steps every environment (or resets those whose episode
+    ended) and writes their observations, rewards and flags (`kernels.observations`,
+    `kernels.rewards`), then one copy of those rows. Random starts (Catcher-v0's package and
+    pegs, BidirectionalWalker-v0's goals) are drawn per environment from the generator that
+    `reset(seed=)` seeds; Catcher's environments share one batch through the world's
+    placements (`envs.worlds.catcher_placements_world`).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": list(RENDER_MODES)}
@@ -68,13 +73,6 @@ class VoxelVectorEnv(VectorEnv):
         if precision not in PRECISIONS:
             raise ValueError(f"unknown precision {precision!r}: expected 'f64' or 'f32'")
         bodies = validate_bodies(bodies)
-        if connections is None or (isinstance(connections, np.ndarray) and connections.ndim == 2):
-            connections = [connections] * len(bodies)
-        elif isinstance(connections, np.ndarray) and connections.ndim == 3:
-            connections = list(connections)
-        if not isinstance(connections, (list, tuple)) or len(connections) != len(bodies):
-            got = f"{len(connections)} entries" if isinstance(connections, (list, tuple)) else type(connections).__name__
-            raise ValueError(f"connections must be None, one (2, k) array or one entry per body, got {got}")
         modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
         mode = modes.get(autoreset_mode, autoreset_mode)
         if mode not in modes.values():
@@ -84,104 +82,48 @@ class VoxelVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.max_episode_steps = int(max_episode_steps or info.max_episode_steps)
         self.as_torch = as_torch
-        self._arch, self._precision, self._physics = ensure_runtime(arch), precision, physics
-        # Catcher-v0 redraws where its package and pegs stand at every reset, which changes the
-        # world: each of its environments is then a batch of its own, rebuilt at its resets.
-        # Every other task runs all environments as one batch (one kernel call per step).
-        self._world_per_env = task_id == "Catcher-v0" and catcher_offsets is None
-        world = task_world_model(task_id, catcher_offsets)
-        self._task_id = task_id
-        self._robots = [build_voxel_object(b, world.robot_origin, connections=c) for b, c in zip(bodies, connections)]
-        self.batch = pack_robots(self._robots)
-        self._robot_points = np.array([r.n_points for r in self._robots])
-        self._n_actuators = self.batch.n_actuators.astype(int)
-        A, P = int(self._n_actuators.max()), int(self._robot_points.max())
-        D = max(self.task.observation_size(int(n), int(a)) for n, a in zip(self._robot_points, self._n_actuators))
+        arch = ensure_runtime(arch)
+        world = task_world_model(task_id, catcher_offsets)  # Catcher-v0 without offsets: every placement
+        self.sim = BatchSimulation.from_bodies(bodies, world, connections=connections, precision=precision,
+                                               arch=arch, physics=physics)  # a lazy deck: bit for bit the whole one
+        self._rules = compile_rule(task_id, self.task.rule, self.task.observation)
+        self.sim.start(self.max_episode_steps, task=self._rules, out_torch=as_torch)
+        n_points, n_actuators = self.sim.robot_points(), self.sim.robot_actuators()
+        A, D = int(n_actuators.max()), self.sim.obs_width
+        sizes = np.array([sum(p.size(n) for p in self.task.observation) for n in n_points])
         self.single_action_space = gym.spaces.Box(MIN_MULTIPLIER, MAX_MULTIPLIER, shape=(A,), dtype=np.float64)
         self.single_observation_space = gym.spaces.Box(-100.0, 100.0, shape=(D,), dtype=np.float64)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._action_mask = np.arange(A)[None, :] < self._n_actuators[:, None]
-        self._robot_pad = np.arange(P)[None, :] >= self._robot_points[:, None]
-        self._object_points = {"robot": P, **{o.name: hi - lo for o, (lo, hi) in zip(world.objects, world.point_ranges)}}
-        self._parts: list[tuple[BatchSimulation, np.ndarray]] = []
-        self._static = None  # objects that never move: name -> their (pos, vel), filled once
-        if not self._world_per_env:
-            self._parts = [(self._simulation(world, np.arange(self.num_envs)), np.arange(self.num_envs))]
+        self._action_mask = np.arange(A)[None, :] < n_actuators[:, None]
+        self._observation_mask = np.arange(D)[None, :] < sizes[:, None]
+        # the task's random starts: Catcher-v0's offsets -> the world's placements, goals
+        self._placed = world.placements is not None
+        if self._placed:
+            keys = np.array(world.placement_keys)
+            self._key_lo = keys.min(axis=0)
+            self._placement_of = np.full(tuple(keys.max(axis=0) - self._key_lo + 1), -1)
+            self._placement_of[tuple((keys - self._key_lo).T)] = np.arange(len(keys))
         self._rng = np.random.default_rng()
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
 
-    def _simulation(self, world, idx: np.ndarray) -> BatchSimulation:
-        batch = self.batch if len(idx) == self.num_envs else pack_robots([self._robots[i] for i in idx])
-        return BatchSimulation(batch, world, self._precision, self._arch, lazy_deck=False, physics=self._physics)
-
-    def _catcher_world(self, i: int):
-        dx, dy = self._state["offsets"][i]
-        return task_world_model(self._task_id, (int(dx), int(dy)))
-
-    # --- snapshots -------------------------------------------------------------------------
-    @property
-    def sim(self) -> BatchSimulation:
-        """The simulation holding environment 0."""
-        return self._parts[self._part_of(0)][0]
-
-    def _part_of(self, i: int) -> int:
-        return next(k for k, (_, idx) in enumerate(self._parts) if i in idx)
-
-    def _snapshot(self) -> Snapshot:
-        """Every object's points now, one compact host copy per batch. Objects whose points
-        are all fixed are read once (their cached arrays are shared between snapshots)."""
-        N = self.num_envs
-        if self._static is None:
-            self._static = {}
-            sim = self._parts[0][0]
-            for o, (lo, hi) in zip(sim.world.objects, sim.world.point_ranges) if not self._world_per_env else ():
-                if sim.world.terrain.fixed[lo:hi].all():
-                    p = np.broadcast_to(sim.world.terrain.positions[lo:hi], (N, hi - lo, 2))
-                    self._static[o.name] = (p, np.zeros_like(p))
-        pos = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items() if k not in self._static}
-        vel = {k: np.full((N, n, 2), np.nan) for k, n in self._object_points.items() if k not in self._static}
-        for sim, idx in self._parts:
-            state = sim.point_state()  # (n, 2, points, 2)
-            PR = sim.batch.pos0.shape[1]
-            P = min(PR, self._object_points["robot"])
-            pos["robot"][idx, :P], vel["robot"][idx, :P] = state[:, 0, :P], state[:, 1, :P]
-            for o, (lo, hi) in zip(sim.world.objects, sim.world.point_ranges):
-                if o.name not in self._static:
-                    pos[o.name][idx], vel[o.name][idx] = state[:, 0, PR + lo:PR + hi], state[:, 1, PR + lo:PR + hi]
-        pad = self._robot_pad[:, :, None]
-        pos["robot"][np.broadcast_to(pad, pos["robot"].shape)] = np.nan
-        vel["robot"][np.broadcast_to(pad, vel["robot"].shape)] = np.nan
-        for k, (p, v) in self._static.items():
-            pos[k], vel[k] = p, v
-        return Snapshot(pos, vel)
-
-    def _instance_field(self, field: int) -> np.ndarray:
-        out = np.zeros(self.num_envs, dtype=np.int64)
-        for sim, idx in self._parts:
-            out[idx] = sim.istate[:, field]
-        return out
-
-    def _select(self, mask: np.ndarray, a: Snapshot, b: Snapshot) -> Snapshot:
-        """Per environment: a where mask, else b (objects that never move are shared)."""
-        if not mask.any():
-            return b
-        m = mask[:, None, None]
-        static = self._static or {}
-        return Snapshot({k: a.pos[k] if k in static else np.where(m, a.pos[k], b.pos[k]) for k in a.pos},
-                        {k: a.vel[k] if k in static else np.where(m, a.vel[k], b.vel[k]) for k in a.vel})
-
-    def _view(self, before, after, unstable) -> StepView:
-        return StepView(before=before, after=after, initial=self._initial, robot_points=self._robot_points,
-                        time=self._instance_field(INSTANCE.t), unstable=unstable, state=self._state)
-
+    # --- named readers ---------------------------------------------------------------------
     def _out(self, x):
         if self.as_torch:
             import torch
 
             return torch.as_tensor(x)
         return x
+
+    def _copy_out(self):
+        """One copy of the kernel's output rows: (observations, rewards, terminated, truncated)."""
+        rows = self.sim.step_out.clone() if self.as_torch else self.sim.step_out.astype(np.float64)
+        D = self.sim.obs_width
+        return rows[:, :D], rows[:, D], rows[:, D + 1] != 0, rows[:, D + 2] != 0
+
+    def _infos(self) -> dict:
+        return {"observation_mask": self._observation_mask.copy(), "action_mask": self._action_mask.copy()}
 
     # --- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
@@ -190,18 +132,14 @@ class VoxelVectorEnv(VectorEnv):
             seed = seed[0]
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        self._state = self.task.init_state(self._rng, self.num_envs) if self.task.init_state else {}
-        if self._world_per_env:
-            self._parts = [(self._simulation(self._catcher_world(i), np.array([i])), np.array([i]))
-                           for i in range(self.num_envs)]
-        for sim, _ in self._parts:
-            sim.start(self.max_episode_steps)
+        every = np.ones(self.num_envs, dtype=bool)
+        self._state = {}
+        self._draw_new_episodes(every, fresh_state=True)
+        self.sim.reset_instances(every)
         self._started = True
-        self._initial = self._snapshot()
-        self._before = self._initial
         self._needs_reset[:] = False
-        obs = self.task.observe(self._view(self._initial, self._initial, np.zeros(self.num_envs, dtype=bool)))
-        return self._out(obs.values), {"observation_mask": obs.valid, "action_mask": self._action_mask.copy()}
+        obs = self._copy_out()[0]
+        return obs, self._infos()
 
     def step(self, actions):
         if not self._started:
@@ -210,80 +148,54 @@ class VoxelVectorEnv(VectorEnv):
         if actions.shape != self.action_space.shape:
             raise ValueError(f"actions must have shape {self.action_space.shape} (num_envs, this env's actuators), "
                              f"got {actions.shape}")
-        if not np.all(np.isfinite(actions)):
+        if not np.isfinite(actions).all():
             raise ValueError("actions contain NaN or infinite values")
-        resetting = self._needs_reset.copy()
-        self._draw_new_episodes(resetting)
-        # (the kernel clips the multipliers to [0.6, 1.6], as EvoGym's step does)
-        for k, (sim, idx) in enumerate(self._parts):
-            if self._world_per_env and resetting[idx[0]]:  # a new placement: a new batch
-                self._new_placement(k)
-            else:
-                sim.step(actions[idx, :sim.batch.n_actuators.max()], reset=resetting[idx])
-        now = self._snapshot()
-        unstable = (self._instance_field(INSTANCE.unstable) != 0) & ~resetting
-        after = self._select(unstable, self._before, now)  # EvoGym keeps its last snapshot
+        resetting = self._needs_reset
         if resetting.any():
-            self._initial = self._select(resetting, now, self._initial)
-        view = self._view(self._before, after, unstable)
-        obs = self.task.observe(view)
-        reward, terminated = self.task.outcome(view)
-        reward = np.where(resetting, 0.0, reward)
-        terminated = np.where(resetting, False, terminated).astype(bool)
-        if resetting.any():  # their first observation
-            reset_obs = self.task.observe(self._view(self._initial, self._initial, np.zeros_like(unstable)))
-            obs = type(obs)(np.where(resetting[:, None], reset_obs.values, obs.values),
-                            np.where(resetting[:, None], reset_obs.valid, obs.valid))
-        truncated = (view.time >= self.max_episode_steps) & ~terminated & ~resetting
+            self._draw_new_episodes(resetting)
+        # (the kernel clips the multipliers to [0.6, 1.6], as EvoGym's step does; resetting
+        # environments are reset instead of stepped: their row is their first observation)
+        self.sim.step(actions, reset=resetting)
+        obs, reward, terminated, truncated = self._copy_out()
         self._needs_reset = terminated | truncated
-        self._before = after
-        infos = {"observation_mask": obs.valid, "action_mask": self._action_mask.copy()}
+        if self.as_torch:
+            self._needs_reset = self._needs_reset.cpu().numpy()
+        infos = self._infos()
         if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and self._needs_reset.any():
             ended = self._needs_reset.copy()
-            infos["final_obs"], infos["_final_obs"] = self._out(obs.values.copy()), ended
-            obs = self._reset_now(ended, obs)
-            infos["observation_mask"] = obs.valid
-        return (self._out(obs.values), self._out(reward.astype(np.float64)), self._out(terminated),
-                self._out(truncated), infos)
+            infos["final_obs"], infos["_final_obs"] = obs, ended
+            obs = self._reset_now(ended)
+        return obs, reward, terminated, truncated, infos
 
-    def _draw_new_episodes(self, mask: np.ndarray) -> None:
-        """The task's draws (Catcher's placement, BidirectionalWalker's goals) for new episodes."""
-        if mask.any() and self.task.init_state:
-            fresh = self.task.init_state(self._rng, self.num_envs)
+    def _draw_new_episodes(self, mask: np.ndarray, fresh_state: bool = False) -> None:
+        """The task's draws for new episodes of the environments in `mask` (Catcher-v0's
+        placement, BidirectionalWalker-v0's goals), handed to the kernel for their reset."""
+        if not self.task.init_state:
+            return
+        fresh = self.task.init_state(self._rng, self.num_envs)
+        if fresh_state:
+            self._state = fresh
+        else:
             for k, v in fresh.items():
                 self._state[k][mask] = v[mask]
+        if self._placed and "offsets" in fresh:
+            index = self._placement_of[tuple((fresh["offsets"] - self._key_lo).T)]
+            self.sim.set_placements(mask, index)
+        if "goals" in fresh:
+            self.sim.set_goals(mask, fresh["n_goals"], fresh["goals"])
 
-    def _new_placement(self, k: int) -> None:
-        """Catcher-v0: part k's environment in a new world (its new draw), as a new batch."""
-        idx = self._parts[k][1]
-        sim = self._simulation(self._catcher_world(int(idx[0])), idx)
-        sim.start(self.max_episode_steps)
-        self._parts[k] = (sim, idx)
-
-    def _reset_now(self, mask: np.ndarray, obs):
+    def _reset_now(self, mask: np.ndarray):
         """Same-step autoreset: reset the environments in `mask` now (one kernel call, no step
-        for the others) and return `obs` with their first observations in place."""
+        for the others) and return the observations with their first ones in place."""
         self._draw_new_episodes(mask)
-        for k, (sim, idx) in enumerate(self._parts):
-            if not mask[idx].any():
-                continue
-            if self._world_per_env:
-                self._new_placement(k)
-            else:
-                sim.reset_instances(mask[idx])
-        now = self._snapshot()
-        self._initial = self._select(mask, now, self._initial)
-        self._before = self._select(mask, now, self._before)
+        self.sim.reset_instances(mask)
         self._needs_reset[:] = False
-        first = self.task.observe(self._view(self._initial, self._initial, np.zeros(self.num_envs, dtype=bool)))
-        return type(obs)(np.where(mask[:, None], first.values, obs.values),
-                         np.where(mask[:, None], first.valid, obs.valid))
+        return self._copy_out()[0]
 
     def render(self):
         if self.render_mode is None:
             return None
-        return render_frame(self.sim, int(np.flatnonzero(self._parts[self._part_of(0)][1] == 0)[0]),
-                            mode=self.render_mode)
+        return render_frame(self.sim, 0, mode=self.render_mode)
 
     def close_extras(self, **kwargs):
         self._started = False

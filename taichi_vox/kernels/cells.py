@@ -126,14 +126,21 @@ def build_cells(real, ix):
         return i
 
     @ti.func
-    def initial_position(robot_reals: ti.template(), world_reals: ti.template(), d, b, i):
+    def initial_position(robot_reals: ti.template(), world_reals: ti.template(), d, b, i, placement):
+        """Point i at reset; the world points a placement moves come from the instance's
+        `placement` (INSTANCE.placement) of the world's placements table."""
         p = ti.Vector([0.0, 0.0], dt=real)
         if i < d.robot_points:
             p = ti.Vector([robot_reals[ix.robot_initial(d, b, i, 0)], robot_reals[ix.robot_initial(d, b, i, 1)]],
                           dt=real)
         else:
             j = i - d.robot_points
-            p = ti.Vector([world_reals[ix.world_initial(d, j, 0)], world_reals[ix.world_initial(d, j, 1)]], dt=real)
+            if j >= d.placed_lo and j < d.placed_hi:
+                p = ti.Vector([world_reals[ix.placed_initial(d, placement, j, 0)],
+                               world_reals[ix.placed_initial(d, placement, j, 1)]], dt=real)
+            else:
+                p = ti.Vector([world_reals[ix.world_initial(d, j, 0)], world_reals[ix.world_initial(d, j, 1)]],
+                              dt=real)
         return p
 
     return SimpleNamespace(

@@ -125,13 +125,16 @@ def build_contacts(real, ix, geo, cl, deck):
             test_corners(point_state, robot_ints, world_ints, instance_state, ph, d, b, m, r, km, kr, box, weight)
 
     @ti.func
-    def first_static(boxes: ti.template(), world_ints: ti.template(), d, b, static_list, n_static, xmin):
-        """First position in the x-sorted static surface cells whose box starts at >= xmin."""
+    def first_static(world_reals: ti.template(), d, n_static, xmin):
+        """First position in the x-sorted static surface cells whose key (box left edge at the
+        world's default placement, `layout.WORLD_REAL_TABLES`) is >= xmin - static_shift: a
+        placement moves static cells by at most static_shift from their keys, so no cell before
+        it can reach xmin."""
         lo_q = 0
         hi_q = n_static
         while lo_q < hi_q:
             mid = (lo_q + hi_q) // 2
-            if boxes[ix.box(d, b, d.robot_cells + world_ints[static_list + mid], BOX.x0)] < xmin:
+            if world_reals[d.world_real_table_static_keys + mid] < xmin:
                 lo_q = mid + 1
             else:
                 hi_q = mid
@@ -153,17 +156,18 @@ def build_contacts(real, ix, geo, cl, deck):
         return ti.Vector([lo[0], hi[0], lo[1], hi[1]], dt=real)
 
     @ti.func
-    def near_world_cells(boxes: ti.template(), world_ints: ti.template(), candidates: ti.template(),
-                         instance_state: ti.template(), ph, d, b, robot_box, static_list, n_static):
+    def near_world_cells(boxes: ti.template(), world_ints: ti.template(), world_reals: ti.template(),
+                         candidates: ti.template(), instance_state: ti.template(), ph, d, b, robot_box, static_list,
+                         n_static):
         """World cells whose box meets the robot's: static ones from a binary search in their x
         order, then the simulated movable ones. Returns their number."""
         n_near = 0
-        q0 = first_static(boxes, world_ints, d, b, static_list, n_static, robot_box[0] - ph.static_width)
+        q0 = first_static(world_reals, d, n_static, robot_box[0] - ph.static_width - ph.static_shift)
         for q in range(q0, n_static):
+            if world_reals[d.world_real_table_static_keys + q] > robot_box[1] + ph.static_shift:
+                break
             c = d.robot_cells + world_ints[static_list + q]
             w = cl.load_box(boxes, d, b, c)
-            if w[0] > robot_box[1]:
-                break
             if geo.boxes_meet(robot_box, w):
                 candidates[ix.candidate(d, b, CANDIDATES.near_world, n_near)] = c
                 n_near += 1
@@ -198,7 +202,8 @@ def build_contacts(real, ix, geo, cl, deck):
 
     @ti.func
     def cell_pairs(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
-                   instance_state: ti.template(), boxes: ti.template(), candidates: ti.template(), ph, d, b,
+                   world_reals: ti.template(), instance_state: ti.template(), boxes: ti.template(),
+                   candidates: ti.template(), ph, d, b,
                    n_surf, n_near, n_world_surf, static_list, n_static):
         """Every overlapping pair of cells, in four phases: 0 robot self-contact (sweep;
         doubled, and counted for the instability rule), 1 robot vs nearby world cells (once),
@@ -232,7 +237,7 @@ def build_contacts(real, ix, geo, cl, deck):
                 u = cl.load_box(boxes, d, b, c1)
                 k1 = cl.cell_corners(robot_ints, world_ints, d, b, c1)
                 if phase == 3:
-                    lo2 = first_static(boxes, world_ints, d, b, static_list, n_static, u[0] - ph.static_width)
+                    lo2 = first_static(world_reals, d, n_static, u[0] - ph.static_width - ph.static_shift)
                     hi2 = n_static
                 for q2 in range(lo2, hi2):
                     c2 = 0
@@ -244,8 +249,10 @@ def build_contacts(real, ix, geo, cl, deck):
                         c2 = candidates[ix.candidate(d, b, CANDIDATES.world_sweep, q2)]
                     else:
                         c2 = d.robot_cells + world_ints[static_list + q2]
+                    if phase == 3 and world_reals[d.world_real_table_static_keys + q2] > u[1] + ph.static_shift:
+                        break  # sorted by key: no later static cell overlaps c1 in x
                     w = cl.load_box(boxes, d, b, c2)
-                    if phase != 1 and w[0] > u[1]:
+                    if (phase == 0 or phase == 2) and w[0] > u[1]:
                         break  # sorted by left edge: no later cell overlaps c1 in x
                     if geo.boxes_meet(u, w):
                         if phase == 0:

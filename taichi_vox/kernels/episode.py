@@ -18,19 +18,24 @@ import inspect
 
 import taichi as ti
 
+from ..envs.constants import VOXEL_SIZE
 from .cells import build_cells
 from .contacts import build_contacts
 from .controllers import build_controllers
 from .deck import build_deck
 from .geometry import build_geometry
 from .integrator import build_integrator
-from .layout import (CANDIDATES, CPU_SPREAD, DECK, EDGE, EDGE_PARAM, INSTANCE, KERNEL_ARGUMENTS, POINT, REAL_PARAMS,
-                     REWARD, ROBOT_COUNT, ROBOT_LIST, WORLD_COUNT, build_indexing, group_table_offsets)
+from .layout import (CANDIDATES, CPU_SPREAD, DECK, EDGE, EDGE_PARAM, INSTANCE, KEPT_AT_RESET, KERNEL_ARGUMENTS, POINT,
+                     REAL_PARAMS, REWARD, ROBOT_COUNT, ROBOT_LIST, STEP_OUT, WORLD_COUNT, build_indexing,
+                     group_table_offsets)
+from .observations import build_observations
 from .projection import build_projection
 from .readback import build_readback
 from .rewards import build_rewards
+from .runtime import compiled_cache
 
 
+@compiled_cache
 @lru_cache(maxsize=None)
 def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = False):
     """The compile-once episode kernel ``advance`` for one float precision ('f64' or 'f32')
@@ -57,6 +62,7 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
     controllers = build_controllers(real, ix)
     readback_ = build_readback(real, ix, geo, cl)
     rewards = build_rewards(real, ix)
+    observations = build_observations(real, ix, cl, VOXEL_SIZE)
     group_offsets = ti.func(group_table_offsets)
 
     @ti.func
@@ -72,11 +78,14 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
                        world_ints: ti.template(), world_reals: ti.template(), d, b):
         """Start state of instance b: robot and world at rest, goals at rest lengths (section 2)."""
         n_robot = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.points)]
+        placement = instance_state[ix.instance(b, INSTANCE.placement)]
         for i in range(n_robot):
-            point_state[ix.point(d, b, POINT.pos, i)] = cl.initial_position(robot_reals, world_reals, d, b, i)
+            point_state[ix.point(d, b, POINT.pos, i)] = cl.initial_position(robot_reals, world_reals, d, b, i,
+                                                                            placement)
         for j in range(world_ints[d.world_table_count + WORLD_COUNT.points]):
             i = d.robot_points + j
-            point_state[ix.point(d, b, POINT.pos, i)] = cl.initial_position(robot_reals, world_reals, d, b, i)
+            point_state[ix.point(d, b, POINT.pos, i)] = cl.initial_position(robot_reals, world_reals, d, b, i,
+                                                                            placement)
         for i in range(d.points):
             z = ti.Vector([0.0, 0.0], dt=real)
             point_state[ix.point(d, b, POINT.vel, i)] = z
@@ -98,7 +107,8 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
             candidates[ix.candidate(d, b, CANDIDATES.robot_sweep, q)] = \
                 robot_ints[ix.robot_list(d, b, ROBOT_LIST.surface, q)]
         for k in ti.static(range(INSTANCE.count)):
-            instance_state[ix.instance(b, k)] = 0
+            if ti.static(k not in KEPT_AT_RESET):
+                instance_state[ix.instance(b, k)] = 0
         deck.activate_all(point_state, instance_state, world_lists, candidates, boxes, robot_ints, world_ints, d, b)
         com_trace[b, 0] = readback_.robot_com(point_state, d, b, n_robot)
         episode_return[b] = real(0.0)
@@ -128,11 +138,11 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
         if n_dynamic > 0:
             deck.update_group_boxes(point_state, instance_state, robot_ints, world_ints, boxes, trace_box, d, b, t,
                                     robot_box)
-        n_near = contacts.near_world_cells(boxes, world_ints, candidates, instance_state, ph, d, b, robot_box,
-                                           static_list, n_static)
+        n_near = contacts.near_world_cells(boxes, world_ints, world_reals, candidates, instance_state, ph, d, b,
+                                           robot_box, static_list, n_static)
         contacts.sort_sweeps(boxes, candidates, d, b, n_surf, n_world_surf)
-        close_pairs = contacts.cell_pairs(point_state, robot_ints, world_ints, instance_state, boxes, candidates,
-                                          ph, d, b, n_surf, n_near, n_world_surf, static_list, n_static)
+        close_pairs = contacts.cell_pairs(point_state, robot_ints, world_ints, world_reals, instance_state, boxes,
+                                          candidates, ph, d, b, n_surf, n_near, n_world_surf, static_list, n_static)
         # 2.+3. rest lengths and RK4 with contact forces frozen
         integrator.rk4_step(point_state, edge_state, robot_ints, robot_reals, world_ints, world_reals, world_lists,
                             ph, d, b, n_robot, n_robot_edges, n_world_points, n_world_edges, n_dynamic)
@@ -154,6 +164,7 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
         robot_ints: nd["i"], robot_reals: nd["r"], world_ints: nd["i"], world_reals: nd["r"],
         actions: nd["r"], weights: nd["w"], rec_obs: nd["r"], rec_act: nd["r"],
         trace_state: nd["v"], trace_box: nd["r"],
+        task_ints: nd["i"], step_out: nd["r"],
     ):
         ti.loop_config(block_dim=block_dim)
         for slot in range(ints[0] * spread):
@@ -173,7 +184,11 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
                 if ti.static(with_readback):
                     if d.readback != 0:
                         readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback, d,
-                                                   b, n_robot)
+                                                   b, n_robot, instance_state[ix.instance(b, INSTANCE.placement)])
+            call_reward = real(0.0)  # the stepping API's outputs of this call
+            call_terminated = False
+            call_unstable = False
+            stepped = False
             for _ in range(n_steps):
                 if instance_state[ix.instance(b, INSTANCE.done)] != 0:
                     break
@@ -219,22 +234,36 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
                     if ti.static(with_readback):
                         if d.readback != 0:
                             readback_.objects_readback(point_state, robot_reals, world_ints, world_reals, readback,
-                                                       d, b, n_robot)
+                                                       d, b, n_robot,
+                                                       instance_state[ix.instance(b, INSTANCE.placement)])
                     if d.task == REWARD.paper and com[0] > ph.goal_x:
                         instance_state[ix.instance(b, INSTANCE.goal)] = 1
                         instance_state[ix.instance(b, INSTANCE.done)] = 1
                 if ti.static(with_readback):
                     if d.task != REWARD.paper:  # the task's reward and termination (kernels.rewards)
-                        out = rewards.outcome(readback, instance_state, world_ints, ph, d, b, unstable)
+                        out = rewards.outcome(readback, instance_state, world_ints, task_ints, ph, d, b, unstable)
                         episode_return[b] = episode_return[b] + out[0]  # (no atomic: one thread per instance)
+                        call_reward += out[0]
                         if out[1] != 0:
+                            call_terminated = True
                             instance_state[ix.instance(b, INSTANCE.done)] = 1
                         if out[2] != 0:
                             instance_state[ix.instance(b, INSTANCE.goal)] = 1
+                stepped = True
                 if unstable:
+                    call_unstable = True
                     break
                 if t + 1 >= d.episode_steps:
                     instance_state[ix.instance(b, INSTANCE.done)] = 1
+            if ti.static(with_readback):
+                if d.observe != 0 and (stepped or d.reset != 0 or requested):
+                    # the stepping API's row: observation, reward, flags (kernels.observations)
+                    observations.write(point_state, readback, world_ints, task_ints, instance_state, step_out, d, b,
+                                       n_robot, not call_unstable)
+                    truncated = instance_state[ix.instance(b, INSTANCE.t)] >= d.episode_steps and not call_terminated
+                    step_out[ix.step_out_at(d, b, d.obs_width + STEP_OUT.reward)] = call_reward
+                    step_out[ix.step_out_at(d, b, d.obs_width + STEP_OUT.terminated)] = ti.cast(call_terminated, real)
+                    step_out[ix.step_out_at(d, b, d.obs_width + STEP_OUT.truncated)] = ti.cast(truncated, real)
 
     declared = [name for name, _ in KERNEL_ARGUMENTS]
     params = list(inspect.signature(advance).parameters)
@@ -243,6 +272,7 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
     return ti.kernel(advance)
 
 
+@compiled_cache
 @lru_cache(maxsize=None)
 def snapshot_kernel(precision: str, arch: str = "cpu"):
     """A small kernel of its own: every point's position and velocity into a compact

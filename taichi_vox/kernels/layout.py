@@ -50,17 +50,23 @@ EDGE = Fields("rest_length", "goal_length")
 # eagerly); n_world_*: lengths of the instance's lists of simulated world points, edges and
 # surface cells; reset_request: the host asks for this instance alone to be reset at the next
 # call (which then does not step it: gymnasium's autoreset); flips: Flipper-v0's count of
-# full turns (kernels.rewards)
+# full turns (kernels.rewards); goal_index, goal_index_start: BidirectionalWalker-v0's current
+# goal, now and at the step's start (its observation reports the latter); placement: which of
+# the world's alternative placements (`World.placements`) the instance starts from, set by the
+# host before a reset and kept by it
 INSTANCE = Fields("t", "done", "goal", "unstable", "active_groups", "violated", "n_world_points",
-                  "n_world_edges", "n_world_surface", "reset_request", "flips")
+                  "n_world_edges", "n_world_surface", "reset_request", "flips", "goal_index", "goal_index_start",
+                  "placement")
+KEPT_AT_RESET = (INSTANCE.placement,)
 # rows of the per-instance candidate lists: world cells near the robot this substep, the
 # robot's surface cells sorted by box left edge, the simulated world surface cells likewise
 CANDIDATES = Fields("near_world", "robot_sweep", "world_sweep")
 BOX = Fields("x0", "x1", "y0", "y1")
 # per-object read-back after every env step (object 0 the robot, then the world's objects):
-# COM, COM velocity, orientation, x and y extents (max - min of the points); two copies per
+# COM, COM velocity, orientation, x and y extents (max - min of the points), the area of the
+# points' convex hull (the robot's, and only for the tasks that read it); two copies per
 # instance, at the end of the last env step ("after") and at its start ("before")
-READBACK = Fields("com_x", "com_y", "vel_x", "vel_y", "orientation", "width", "height")
+READBACK = Fields("com_x", "com_y", "vel_x", "vel_y", "orientation", "width", "height", "hull_area")
 READBACK_TIME = Fields("after", "before")
 
 # --- topology tables --------------------------------------------------------------------
@@ -83,7 +89,10 @@ WORLD_COUNT = Fields("points", "edges", "cells", "surface", "dynamic_points", "d
 ROBOT_INT_TABLES = ("count", "edges", "cells", "lists", "controls")
 WORLD_INT_TABLES = ("count", "edges", "cells", "fixed", "dynamic", "groups", "point_group", "objects")
 ROBOT_REAL_TABLES = ("edge_params", "initial_positions")
-WORLD_REAL_TABLES = ("edge_params", "initial_positions")
+# static_keys: each static surface cell's box left edge at the world's default placement, in
+# the static list's order (the key of the binary search); placements: alternative initial
+# positions of the world points [placed_lo, placed_hi), one block per placement
+WORLD_REAL_TABLES = ("edge_params", "initial_positions", "static_keys", "placements")
 
 
 def group_table_offsets(n_groups: int):
@@ -107,7 +116,17 @@ DECK = Fields("eager", "lazy", "record")
 # the fused task reward of the call (kernels.rewards): "paper" is the paper's protocol (its
 # goal line on the COM, no per-step reward); every other kind is an EvoGym task's step reward
 REWARD = Fields("paper", "dx", "dy", "climb2", "jump", "balance", "flip", "carrier_v0", "carrier_v1", "push",
-                "thrower", "toppler", "slider", "lifter", "wingspan", "height")
+                "thrower", "toppler", "slider", "lifter", "catcher", "biwalk", "wingspan", "height", "area_max",
+                "area_min")
+# the parts of an observation (kernels.observations), written in a task's order: an object's COM
+# velocity (2), orientation (1), COM minus the robot's (2); the robot's points minus its COM (2n);
+# floor / ceiling distances in 2 sight_dist + 1 columns; BidirectionalWalker-v0's goal index (1)
+# and goal (goal x, goal x - robot COM x)
+OBS = Fields("vel", "ort", "delta", "rel", "floor", "ceil", "goal_index", "goal_x")
+# a part's record in the task table (terrain_mask: bit o-1 set for world object o that a sensor sees)
+OBS_PART = Fields("kind", "object", "sight_dist", "terrain_mask")
+# per instance after every call of the stepping API: the observation (obs_width), then these
+STEP_OUT = Fields("reward", "terminated", "truncated")
 LAZY_MARGIN = 0.05  # a group is taken over when a robot's box comes this close to its box
 MAX_GROUPS = 30  # groups a lazy deck can track in INSTANCE.active_groups
 DECISION_PERIOD = 5  # env steps a controller's decision is held (protocol: action skip 5)
@@ -126,6 +145,10 @@ INT_PARAMS = (
     *(f"world_real_table_{t}" for t in WORLD_REAL_TABLES),
     "reset", "n_steps", "controller", "n_inputs", "global_height", "global_width", "max_height",
     "max_width", "record", "deck_mode", "readback", "substeps", "action_rows", "task", "task_object", "zero",
+    # the stepping API's outputs: observe (write STEP_OUT rows), their width, the observation's
+    # parts in task_ints, BidirectionalWalker-v0's per-instance goals there ([n_goals, goals...]
+    # per instance, goal_width wide), the world points that a placement moves
+    "observe", "obs_width", "step_out_width", "obs_parts", "task_goals", "goal_width", "placed_lo", "placed_hi",
 )
 # zero: always 0, but unknown to the compiler (kernels.readback.rounded: keeps a sum in the
 # order written under Taichi's fast math)
@@ -134,9 +157,14 @@ Ints = ti.types.struct(**{n: ti.i32 for n in INT_PARAMS})
 # and the widest static cell, then the fused task's thresholds (kernels.rewards.TaskRules), in
 # one real array
 PHYSICS_PARAMS = tuple(n for n in PhysicsConfig.__dataclass_fields__ if n != "substeps")
+# (task_low_y: the height below which a reward's 'fell' term applies, task_low_y_far the same
+# past task_switch_x; envs.tasks' rule tables name them without the prefix)
 TASK_PARAMS = ("task_goal_x", "task_goal_y", "task_goal_bonus", "task_object_goal_x", "task_fall_y",
-               "task_flip_lo", "task_flip_hi", "task_min_x", "task_target_x", "task_target_y")
-REAL_PARAMS = (*PHYSICS_PARAMS, "band_lo_sq", "band_hi_sq", "goal_x", "static_width", *TASK_PARAMS)
+               "task_flip_lo", "task_flip_hi", "task_min_x", "task_target_x", "task_target_y", "task_low_y",
+               "task_low_y_far", "task_switch_x")
+# static_shift: how far a placement moves static cells from their keys (the search's slack)
+REAL_PARAMS = (*PHYSICS_PARAMS, "band_lo_sq", "band_hi_sq", "goal_x", "static_width", "static_shift",
+               *TASK_PARAMS)
 
 
 def int_params(**values) -> "list[int]":
@@ -149,7 +177,7 @@ def int_params(**values) -> "list[int]":
 
 
 def real_params(physics: PhysicsConfig, goal_x: float, static_width: float,
-                task_values: "dict[str, float] | None" = None) -> "list[float]":
+                task_values: "dict[str, float] | None" = None, static_shift: float = 0.0) -> "list[float]":
     """The `reals` argument in declaration order (`task_values`: the TASK_PARAMS of a fused
     task; those not given are inactive thresholds)."""
     values = {n: float(getattr(physics, n)) for n in PHYSICS_PARAMS}
@@ -159,6 +187,7 @@ def real_params(physics: PhysicsConfig, goal_x: float, static_width: float,
     values["band_hi_sq"] = (1 + physics.band) ** 2 * (1 - 1e-9)
     values["goal_x"] = goal_x
     values["static_width"] = static_width
+    values["static_shift"] = static_shift + 1e-9
     values.update(inactive_task_values())
     values.update(task_values or {})
     return [values[n] for n in REAL_PARAMS]
@@ -170,7 +199,8 @@ def inactive_task_values() -> "dict[str, float]":
     inf = 1e30
     return {"task_goal_x": inf, "task_goal_y": inf, "task_goal_bonus": 0.0, "task_object_goal_x": -inf,
             "task_fall_y": -inf, "task_flip_lo": inf, "task_flip_hi": -inf, "task_min_x": -inf,
-            "task_target_x": 0.0, "task_target_y": 0.0}
+            "task_target_x": 0.0, "task_target_y": 0.0, "task_low_y": -inf, "task_low_y_far": -inf,
+            "task_switch_x": inf}
 
 
 # --- the kernel's arguments, in order ----------------------------------------------------
@@ -187,6 +217,8 @@ KERNEL_ARGUMENTS = (
     ("actions", "r"), ("weights", "w"), ("rec_obs", "r"), ("rec_act", "r"),
     # the lazy deck's shared trajectory
     ("trace_state", "v"), ("trace_box", "r"),
+    # the task's tables (observation parts, per-instance goals) and the stepping API's outputs
+    ("task_ints", "i"), ("step_out", "r"),
 )
 
 
@@ -277,6 +309,14 @@ def build_indexing():
         return d.world_real_table_initial_positions + j * 2 + k
 
     @ti.func
+    def placed_initial(d, placement, j, k):  # placements[placement, j - placed_lo, k]
+        return d.world_real_table_placements + (placement * (d.placed_hi - d.placed_lo) + j - d.placed_lo) * 2 + k
+
+    @ti.func
+    def step_out_at(d, b, q):  # step_out[b, q]
+        return b * d.step_out_width + q
+
+    @ti.func
     def trace_box_at(d, t, g, col):  # trace_box[t, g, col]
         return (t * d.trace_groups + g) * 8 + col
 
@@ -286,4 +326,4 @@ def build_indexing():
         robot_edge=robot_edge, robot_cell=robot_cell, robot_list=robot_list, robot_control=robot_control,
         robot_edge_param=robot_edge_param, robot_initial=robot_initial, world_edge=world_edge,
         world_cell=world_cell, world_edge_param=world_edge_param, world_initial=world_initial,
-        trace_box_at=trace_box_at)
+        placed_initial=placed_initial, step_out_at=step_out_at, trace_box_at=trace_box_at)

@@ -38,13 +38,10 @@ from types import SimpleNamespace
 
 import taichi as ti
 
-from ..envs.tasks.locomotion import LOCOMOTION_SPECS, UNSTABLE_PENALTY
-from ..envs.tasks.sensing import VOXEL_SIZE
-from .layout import INSTANCE, READBACK, READBACK_TIME, REWARD
-
-V = VOXEL_SIZE  # EvoGym writes thresholds as k * VOXEL_SIZE; the same products here
-FALL_PENALTY = 3.0  # fall_y and flip rules (EvoGym: reward -= 3)
-MANIPULATION_GOAL_BONUS = 1.0
+from ..envs.constants import BIWALK_REACHED, FALL_PENALTY, UNSTABLE_PENALTY, VOXEL_SIZE
+from ..envs.tasks.base import RewardRule
+from ..envs.tasks.registry import TASKS
+from .layout import INSTANCE, READBACK, READBACK_TIME, REWARD, TASK_PARAMS
 
 
 @dataclass(frozen=True)
@@ -55,64 +52,37 @@ class TaskRules:
     kind: int  # layout.REWARD
     task_object: str | None = None  # the world object the reward reads (package, beam)
     values: dict = field(default_factory=dict)  # layout.TASK_PARAMS that apply
+    observation: tuple = ()  # the task's envs.tasks.base.ObsPart, for the stepping API
 
 
-def locomotion_rules(s) -> TaskRules:
-    """The fused rules of a locomotion task's definition (`envs.tasks.locomotion.LocomotionSpec`)."""
-    values = {}
-    if s.goal_x is not None:
-        values.update(task_goal_x=s.goal_x, task_goal_bonus=s.goal_bonus)
-    if s.goal_y is not None:
-        values.update(task_goal_y=s.goal_y, task_goal_bonus=s.goal_bonus)
-    if s.fall_y is not None:
-        values["task_fall_y"] = s.fall_y
-    if s.flip is not None:
-        values.update(task_flip_lo=s.flip[0], task_flip_hi=s.flip[1])
-    if s.min_x is not None:
-        values["task_min_x"] = s.min_x
-    if s.balance_target is not None:
-        values.update(task_target_x=s.balance_target[0], task_target_y=s.balance_target[1])
-    return TaskRules(s.task_id, getattr(REWARD, s.reward), None, values)
+def compile_rule(task_id: str, rule: RewardRule, observation: tuple = ()) -> TaskRules:
+    """A task's rule table (`envs.tasks`) as the kernel's kind and parameters."""
+    if not hasattr(REWARD, rule.kind):
+        raise ValueError(f"{task_id}: reward kind {rule.kind!r} is not one the kernel computes ({REWARD.names})")
+    values = {f"task_{k}": float(v) for k, v in rule.values.items()}
+    unknown = sorted(set(values) - set(TASK_PARAMS))
+    if unknown:
+        raise ValueError(f"{task_id}: unknown rule thresholds {unknown}")
+    return TaskRules(task_id, getattr(REWARD, rule.kind), rule.task_object, values, tuple(observation))
 
 
-def _manipulation_rules() -> dict[str, TaskRules]:
-    robot_goal = lambda x: {"task_goal_x": x, "task_goal_bonus": MANIPULATION_GOAL_BONUS}  # noqa: E731
-    beam_goal = {"task_object_goal_x": 2 * V, "task_goal_bonus": MANIPULATION_GOAL_BONUS}
-    rules = (
-        TaskRules("Carrier-v0", REWARD.carrier_v0, "package", robot_goal(99 * V)),
-        TaskRules("Carrier-v1", REWARD.carrier_v1, "package"),
-        TaskRules("Pusher-v0", REWARD.push, "package", robot_goal(99 * 0.1)),
-        TaskRules("Pusher-v1", REWARD.push, "package", robot_goal(69 * V)),
-        TaskRules("Thrower-v0", REWARD.thrower, "package"),
-        TaskRules("BeamToppler-v0", REWARD.toppler, "beam", beam_goal),
-        TaskRules("BeamSlider-v0", REWARD.slider, "beam", beam_goal),
-        TaskRules("Lifter-v0", REWARD.lifter, "package"),
-    )
-    return {r.task_id: r for r in rules}
+FUSED_TASKS: dict[str, TaskRules] = {t: compile_rule(t, task.rule, task.observation) for t, task in TASKS.items()}
 
-
-FUSED_TASKS: dict[str, TaskRules] = {
-    **{t: locomotion_rules(s) for t, s in LOCOMOTION_SPECS.items()},
-    **_manipulation_rules(),
-    "WingspanMazimizer-v0": TaskRules("WingspanMazimizer-v0", REWARD.wingspan),
-    "HeightMaximizer-v0": TaskRules("HeightMaximizer-v0", REWARD.height),
-}
-
-# the tasks whose reward or termination is not computed in the kernel, and why
+# the tasks that `evaluate` does not score, and why (the gymnasium environments step them in
+# the kernel: their starts are drawn per episode there)
 NOT_FUSED: dict[str, str] = {
-    "Catcher-v0": "its package and pegs are placed anew at random for every episode and environment, "
-                  "but one kernel call simulates one world",
-    "BidirectionalWalker-v0": "its reward follows a random per-episode sequence of goals that the kernel "
-                              "does not hold",
-    "AreaMaximizer-v0": "its reward is the area of the robot's convex hull, not computed in the kernel",
-    "AreaMinimizer-v0": "its reward is the area of the robot's convex hull, not computed in the kernel",
+    "Catcher-v0": "its package and pegs are placed anew at random for every episode; evaluate scores fixed "
+                  "episodes (step it through the gymnasium environment)",
+    "BidirectionalWalker-v0": "its goals are drawn anew at random for every episode; evaluate scores fixed "
+                              "episodes (step it through the gymnasium environment)",
 }
 
 
 def task_rules(task_id: str) -> TaskRules:
-    """The fused rules of `task_id`; ValueError naming the task and why for one not fused."""
+    """The in-kernel rules of `task_id` for whole scored episodes; ValueError naming the task and
+    why for one that `evaluate` does not score."""
     if task_id in NOT_FUSED:
-        raise ValueError(f"{task_id} cannot be scored in the kernel yet: {NOT_FUSED[task_id]}")
+        raise ValueError(f"{task_id} cannot be scored by evaluate: {NOT_FUSED[task_id]}")
     if task_id not in FUSED_TASKS:
         raise ValueError(f"{task_id} has no in-kernel reward")
     return FUSED_TASKS[task_id]
@@ -120,6 +90,7 @@ def task_rules(task_id: str) -> TaskRules:
 
 def build_rewards(real, ix):
     PI = math.pi
+    V = VOXEL_SIZE
 
     @ti.func
     def below(height, thresh, y1, y0, gain):
@@ -143,7 +114,30 @@ def build_rewards(real, ix):
         return (ti.cast(new_flips * 2, real) * real(PI) + o1) - unrolled0
 
     @ti.func
-    def base_reward(instance_state: ti.template(), ph, d, b, c0, c1, q0, q1, r0, r1):
+    def biwalk_reward(instance_state: ti.template(), task_ints: ti.template(), d, b, x0, x1):
+        """BidirectionalWalker-v0 (EvoGym's GoalBase.get_reward): the current goal's distance
+        gained; a goal the robot's COM ends within BIWALK_REACHED of is passed and the next one
+        scored with the same positions. INSTANCE.goal_index advances; goal_index_start keeps the
+        index at the step's start (the observation's)."""
+        index = instance_state[ix.instance(b, INSTANCE.goal_index)]
+        instance_state[ix.instance(b, INSTANCE.goal_index_start)] = index
+        n_goals = task_ints[d.task_goals + b * d.goal_width]
+        reward = real(0.0)
+        active = index < n_goals
+        while active:
+            k = ti.min(ti.max(index, 0), d.goal_width - 2)
+            gx = ti.cast(task_ints[d.task_goals + b * d.goal_width + 1 + k], real) * real(V)
+            dist1 = ti.abs(gx - x1)
+            reward = ti.abs(gx - x0) - dist1
+            reached = dist1 < real(BIWALK_REACHED)
+            if reached:
+                index += 1
+            active = reached and index < n_goals
+        instance_state[ix.instance(b, INSTANCE.goal_index)] = index
+        return reward
+
+    @ti.func
+    def base_reward(instance_state: ti.template(), task_ints: ti.template(), ph, d, b, c0, c1, q0, q1, r0, r1):
         """The kind's reward from the robot's read-back (c*: COM, q*: orientation and extents)
         and the task object's COM (r*) at the step's start (0) and end (1)."""
         k = d.task
@@ -164,17 +158,18 @@ def build_rewards(real, ix):
             reward = flip_reward(instance_state, b, q0[0], q1[0])
         elif k == REWARD.carrier_v0:
             reward = (r1[0] - r0[0]) * real(0.5) + (c1[0] - c0[0]) * real(0.5)
-            reward = reward + below(r1[1], real(3.0 * V), r1[1], r0[1], real(10.0))
+            reward = reward + below(r1[1], ph.task_low_y, r1[1], r0[1], real(10.0))
         elif k == REWARD.carrier_v1:
-            reward = ti.abs(real(40 * V) - c0[0]) - ti.abs(real(40 * V) - c1[0])
-            thresh = real(6.0 * V)
-            if r1[0] > real(20 * V):
-                thresh = real(4.0 * V)
+            tx = ph.task_target_x
+            reward = ti.abs(tx - c0[0]) - ti.abs(tx - c1[0])
+            thresh = ph.task_low_y
+            if r1[0] > ph.task_switch_x:
+                thresh = ph.task_low_y_far
             reward = reward + below(r1[1], thresh, r1[1], r0[1], real(10.0))
         elif k == REWARD.push:
             reward = (r1[0] - r0[0]) * real(0.75) + (c1[0] - c0[0]) * real(0.5)
             reward = reward + (ti.abs(c0[0] - r0[0]) - ti.abs(c1[0] - r1[0]))
-            reward = reward + below(r1[1], real(0.0 * V), r1[1], r0[1], real(10.0))
+            reward = reward + below(r1[1], ph.task_low_y, r1[1], r0[1], real(10.0))
         elif k == REWARD.thrower:
             penalty = (c0[0] - c1[0]) * real(0.25)
             if c1[0] < 0:
@@ -189,13 +184,23 @@ def build_rewards(real, ix):
             reward = ti.abs(r0[0] - c0[0]) - ti.abs(r1[0] - c1[0])
             reward = reward + (r1[0] - r0[0]) * real(1.0)
         elif k == REWARD.lifter:
+            tx = ph.task_target_x
             reward = (r1[1] - r0[1]) * real(10.0)
-            reward = reward + (ti.abs(real(5.5 * V) - r0[0]) - ti.abs(real(5.5 * V) - r1[0])) * real(10.0)
-            reward = reward + below(c1[1], real(3 * V), c1[1], c0[1], real(20.0))
+            reward = reward + (ti.abs(tx - r0[0]) - ti.abs(tx - r1[0])) * real(10.0)
+            reward = reward + below(c1[1], ph.task_low_y, c1[1], c0[1], real(20.0))
+        elif k == REWARD.catcher:
+            reward = ti.abs(c0[0] - r0[0]) - ti.abs(c1[0] - r1[0])
+            reward = reward + below(r1[1], ph.task_low_y, r1[1], r0[1], real(10.0))
+        elif k == REWARD.biwalk:
+            reward = biwalk_reward(instance_state, task_ints, d, b, c0[0], c1[0])
         elif k == REWARD.wingspan:
             reward = q1[1] - q0[1]
         elif k == REWARD.height:
             reward = q1[2] - q0[2]
+        elif k == REWARD.area_max:
+            reward = q1[3] * real(10.0) - q0[3] * real(10.0)
+        elif k == REWARD.area_min:
+            reward = q0[3] * real(10.0) - q1[3] * real(10.0)
         return reward
 
     @ti.func
@@ -203,8 +208,8 @@ def build_rewards(real, ix):
         return readback[ix.readback_at(d, b, n_objects, t, o, f)]
 
     @ti.func
-    def outcome(readback: ti.template(), instance_state: ti.template(), world_ints: ti.template(), ph, d, b,
-                unstable):
+    def outcome(readback: ti.template(), instance_state: ti.template(), world_ints: ti.template(),
+                task_ints: ti.template(), ph, d, b, unstable):
         """The step's (reward, terminated, goal reached) of the call's task, as a 3-vector."""
         n_objects = world_ints[d.world_table_objects]
         bt, at = READBACK_TIME.before, READBACK_TIME.after
@@ -214,19 +219,23 @@ def build_rewards(real, ix):
         c1 = ti.Vector([read(readback, d, b, n_objects, at, 0, READBACK.com_x),
                         read(readback, d, b, n_objects, at, 0, READBACK.com_y)], dt=real)
         q0 = ti.Vector([read(readback, d, b, n_objects, bt, 0, f) for f in ti.static(
-            (READBACK.orientation, READBACK.width, READBACK.height))], dt=real)
+            (READBACK.orientation, READBACK.width, READBACK.height, READBACK.hull_area))], dt=real)
         q1 = ti.Vector([read(readback, d, b, n_objects, at, 0, f) for f in ti.static(
-            (READBACK.orientation, READBACK.width, READBACK.height))], dt=real)
+            (READBACK.orientation, READBACK.width, READBACK.height, READBACK.hull_area))], dt=real)
         r0 = ti.Vector([read(readback, d, b, n_objects, bt, o, READBACK.com_x),
                         read(readback, d, b, n_objects, bt, o, READBACK.com_y)], dt=real)
         r1 = ti.Vector([read(readback, d, b, n_objects, at, o, READBACK.com_x),
                         read(readback, d, b, n_objects, at, o, READBACK.com_y)], dt=real)
-        reward = base_reward(instance_state, ph, d, b, c0, c1, q0, q1, r0, r1)
+        reward = base_reward(instance_state, task_ints, ph, d, b, c0, c1, q0, q1, r0, r1)
         done = False
         goal = False
         if unstable:
             reward = reward - real(UNSTABLE_PENALTY)
             done = True
+        if d.task == REWARD.biwalk:
+            if instance_state[ix.instance(b, INSTANCE.goal_index)] >= task_ints[d.task_goals + b * d.goal_width]:
+                reward = reward + ph.task_goal_bonus
+                goal = True
         if c1[0] > ph.task_goal_x:
             reward = reward + ph.task_goal_bonus
             goal = True

@@ -25,6 +25,15 @@ PRECISIONS = ("f64", "f32")
 
 _lock = threading.Lock()
 _active: dict[str, str] = {}  # Taichi's own initialisation state, mirrored: {"arch": ...}
+_compiled_caches: list = []  # caches of compiled kernels (and what they made), emptied at a re-initialisation
+
+
+def compiled_cache(cache):
+    """Register a ``functools.lru_cache``-wrapped function whose results belong to the current
+    Taichi runtime (kernels, device arrays): a re-initialisation empties it. Returns it, so that
+    it can decorate. (The modules that compile register themselves; this one imports none of them.)"""
+    _compiled_caches.append(cache)
+    return cache
 
 
 def _cuda_available() -> bool:
@@ -67,11 +76,8 @@ def ensure_runtime(arch: str = "auto") -> str:
             raise RuntimeError("arch='cuda' requested but no CUDA device is available")
         if _active:
             ti.reset()
-            from . import episode, simulation
-
-            episode.episode_kernels.cache_clear()
-            episode.snapshot_kernel.cache_clear()
-            simulation.shared_deck.cache_clear()
+            for cache in _compiled_caches:
+                cache.cache_clear()
         ti_arch = ti.cuda if resolved == "cuda" else ti.cpu
         threads = os.environ.get("TVOX_CPU_THREADS")
         kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}

@@ -14,17 +14,23 @@ import numpy as np
 import taichi as ti
 import torch
 
+from ..envs.constants import ROBOT_NAME
+from ..envs.tasks.manipulation import BIWALK_MAX_GOALS
 from ..envs.voxel_object import VOXEL, build_voxel_object
 from ..envs.worlds import EPISODE_STEPS, World
 from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
 from .batch import RobotBatch, TerrainArrays, pack_robots, pack_terrain
 from .controllers import scratch_width as controller_scratch_width
 from .episode import episode_kernels, snapshot_kernel
-from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS,
-                     MAX_GROUPS, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_INT_TABLES, ROBOT_REAL_TABLES, WORLD_COUNT,
-                     WORLD_INT_TABLES, WORLD_REAL_TABLES, int_params, real_params)
+from .layout import (BOX, CANDIDATES, CELL, CONTROLLER, CONTROLLER_KIND,  # noqa: F401 (CONTROLLER_KIND: evaluation's)
+                     DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS, MAX_GROUPS, OBS, OBS_PART, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_COUNT, ROBOT_INT_TABLES,
+                     ROBOT_REAL_TABLES, STEP_OUT, WORLD_COUNT, WORLD_INT_TABLES, WORLD_REAL_TABLES, group_table_offsets,
+                     int_params, real_params)
+from .launch import PreparedLaunch
 from .rewards import TaskRules
-from .runtime import ensure_runtime
+
+KERNEL_ARGUMENT_NAMES = tuple(name for name, _ in KERNEL_ARGUMENTS)
+from .runtime import compiled_cache, ensure_runtime
 
 
 @dataclass
@@ -48,6 +54,7 @@ class ControllerPlan:
 
 
 FIXED_PLAN = ControllerPlan(CONTROLLER.fixed, np.zeros((1, 1, 1)), np.zeros((1, 1)))
+READBACK_FIELDS = READBACK.names  # the columns of `object_state`
 
 
 @dataclass(frozen=True)
@@ -74,6 +81,7 @@ def _probe_robot(world: World):
 COUPLING_ROUNDS = 3  # recordings of a deck whose groups touch, merging the touching ones each time
 
 
+@compiled_cache
 @lru_cache(maxsize=8)
 def shared_deck(world: World, precision: str, arch: str, steps: int,
                 physics: PhysicsConfig = EVOGYM_PHYSICS) -> SharedDeck | None:
@@ -129,6 +137,16 @@ def _touching_groups(boxes: np.ndarray) -> np.ndarray:
     return np.argwhere(np.triu(meet, 1))
 
 
+def static_keys(t: TerrainArrays, point_offset: int) -> np.ndarray:
+    """The key of the static cells' binary search (`contacts.first_static`): each static surface
+    cell's box left edge at the world's default placement, in the static list's order."""
+    _, _, _, cl = group_table_offsets(t.n_groups)
+    start = cl + int(t.groups[cl - 1])
+    cells = t.groups[start:start + int(t.groups[1])]
+    corners = t.cell[cells][:, CELL.tl:CELL.tl + 4] - point_offset
+    return t.pos0[corners][..., 0].min(axis=1)
+
+
 def _pool(tables: dict[str, np.ndarray], order: tuple[str, ...], per_instance: bool, dtype):
     """Concatenate tables (in the declared order) into one array; their offsets by name.
 
@@ -178,6 +196,60 @@ class BatchSimulation:
         self._snapshot_buffer = None  # compact (pos, vel) copy for the stepping API, made on first use
         self._pack_topology()
 
+    @classmethod
+    def from_bodies(cls, bodies, world: World, connections=None, robot_origin: tuple[int, int] | None = None,
+                    precision: str = "f64", arch: str = "cpu", lazy_deck: bool = True,
+                    physics: PhysicsConfig = EVOGYM_PHYSICS) -> "BatchSimulation":
+        """A batch of `bodies` (validated material matrices) in `world`, each built at the world's
+        robot cell (or `robot_origin`) with its `connections` (None: fully 4-connected; one (2, k)
+        array for all; or one entry per body, None or EvoGym's (2, k) array). The one constructor
+        that evaluation, the gymnasium environments and rendering use."""
+        if not isinstance(physics, PhysicsConfig):
+            raise TypeError(f"physics must be a PhysicsConfig, got {type(physics).__name__}")
+        origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
+        if connections is None or (isinstance(connections, np.ndarray) and connections.ndim == 2):
+            connections = [connections] * len(bodies)
+        given = len(connections) if hasattr(connections, "__len__") and not isinstance(connections, str) else None
+        if given != len(bodies):
+            raise ValueError(f"connections must give one entry (None or a (2, k) array) per body: "
+                             f"{type(connections).__name__ if given is None else given} for {len(bodies)} bodies")
+        robots = [build_voxel_object(b, origin) if c is None else build_voxel_object(b, origin, connections=c)
+                  for b, c in zip(bodies, connections)]
+        return cls(pack_robots(robots), world, precision, ensure_runtime(arch), lazy_deck, physics)
+
+    # --- named readers -------------------------------------------------------------------
+    def time(self) -> np.ndarray:
+        """(N,) env steps each instance has run since its reset."""
+        return self.istate[:, INSTANCE.t].astype(np.int64)
+
+    def unstable(self) -> np.ndarray:
+        """(N,) bool: the instance's episode ended on an unstable step."""
+        return self.istate[:, INSTANCE.unstable] != 0
+
+    def goal_reached(self) -> np.ndarray:
+        """(N,) bool: the instance's episode ended at its goal."""
+        return self.istate[:, INSTANCE.goal] != 0
+
+    def observations(self):
+        """(N, D) the observations the last stepping call wrote (a view of the output rows)."""
+        return self.step_out[:, :self.obs_width]
+
+    def robot_points(self) -> np.ndarray:
+        """(N,) points of each instance's robot."""
+        return self.batch.count[:, ROBOT_COUNT.points].astype(np.int64)
+
+    def robot_actuators(self) -> np.ndarray:
+        """(N,) actuators of each instance's robot."""
+        return self.batch.n_actuators.astype(np.int64)
+
+    def cell_quads(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Corner point indices (cells, 4) TL, TR, BR, BL and materials of instance i's robot
+        cells, then the world's (point indices into `point_state`)."""
+        n_cells = int(self.batch.count[i, ROBOT_COUNT.cells])
+        robot, world = self.batch.cell[i, :n_cells], self.terrain.cell
+        corners = np.concatenate([robot[:, CELL.tl:CELL.tl + 4], world[:, CELL.tl:CELL.tl + 4]])
+        return corners, np.concatenate([robot[:, CELL.material], world[:, CELL.material]])
+
     def use_coupled_groups(self, coupled: tuple[tuple[int, int], ...]):
         """Pack the world with the movable groups `coupled` merged (`batch.pack_terrain`), as the
         shared deck that this batch follows was recorded."""
@@ -198,7 +270,9 @@ class BatchSimulation:
         self.robot_reals, robot_real_off, self.robot_real_stride = _pool(
             {"edge_params": b.edgef, "initial_positions": b.pos0}, ROBOT_REAL_TABLES, True, self.real_np)
         self.world_reals, world_real_off, _ = _pool(
-            {"edge_params": t.edgef, "initial_positions": t.pos0}, WORLD_REAL_TABLES, False, self.real_np)
+            {"edge_params": t.edgef, "initial_positions": t.pos0, "static_keys": static_keys(t, b.pos0.shape[1]),
+             "placements": self.world.placements if self.world.placements is not None else np.zeros(0)},
+            WORLD_REAL_TABLES, False, self.real_np)
         # the topology never changes during a run: keep it on the device (on CUDA a numpy
         # argument is copied to the device at every call)
         for name in ("robot_ints", "world_ints", "robot_reals", "world_reals"):
@@ -256,17 +330,27 @@ class BatchSimulation:
             self._rerun_flagged(steps, plan)
 
     # --- stepping one env step per call (the gymnasium API) ------------------------------
-    def start(self, episode_steps: int, readback: bool = False):
+    def start(self, episode_steps: int, readback: bool = False, task: TaskRules | None = None,
+              out_torch: bool = False, placements: np.ndarray | None = None):
         """Allocate for stepping with per-step actions (`step`) and reset every instance.
 
-        Episodes end in the kernel only at `episode_steps` (no goal line); the whole movable
-        world is simulated. Actions are given per call: (N, actuators) multipliers.
+        Episodes end in the kernel at `episode_steps` (no goal line), and with `task` also by
+        its termination rules; the whole movable world is simulated. Actions are given per call:
+        (N, actuators) multipliers. With `task`, every call writes each stepped or reset
+        instance's observation, reward and flags (`outputs`; on CUDA with `out_torch` a torch
+        tensor on the device). `placements`: each instance's start (`World.placements`), by
+        default the world's default one.
         """
         A = max(1, int(self.batch.n_actuators.max()))
         self._actions = np.ones((self.batch.size, 1, A), dtype=self.real_np)
         plan = ControllerPlan(CONTROLLER.open_loop, self._actions, np.zeros((1, 1)))
-        self._allocate(episode_steps, plan, DECK.eager, None, np.inf, readback)
+        self._allocate(episode_steps, plan, DECK.eager, None, np.inf, readback or task is not None, task,
+                       observe=task is not None, out_torch=out_torch)
+        self.istate[:, INSTANCE.placement] = self.world.default_placement if placements is None else placements
         self._call(reset=True, n_steps=0)
+        # the stepping calls, prepared once: their arguments never change object (kernels.launch)
+        self._step_launch = self._prepare_launch(self._ints(reset=False, n_steps=1))
+        self._reset_launch = self._prepare_launch(self._ints(reset=False, n_steps=0))
 
     def step(self, actions: np.ndarray, reset: np.ndarray | None = None):
         """One env step of every running instance with `actions` (N, actuators) (clipped to
@@ -274,13 +358,33 @@ class BatchSimulation:
         stepped (gymnasium's next-step autoreset). One kernel call."""
         self._actions[:, 0, :actions.shape[1]] = actions
         if reset is not None:
-            self.istate[:, INSTANCE.reset_request] = np.asarray(reset, dtype=bool)
-        self._call(reset=False, n_steps=1)
+            self.istate[:, INSTANCE.reset_request] = reset
+        self._step_launch.launch()
 
     def reset_instances(self, mask: np.ndarray):
         """Reset the instances in `mask` now, without stepping the others."""
-        self.istate[:, INSTANCE.reset_request] = np.asarray(mask, dtype=bool)
-        self._call(reset=False, n_steps=0)
+        self.istate[:, INSTANCE.reset_request] = mask
+        self._reset_launch.launch()
+
+    def set_placements(self, mask: np.ndarray, placements: np.ndarray):
+        """The placement (`World.placements`) the instances in `mask` start from at their next reset."""
+        self.istate[mask, INSTANCE.placement] = placements[mask]
+
+    def set_goals(self, mask: np.ndarray, n_goals: np.ndarray, goals: np.ndarray):
+        """BidirectionalWalker-v0's goals (voxels; (N, width) with n_goals (N,) of them valid)
+        of the instances in `mask`, for their next reset."""
+        rows = self._goal_table[mask]
+        rows[:, 0] = n_goals[mask]
+        rows[:, 1:1 + goals.shape[1]] = goals[mask]
+        self._goal_table[mask] = rows
+
+    def outputs(self):
+        """(observations (N, D), rewards (N,), terminated (N,), truncated (N,)) of the last
+        call, views of the kernel's output rows (numpy, or torch with `out_torch`); the flags
+        as 0/1 reals."""
+        out, D = self.step_out, self.obs_width
+        return (out[:, :D], out[:, D + STEP_OUT.reward], out[:, D + STEP_OUT.terminated],
+                out[:, D + STEP_OUT.truncated])
 
     def point_state(self) -> np.ndarray:
         """(N, 2, points, 2) float64: every point's position and velocity (RK4 state), copied
@@ -294,7 +398,7 @@ class BatchSimulation:
 
     # --- the kernel call -------------------------------------------------------------------
     def _allocate(self, steps: int, plan: ControllerPlan, deck_mode: int, trace, goal_x, readback: bool,
-                  task: TaskRules | None = None):
+                  task: TaskRules | None = None, observe: bool = False, out_torch: bool = False):
         """Every buffer of `layout.KERNEL_ARGUMENTS`, by name, and the call's int params."""
         b, t = self.batch, self.terrain
         N = b.size
@@ -316,6 +420,7 @@ class BatchSimulation:
         self.obj_state = ti.ndarray(dtype=real, shape=(
             N * READBACK_TIME.count * (n_objects + 1) * READBACK.count if readback else 1,))
         self.istate = np.zeros((N, INSTANCE.count), dtype=np.int32)
+        self.istate[:, INSTANCE.placement] = self.world.default_placement
         self.episode_return = np.zeros(N, dtype=self.real_np)
         self.com_trace = np.full((N, steps + 1, 2), np.nan, dtype=self.real_np)
         buffers = {
@@ -371,7 +476,9 @@ class BatchSimulation:
             **self.table_offsets, controller=plan.kind, n_inputs=plan.n_inputs, global_height=plan.grid[0],
             global_width=plan.grid[1], max_height=b.max_shape[0], max_width=b.max_shape[1],
             record=int(plan.record), deck_mode=deck_mode, readback=int(readback), substeps=self.physics.substeps,
-            action_rows=actions.shape[1], task=REWARD.paper, task_object=0, zero=0)
+            action_rows=actions.shape[1], task=REWARD.paper, task_object=0, zero=0,
+            placed_lo=self.world.placed_points[0], placed_hi=self.world.placed_points[1])
+        self._task_tables(task if observe else None, out_torch, buffers)
         goal = self.world.goal_x if goal_x is None else goal_x
         task_values = None
         if task is not None:
@@ -386,14 +493,68 @@ class BatchSimulation:
         # two variants: the read-back and task rewards cost ~0.5 s of every kernel load, which
         # the paper's runs (fitness from the COM trace) need not pay
         self.advance_kernel = episode_kernels(self.precision, self.arch, with_readback=bool(readback) or task is not None)
-        buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width, task_values),
-                                      dtype=self.real_np)
+        buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width, task_values,
+                                                  self._static_shift()), dtype=self.real_np)
         self._buffers = buffers
 
+    def _task_tables(self, task: TaskRules | None, out_torch: bool, buffers: dict):
+        """The task table (observation parts, BidirectionalWalker-v0's goals) and the stepping
+        API's output rows, with their int params (`layout`)."""
+        N = self.batch.size
+        names = [o.name for o in self.world.objects]
+        records, D, goal_width = [], 0, 2
+        if task is not None:
+            if len(names) > 31:
+                raise ValueError(f"world {self.world.name!r} has {len(names)} objects: a sensor sees at most 31")
+            n_points = self.batch.count[:, ROBOT_COUNT.points]
+            D = int(max(sum(p.size(n) for p in task.observation) for n in n_points))
+            for p in task.observation:
+                for name in (p.object, *p.terrain):
+                    if name != ROBOT_NAME and name not in names:
+                        raise ValueError(f"{task.task_id}'s observation reads the object {name!r}, which world "
+                                         f"{self.world.name!r} does not have")
+                obj = 0 if p.object == ROBOT_NAME else 1 + names.index(p.object)
+                mask = sum(1 << names.index(n) for n in p.terrain)
+                records += [getattr(OBS, p.kind), obj, p.sight_dist, mask]
+            if task.kind == REWARD.biwalk:
+                goal_width = 1 + BIWALK_MAX_GOALS
+        parts = np.array([len(records) // OBS_PART.count, *records], dtype=np.int32)
+        self._goal_table = np.zeros((N, goal_width), dtype=np.int32)
+        self.task_ints = np.concatenate([parts, self._goal_table.reshape(-1)])
+        self._goal_table = self.task_ints[len(parts):].reshape(N, goal_width)  # a view: written through
+        self.obs_width = D
+        width = D + STEP_OUT.count
+        if out_torch and self.arch == "cuda":
+            self.step_out = torch.zeros((N, width), dtype=self.real_torch, device="cuda")
+        else:
+            self.step_out = np.zeros((N, width), dtype=self.real_np)
+            if out_torch:
+                self.step_out = torch.from_numpy(self.step_out)  # shares the array's memory
+        buffers["task_ints"] = self.task_ints
+        buffers["step_out"] = self.step_out.reshape(-1) if task is not None else np.zeros(1, dtype=self.real_np)
+        self._shape.update(observe=int(task is not None), obs_width=D, step_out_width=width, obs_parts=0,
+                           task_goals=len(parts), goal_width=goal_width)
+
+    def _static_shift(self) -> float:
+        """How far a placement moves a point from the world's default placement (x), bounding how
+        far a static cell's box is from its search key."""
+        w = self.world
+        if w.placements is None:
+            return 0.0
+        lo, hi = w.placed_points
+        return float(np.abs(w.placements[:, :, 0] - w.terrain.positions[lo:hi, 0][None]).max())
+
+    def _ints(self, reset: bool, n_steps: int) -> np.ndarray:
+        return np.asarray(int_params(**self._shape, reset=int(reset), n_steps=n_steps), dtype=np.int32)
+
+    def _arguments(self, ints: np.ndarray) -> tuple:
+        return tuple(ints if name == "ints" else self._buffers[name] for name in KERNEL_ARGUMENT_NAMES)
+
+    def _prepare_launch(self, ints: np.ndarray) -> PreparedLaunch:
+        return PreparedLaunch(self.advance_kernel, self._arguments(ints))
+
     def _call(self, reset: bool, n_steps: int):
-        self._buffers["ints"] = np.asarray(int_params(**self._shape, reset=int(reset), n_steps=n_steps),
-                                           dtype=np.int32)
-        self.advance_kernel(*(self._buffers[name] for name, _ in KERNEL_ARGUMENTS))
+        self.advance_kernel(*self._arguments(self._ints(reset, n_steps)))
 
     def _rerun_flagged(self, steps: int, plan: ControllerPlan):
         """Re-run, with the whole deck simulated, the instances the kernel flagged."""

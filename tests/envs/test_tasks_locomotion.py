@@ -24,9 +24,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_vox.envs.tasks import Snapshot, StepView
-from taichi_vox.envs.tasks.locomotion import LOCOMOTION_SPECS, LOCOMOTION_TASKS
-from taichi_vox.envs.tasks.sensing import (
+from reference.tasks import Snapshot, StepView
+from reference.tasks import LOCOMOTION_TASKS
+from taichi_vox.envs.tasks.locomotion import LOCOMOTION_SPECS
+from reference.tasks.sensing import (
     assemble_observation, ceiling_distances, floor_distances, orientation, relative_positions,
 )
 

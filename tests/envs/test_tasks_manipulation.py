@@ -18,11 +18,9 @@ import os
 import numpy as np
 import pytest
 
-from taichi_vox.envs.tasks import Snapshot, StepView
-from taichi_vox.envs.tasks.manipulation import (
-    MANIPULATION_TASKS, biwalk_init_state, catcher_init_state, catcher_offsets,
-)
-from taichi_vox.envs.tasks.shape import SHAPE_TASKS, convex_hull_area
+from reference.tasks import MANIPULATION_TASKS, Snapshot, StepView
+from reference.tasks.shape import SHAPE_TASKS, convex_hull_area
+from taichi_vox.envs.tasks.manipulation import biwalk_init_state, catcher_init_state, catcher_offsets
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data", "evogym_tasks")
 TOL = 1e-9

@@ -53,8 +53,9 @@ def test_bad_setting_names(bad, words):
 
 def test_every_scored_task_is_accepted_with_its_episode_limit():
     ids = evolvable_task_ids()
-    # 26 tasks scored by their episode return, plus Walker-v0 and BridgeWalker-v0 (the paper's R)
-    assert len(ids) == 28 and set(ids) | set(NOT_FUSED) == set(TASK_IDS)
+    # 28 tasks scored by their episode return (the two area tasks included), plus Walker-v0 and
+    # BridgeWalker-v0 (the paper's R); Catcher-v0 and BidirectionalWalker-v0 draw their starts per episode
+    assert len(ids) == 30 and set(ids) | set(NOT_FUSED) == set(TASK_IDS)
     for t in ids:
         c = cfg(env=t, size=3)
         assert c.steps == task_info(t).max_episode_steps
@@ -71,7 +72,7 @@ def test_unknown_task_lists_valid_ids():
 
 @pytest.mark.parametrize("task", sorted(NOT_FUSED))
 def test_task_not_scored_in_the_kernel_is_refused(task):
-    with pytest.raises(ValueError, match=f"{task} cannot be scored in the kernel"):
+    with pytest.raises(ValueError, match=f"{task} cannot be scored by evaluate"):
         cfg(env=task, size=3)
 
 

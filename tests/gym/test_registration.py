@@ -39,7 +39,7 @@ def test_time_limit_truncates_at_the_episode_limit():
 def test_make_vec_is_one_batch_and_matches_single_envs():
     vec = gym.make_vec("taichi_vox/Carrier-v0", num_envs=3, vectorization_mode="vector_entry_point",
                        body=BIPED, arch="cpu")
-    assert isinstance(vec.unwrapped, VoxelVectorEnv) and len(vec.unwrapped._parts) == 1
+    assert isinstance(vec.unwrapped, VoxelVectorEnv) and vec.unwrapped.sim.batch.size == 3  # one batch
     single = gym.make("taichi_vox/Carrier-v0", body=BIPED, arch="cpu")
     obs_v, _ = vec.reset(seed=0)
     obs_s, _ = single.reset(seed=0)
@@ -72,5 +72,7 @@ def test_catcher_places_its_package_per_environment():
     env = VoxelVectorEnv("Catcher-v0", 4, body=BIPED, arch="cpu")
     env.reset(seed=1)
     offsets = env._state["offsets"]
-    package_x = np.nanmin(env._before.pos["package"][:, :, 0], axis=1)
+    pos = env.sim.point_state()[:, 0]
+    points = env.sim.world.object_points("package")
+    package_x = pos[:, env.sim.batch.pos0.shape[1] + points.start:env.sim.batch.pos0.shape[1] + points.stop, 0].min(axis=1)
     np.testing.assert_allclose(package_x, (21 + offsets[:, 0]) * 0.1, atol=1e-12)

@@ -1,32 +1,25 @@
-"""The gymnasium layer on a hand-written task: one kernel call per step for every environment,
+"""The gymnasium layer on a hand-declared task: one kernel call per step for every environment,
 gymnasium 1.x next-step autoreset, truncation, padding masks for different bodies, rendering."""
 import numpy as np
 import pytest
 
-from taichi_vox.envs.tasks import Observation, Task
+from taichi_vox.envs.tasks import ObsPart, RewardRule, Task
 from taichi_vox.gym.vector import VoxelVectorEnv
 
 BIPED = np.array([[3, 3, 3], [3, 0, 3]])
 SMALL = np.array([[4, 4]])
 
-
-def com_x(snapshot):
-    return np.nanmean(snapshot.pos["robot"][:, :, 0], axis=1)
-
-
-def observe(view):
-    rel = view.after.pos["robot"] - np.nanmean(view.after.pos["robot"], axis=1, keepdims=True)
-    flat = rel.reshape(len(rel), -1)
-    valid = ~np.isnan(flat)
-    return Observation(np.where(valid, flat, 0.0), valid)
+# the robot's points minus its COM; reward the COM's x displacement, -3 and the end when unstable,
+# and the end past x = 0.6 (no bonus)
+DX_TASK = Task("Walker-v0", observation=(ObsPart("rel"),),
+               rule=RewardRule("dx", values={"goal_x": 0.6, "goal_bonus": 0.0}))
 
 
-def outcome(view):
-    reward = com_x(view.after) - com_x(view.before) - 3.0 * view.unstable
-    return reward, view.unstable | (com_x(view.after) > 0.6)
-
-
-DX_TASK = Task("Walker-v0", observe, outcome, lambda n_points, n_act: 2 * n_points)
+def com_x(env):
+    """(N,) each environment's robot COM x now."""
+    pos = env.sim.point_state()[:, 0]
+    n = env.sim.robot_points()
+    return np.array([pos[i, :k, 0].mean() for i, k in enumerate(n)])
 
 
 def test_step_reward_is_the_com_displacement_and_masks_pad_smaller_bodies():
@@ -34,9 +27,9 @@ def test_step_reward_is_the_com_displacement_and_masks_pad_smaller_bodies():
     obs, info = env.reset(seed=0)
     assert obs.shape == (2, 2 * 12) and env.action_space.shape == (2, 5)
     assert info["observation_mask"][1].sum() == 2 * 6 and info["action_mask"][1].tolist() == [1, 1, 0, 0, 0]
-    x0 = com_x(env._before)
+    x0 = com_x(env)
     obs, reward, term, trunc, info = env.step(np.full((2, 5), 1.6))
-    np.testing.assert_allclose(reward, com_x(env._before) - x0, atol=1e-15)
+    np.testing.assert_allclose(reward, com_x(env) - x0, atol=1e-15)
     assert not term.any() and not trunc.any() and (obs[1, 12:] == 0).all()
 
 
@@ -59,15 +52,15 @@ def test_batched_environments_match_single_ones_and_clip_actions():
     batch = VoxelVectorEnv(DX_TASK, 3, bodies=[BIPED, SMALL, BIPED], arch="cpu")
     batch.reset()
     rewards = np.array([batch.step(a)[1] for a in acts])
-    final = batch._before.pos["robot"]
+    final = batch.sim.point_state()[:, 0]
     for i, body in enumerate([BIPED, SMALL, BIPED]):
         single = VoxelVectorEnv(DX_TASK, 1, body=body, arch="cpu")
         single.reset()
         n_act = single.action_space.shape[1]
         mine = np.array([single.step(np.clip(a[i:i + 1, :n_act], 0.6, 1.6))[1][0] for a in acts])
-        n = single._robot_points[0]
-        np.testing.assert_array_equal(single._before.pos["robot"][0], final[i, :n])  # the same physics, bit for bit
-        np.testing.assert_allclose(mine, rewards[:, i], rtol=0, atol=1e-15)  # (NaN padding changes the mean's sum order)
+        n = single.sim.robot_points()[0]
+        np.testing.assert_array_equal(single.sim.point_state()[0, 0, :n], final[i, :n])  # the same physics, bit for bit
+        np.testing.assert_allclose(mine, rewards[:, i], rtol=0, atol=1e-15)
 
 
 def test_bad_input_is_refused_with_a_clear_message():

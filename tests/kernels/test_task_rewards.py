@@ -1,9 +1,8 @@
 """In-kernel ("fused") task rewards against the host task functions (the verified reference).
 
 For every fused task, the episode return the kernel accumulates (fixed controller, and seeded
-open-loop actions) equals the sum of the rewards `taichi_vox.gym.vector.VoxelVectorEnv`
-computes from the points with `envs.tasks`, step for step, and the episodes end at the same
-step. Episodes are short (the tasks' goals are far away), so the termination rules are
+open-loop actions) equals the sum of the rewards the NumPy reference computes from the points
+(`reference.host_env.HostVectorEnv`), step for step, and the episodes end at the same step. Episodes are short (the tasks' goals are far away), so the termination rules are
 checked on locomotion specs whose thresholds are moved next to the start.
 """
 from dataclasses import replace
@@ -12,12 +11,13 @@ import numpy as np
 import pytest
 
 from taichi_vox.controllers.constants import OFFSET_SHIFT
-from taichi_vox.envs.tasks.base import Task
-from taichi_vox.envs.tasks.locomotion import LOCOMOTION_SPECS, LOCOMOTION_TASKS, observe, outcome
+from reference.host_env import HostVectorEnv
+from reference.tasks import LOCOMOTION_TASKS, ReferenceTask
+from reference.tasks.locomotion import observe, outcome
+from taichi_vox.envs.tasks.locomotion import LOCOMOTION_SPECS, reward_rule
 from taichi_vox.evaluation import evaluate, simulate
-from taichi_vox.gym.vector import VoxelVectorEnv
 from taichi_vox.kernels.layout import DECISION_PERIOD
-from taichi_vox.kernels.rewards import FUSED_TASKS, NOT_FUSED, locomotion_rules
+from taichi_vox.kernels.rewards import FUSED_TASKS, NOT_FUSED, compile_rule
 
 STEPS = 40
 TOL = 1e-12
@@ -35,14 +35,15 @@ def fixed_actions(n_act: int, steps: int) -> np.ndarray:
 
 
 def host_returns(task, bodies, actions: np.ndarray, steps: int):
-    """Per environment: the sum of the host task's rewards and the episode length."""
-    env = VoxelVectorEnv(task, len(bodies), bodies=bodies, arch="cpu", max_episode_steps=steps)
+    """Per environment: the sum of the NumPy reference's rewards and the episode length."""
+    custom = None if isinstance(task, str) else task
+    env = HostVectorEnv(task if custom is None else task.task_id, bodies, max_episode_steps=steps, task=custom)
     env.reset(seed=0)
     total = np.zeros(len(bodies))
     length = np.zeros(len(bodies), dtype=int)
     running = np.ones(len(bodies), dtype=bool)
     for t in range(steps):
-        _, reward, term, trunc, _ = env.step(actions[:, t, :env.action_space.shape[1]])
+        _, _, reward, term, trunc = env.step(actions[:, t, :int(env._n_actuators.max())])
         total = np.where(running, total + reward, total)
         length = np.where(running, t + 1, length)
         running &= ~(term | trunc)
@@ -69,7 +70,7 @@ def both_controllers(task_id, bodies, steps, rules="auto", seed=0):
     return out
 
 
-@pytest.mark.parametrize("task_id", sorted(FUSED_TASKS))
+@pytest.mark.parametrize("task_id", sorted(set(FUSED_TASKS) - set(NOT_FUSED)))
 def test_fused_return_equals_the_host_rewards(task_id):
     rules = "auto" if task_id not in ("Walker-v0", "BridgeWalker-v0") else (FUSED_TASKS[task_id], task_id)
     for k_ret, k_len, h_ret, h_len in both_controllers(task_id, BODIES, STEPS, rules):
@@ -78,8 +79,8 @@ def test_fused_return_equals_the_host_rewards(task_id):
 
 
 def _moved_spec_task(spec):
-    return Task(spec.task_id, lambda v, s=spec: observe(s, v), lambda v, s=spec: outcome(s, v),
-                spec.observation_size, LOCOMOTION_TASKS[spec.task_id].init_state)
+    return ReferenceTask(spec.task_id, lambda v, s=spec: observe(s, v), lambda v, s=spec: outcome(s, v),
+                         LOCOMOTION_TASKS[spec.task_id].init_state)
 
 
 @pytest.mark.parametrize("task_id,change", [
@@ -92,7 +93,7 @@ def _moved_spec_task(spec):
 ])
 def test_termination_rules_end_the_episode_at_the_host_step(task_id, change):
     spec = replace(LOCOMOTION_SPECS[task_id], **change)
-    rules = (locomotion_rules(spec), _moved_spec_task(spec))
+    rules = (compile_rule(task_id, reward_rule(spec)), _moved_spec_task(spec))
     ended = False
     for k_ret, k_len, h_ret, h_len in both_controllers(task_id, BODIES, 60, rules, seed=3):
         np.testing.assert_array_equal(k_len, h_len)

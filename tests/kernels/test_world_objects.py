@@ -139,7 +139,10 @@ def numpy_orientation(p0: np.ndarray, p: np.ndarray) -> float:
     dot = np.where(m * m0 < 1e-7, 0.99999, dot)
     dot = np.where(dot > 1, 0.99999, np.where(dot < -1, -0.99999, dot))
     angle = (np.arccos(dot) * m0).sum() / m0.sum()
-    if (u[:, 0] * u0[:, 1] - u[:, 1] * u0[:, 0]).sum() > 0:
+    # a point exactly at its COM has a NaN unit vector in EvoGym (Eigen divides by the zero norm):
+    # the summed cross product is then NaN and the estimate is never reflected
+    degenerate = (m == 0).any() or (m0 == 0).any()
+    if not degenerate and (u[:, 0] * u0[:, 1] - u[:, 1] * u0[:, 0]).sum() > 0:
         angle = 2 * 3.1415926 - angle
     return angle
 

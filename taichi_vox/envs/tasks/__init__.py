@@ -1,4 +1,4 @@
-"""EvoGym's tasks as data and small batched functions (see `base`)."""
-from .base import Observation, Snapshot, StepView, Task
+"""EvoGym's tasks as data (see `base`), one module per family; `registry` lists them."""
+from .base import ObsPart, RewardRule, Task
 
-__all__ = ["Observation", "Snapshot", "StepView", "Task"]
+__all__ = ["ObsPart", "RewardRule", "Task"]

@@ -1,13 +1,8 @@
-"""What a task is: its world, limits, and small batched NumPy functions of the simulated state.
-
-A task reads the state of every object after an env step (`StepView`, batched over N
-environments, simulation units: 0.1 per voxel) and returns observations, rewards and
-termination flags for all N environments at once, without per-environment Python loops.
-EvoGym 2.0.0's task classes (``evogym/envs/*.py``) are the reference for every definition.
-
-Snapshot semantics follow EvoGym: ``before`` is the state at the start of the env step,
-``after`` at its end; on a step where the simulator reports instability EvoGym keeps its last
-snapshot, so ``after`` equals ``before`` for that environment.
+"""What a task is, as data: its observation layout (`ObsPart`), its reward and termination rule
+table (`RewardRule`), which the kernel compiles (`kernels.observations`, `kernels.rewards`), its
+random per-environment starts, and a table describing it (Brax style). Placement and episode
+limit: `envs.task_worlds`. The NumPy definitions the kernel is checked against live in the tests
+(tests/reference/tasks).
 """
 from __future__ import annotations
 
@@ -18,55 +13,57 @@ import numpy as np
 
 
 @dataclass(frozen=True)
-class Snapshot:
-    """Point positions and velocities (the RK4 state) of every object at one time.
+class ObsPart:
+    """One part of a task's observation, in the task's order (the kernel writes them:
+    `kernels.observations`).
 
-    ``pos[name]`` / ``vel[name]`` are (N, n_points, 2); the robot ('robot') is padded to the
-    batch's largest body with NaN past ``robot_points[i]`` points.
+    kind: "vel" (an object's COM velocity, 2), "ort" (its orientation estimate, 1), "delta" (its
+    COM minus the robot's, 2), "rel" (the robot's points minus its COM, 2n), "floor" / "ceil"
+    (distances to the `terrain` objects below / above the robot's COM in 2 sight_dist + 1 voxel
+    columns), "goal_index" (1) and "goal_x" (goal x, goal x - robot COM x) of
+    BidirectionalWalker-v0.
     """
 
-    pos: Mapping[str, np.ndarray]
-    vel: Mapping[str, np.ndarray]
+    kind: str
+    object: str = "robot"
+    terrain: tuple[str, ...] = ()
+    sight_dist: int = 0
+
+    def size(self, robot_points: int) -> int:
+        fixed = {"vel": 2, "ort": 1, "delta": 2, "goal_index": 1, "goal_x": 2}
+        if self.kind == "rel":
+            return 2 * int(robot_points)
+        if self.kind in ("floor", "ceil"):
+            return 2 * self.sight_dist + 1
+        return fixed[self.kind]
 
 
 @dataclass(frozen=True)
-class StepView:
-    """Everything a task may read after one env step of N environments."""
+class RewardRule:
+    """A task's reward and termination as the kernel computes them (`kernels.rewards`): the
+    reward kind (a `kernels.layout.REWARD` name), the world object it reads besides the robot,
+    and its thresholds by name (`kernels.layout.TASK_PARAMS` without the ``task_`` prefix:
+    goal_x, goal_y, goal_bonus, object_goal_x, fall_y, flip_lo, flip_hi, min_x, target_x,
+    target_y, low_y, low_y_far, switch_x); a rule that is not given never fires."""
 
-    before: Snapshot  # at the start of the step (after a reset: the reset state)
-    after: Snapshot  # at its end (== before where the step was unstable)
-    initial: Snapshot  # at reset (EvoGym's snapshot 0, e.g. for orientation)
-    robot_points: np.ndarray  # (N,) valid robot points per environment
-    time: np.ndarray  # (N,) env steps since reset, counting this one (EvoGym's get_time())
-    unstable: np.ndarray  # (N,) bool: the simulator's instability flag for this step
-    state: dict = field(default_factory=dict)  # the task's own per-environment arrays (e.g. goals)
-
-
-@dataclass(frozen=True)
-class Observation:
-    """A batch of observation vectors, padded to one length, with the mask of valid entries."""
-
-    values: np.ndarray  # (N, D) float64, 0 where not valid
-    valid: np.ndarray  # (N, D) bool
+    kind: str
+    task_object: str | None = None
+    values: Mapping[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class Task:
-    """One EvoGym task: its id, world placement and episode limit (envs.task_worlds), and the
-    functions that define it.
-
-    - ``observe(view) -> Observation``: the observation after a step (after reset: a view
-      whose before/after/initial are the reset state and time 0);
-    - ``outcome(view) -> (reward (N,), terminated (N,) bool)``: EvoGym's step reward and
-      termination (instability included: EvoGym subtracts 3 and terminates);
-    - ``observation_size(robot_points, n_actuators) -> int``: the length EvoGym declares;
-    - ``init_state(rng, n) -> dict``: the task's random per-environment state at reset
-      (tasks that draw randomness in EvoGym; ``None`` when deterministic).
-    """
+    """One EvoGym task: its id (which places its world: `envs.task_worlds`), the observation the
+    kernel writes and the reward and termination rule it computes; ``init_state(rng, n) ->
+    dict``: the task's random per-environment state of new episodes (Catcher-v0's offsets,
+    BidirectionalWalker-v0's goals; ``None`` when deterministic), drawn on the host at resets."""
 
     task_id: str
-    observe: Callable[[StepView], Observation]
-    outcome: Callable[[StepView], tuple[np.ndarray, np.ndarray]]
-    observation_size: Callable[[int, int], int]
+    observation: tuple[ObsPart, ...]
+    rule: RewardRule
     init_state: Callable[[np.random.Generator, int], dict] | None = None
     description: str = ""  # a short table of observation, reward and termination (Brax style)
+
+    def observation_size(self, robot_points: int, n_actuators: int = 0) -> int:  # noqa: ARG002
+        """The length EvoGym declares for a robot of `robot_points` points."""
+        return sum(part.size(robot_points) for part in self.observation)

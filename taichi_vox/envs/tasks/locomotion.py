@@ -1,4 +1,4 @@
-"""EvoGym 2.0.0's locomotion, climbing, jumping, flipping and balancing tasks as batched `Task`s.
+"""EvoGym 2.0.0's locomotion, climbing, jumping, flipping and balancing tasks, as data.
 
 Eighteen tasks, defined in EvoGym's ``evogym/envs/`` as:
 
@@ -32,9 +32,9 @@ simulator is unstable EvoGym keeps the previous state (c1 == c0), subtracts 3 fr
 and terminates; the other rules below then still apply, in EvoGym's order. Thresholds are
 written as EvoGym writes them (e.g. ``99 * 0.1``, a float slightly above 9.9).
 
-Each task's ``description`` holds its table (observation layout, reward, termination).
-Flipper-v0 keeps a per-environment flip counter in ``view.state["num_flips"]`` (from its
-``init_state``; zero it when an environment resets): its ``outcome`` updates it in place.
+Each task's ``description`` holds its table (observation layout, reward, termination). A new
+locomotion task with one of these rewards is one `LocomotionSpec` row below (and its world:
+a JSON file and a `task_worlds` row). Flipper-v0 counts its full turns in the kernel.
 """
 from __future__ import annotations
 
@@ -42,16 +42,9 @@ import math
 from dataclasses import dataclass
 from types import MappingProxyType
 
-import numpy as np
+from ..constants import VOXEL_SIZE
+from .base import ObsPart, RewardRule, Task
 
-from .base import Observation, StepView, Task
-from .sensing import (
-    VOXEL_SIZE, assemble_observation, ceiling_distances, com, com_velocity, floor_distances, orientation,
-    relative_positions,
-)
-
-ROBOT = "robot"
-UNSTABLE_PENALTY = 3.0  # EvoGym: reward -= 3.0 and terminate when sim.step() reports instability
 
 # the flip rules: orientation strictly inside (lo, hi) terminates with -3
 FLIP_WIDE = (math.pi / 2 - math.pi / 12, 3 * math.pi / 2 + math.pi / 12)  # UpStepper-v0
@@ -135,86 +128,6 @@ SPECS = (
 )
 
 
-# ----------------------------------------------------------------------------- the functions
-def _robot(snap) -> np.ndarray:
-    return snap.pos[ROBOT]
-
-
-def observe(spec: LocomotionSpec, view: StepView) -> Observation:
-    """EvoGym's observation of `spec`'s task after the step (or at reset) in `view`."""
-    after = _robot(view.after)
-    parts = []
-    for part in spec.parts:
-        if part == "vel":
-            parts.append(com_velocity(view.after.vel[ROBOT]))
-        elif part == "ort":
-            parts.append(orientation(after, _robot(view.initial))[:, None])
-        elif part == "rel":
-            parts.append(relative_positions(after))
-        else:
-            terrain = [view.after.pos[name] for name in part.terrain]
-            fn = floor_distances if part.kind == "floor" else ceiling_distances
-            parts.append(fn(after, terrain, part.sight_dist))
-    values, valid = assemble_observation(*parts)
-    return Observation(values=values, valid=valid)
-
-
-def outcome(spec: LocomotionSpec, view: StepView) -> tuple[np.ndarray, np.ndarray]:
-    """EvoGym's (reward, terminated) of `spec`'s task for the step in `view`, term by term in
-    EvoGym's order. Flipper-v0 updates ``view.state["num_flips"]`` in place."""
-    c0 = com(_robot(view.before))
-    c1 = com(_robot(view.after))
-    if spec.reward == "dx":
-        reward = c1[:, 0] - c0[:, 0]
-    elif spec.reward == "dy":
-        reward = c1[:, 1] - c0[:, 1]
-    elif spec.reward == "climb2":
-        reward = (c1[:, 1] - c0[:, 1]) + (c1[:, 0] - c0[:, 0]) * 0.2
-    elif spec.reward == "jump":
-        reward = (c1[:, 1] - c0[:, 1]) * 10 - np.abs(c1[:, 0] - c0[:, 0]) * 5
-    elif spec.reward == "balance":
-        tx, ty = spec.balance_target
-        reward = np.abs(tx - c0[:, 0]) - np.abs(tx - c1[:, 0])
-        reward = reward + (np.abs(ty - c0[:, 1]) - np.abs(ty - c1[:, 1]))
-    elif spec.reward == "flip":
-        init = _robot(view.initial)
-        o0 = orientation(_robot(view.before), init)
-        o1 = orientation(_robot(view.after), init)
-        flips = np.asarray(view.state["num_flips"])
-        unrolled0 = flips * 2 * math.pi + o0
-        new_flips = flips - ((o0 < math.pi / 3) & (o1 > 5 * math.pi / 3)) \
-            + ((o0 > 5 * math.pi / 3) & (o1 < math.pi / 3))
-        unrolled1 = new_flips * 2 * math.pi + o1
-        reward = unrolled1 - unrolled0
-        view.state["num_flips"][...] = new_flips
-    else:  # pragma: no cover - specs are fixed above
-        raise ValueError(spec.reward)
-    unstable = np.asarray(view.unstable, dtype=bool)
-    reward = np.where(unstable, reward - UNSTABLE_PENALTY, reward)
-    done = unstable.copy()
-    if spec.goal_x is not None:
-        hit = c1[:, 0] > spec.goal_x
-        done |= hit
-        reward = np.where(hit, reward + spec.goal_bonus, reward)
-    if spec.goal_y is not None:
-        hit = c1[:, 1] > spec.goal_y
-        done |= hit
-        reward = np.where(hit, reward + spec.goal_bonus, reward)
-    if spec.fall_y is not None:
-        fell = c1[:, 1] < spec.fall_y
-        done |= fell
-        reward = np.where(fell, reward - 3.0, reward)
-    if spec.flip is not None:
-        ort = orientation(_robot(view.after), _robot(view.initial))
-        lo, hi = spec.flip
-        flipped = (ort > lo) & (ort < hi)
-        done |= flipped
-        reward = np.where(flipped, reward - 3.0, reward)
-    if spec.min_x is not None:
-        done |= c1[:, 0] < spec.min_x
-    return reward, done
-
-
 # ----------------------------------------------------------------------------- descriptions
 _REWARD_TEXT = {
     "dx": "c1.x - c0.x",
@@ -268,22 +181,41 @@ def _describe(spec: LocomotionSpec) -> str:
     return "\n".join(lines)
 
 
+def reward_rule(spec: LocomotionSpec) -> RewardRule:
+    """The kernel's rule table of `spec`: its reward kind and the thresholds it gives."""
+    values = {}
+    if spec.goal_x is not None:
+        values.update(goal_x=spec.goal_x, goal_bonus=spec.goal_bonus)
+    if spec.goal_y is not None:
+        values.update(goal_y=spec.goal_y, goal_bonus=spec.goal_bonus)
+    if spec.fall_y is not None:
+        values["fall_y"] = spec.fall_y
+    if spec.flip is not None:
+        values.update(flip_lo=spec.flip[0], flip_hi=spec.flip[1])
+    if spec.min_x is not None:
+        values["min_x"] = spec.min_x
+    if spec.balance_target is not None:
+        values.update(target_x=spec.balance_target[0], target_y=spec.balance_target[1])
+    return RewardRule(spec.reward, None, values)
+
+
+def observation_parts(spec: LocomotionSpec) -> tuple[ObsPart, ...]:
+    """`spec`'s observation as the kernel's parts."""
+    parts = []
+    for part in spec.parts:
+        if isinstance(part, Sensor):
+            parts.append(ObsPart(part.kind, terrain=part.terrain, sight_dist=part.sight_dist))
+        else:
+            parts.append(ObsPart(part))
+    return tuple(parts)
+
+
 def _task(spec: LocomotionSpec) -> Task:
-    init_state = None
-    if spec.reward == "flip":
-        def init_state(rng, n):  # noqa: ARG001 - Flipper's counter, not random
-            return {"num_flips": np.zeros(n, dtype=np.int64)}
-    return Task(
-        task_id=spec.task_id,
-        observe=lambda view, spec=spec: observe(spec, view),
-        outcome=lambda view, spec=spec: outcome(spec, view),
-        observation_size=spec.observation_size,
-        init_state=init_state,
-        description=_describe(spec),
-    )
+    return Task(task_id=spec.task_id, observation=observation_parts(spec), rule=reward_rule(spec),
+                description=_describe(spec))
 
 
 LOCOMOTION_SPECS: MappingProxyType = MappingProxyType({s.task_id: s for s in SPECS})
 LOCOMOTION_TASKS: dict[str, Task] = {s.task_id: _task(s) for s in SPECS}
 
-__all__ = ["LOCOMOTION_SPECS", "LOCOMOTION_TASKS", "LocomotionSpec", "Sensor", "observe", "outcome"]
+__all__ = ["LOCOMOTION_SPECS", "LOCOMOTION_TASKS", "LocomotionSpec", "Sensor", "observation_parts", "reward_rule"]

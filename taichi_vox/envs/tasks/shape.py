@@ -1,4 +1,4 @@
-"""EvoGym 2.0.0's shape-change tasks (``evogym/envs/change_shape.py``) as batched `Task`s.
+"""EvoGym 2.0.0's shape-change tasks (``evogym/envs/change_shape.py``) as data.
 
 =====================  ==============
 task id                EvoGym class
@@ -22,95 +22,12 @@ skips them, which changes the area by rounding only. Extents are max - min of th
 """
 from __future__ import annotations
 
-from collections.abc import Callable
-
-import numpy as np
-
-from .base import Observation, StepView, Task
-from .sensing import assemble_observation, point_mask, relative_positions
-
-ROBOT = "robot"
-UNSTABLE_PENALTY = 3.0
+from .base import ObsPart, RewardRule, Task
 
 
-def convex_hull_area(points: np.ndarray) -> np.ndarray:
-    """(N,) area of the convex hull of each environment's valid (non-NaN) points (N, P, 2).
-
-    Gift wrapping, counter-clockwise from the lowest of the leftmost points (EvoGym starts from
-    the first leftmost point in point order; the hull is the same): the next vertex is the point of smallest turn from the current edge's
-    direction (the farthest of equal turns), found for every environment at once; the area is
-    the shoelace sum over the vertices. At most P iterations."""
-    valid = point_mask(points)
-    N, P = valid.shape
-    rows = np.arange(N)
-    x = np.where(valid, points[..., 0], np.inf)
-    y = np.where(valid & (x == x.min(axis=1, keepdims=True)), points[..., 1], np.inf)
-    start = np.argmin(y, axis=1)  # the lowest of the leftmost points: a corner, never mid-edge
-    cur = start.copy()
-    direction = np.tile(np.array([0.0, -1.0]), (N, 1))  # every point is on the left of "down"
-    area2 = np.zeros(N)
-    done = valid.sum(axis=1) < 3  # fewer than three points: no area
-    for _ in range(P + 1):
-        if done.all():
-            break
-        p = points[rows, cur]  # (N, 2)
-        v = points - p[:, None, :]
-        cross = direction[:, None, 0] * v[..., 1] - direction[:, None, 1] * v[..., 0]
-        dot = direction[:, None, 0] * v[..., 0] + direction[:, None, 1] * v[..., 1]
-        turn = np.arctan2(cross, dot)
-        turn = np.where(turn < 0, turn + 2 * np.pi, turn)
-        dist2 = v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]
-        usable = valid & (dist2 > 0)
-        turn = np.where(usable, turn, np.inf)
-        best = turn.min(axis=1)
-        tied = usable & (turn <= best[:, None] + 1e-12)
-        nxt = np.argmax(np.where(tied, dist2, -1.0), axis=1)
-        q = points[rows, nxt]
-        step = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
-        area2 = np.where(done, area2, area2 + step)
-        direction = np.where(done[:, None], direction, q - p)
-        cur = np.where(done, cur, nxt)
-        done = done | (nxt == start)
-    # a march that did not close (only if rounding broke it) is closed to the start point
-    open_ = ~done
-    if open_.any():
-        p, q = points[rows, cur], points[rows, start]
-        area2 = np.where(open_, area2 + p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1], area2)
-    return 0.5 * area2
-
-
-def extent(points: np.ndarray, axis: int) -> np.ndarray:
-    """(N,) max - min of the valid points' coordinate `axis` (0 = x, 1 = y)."""
-    valid = point_mask(points)
-    c = points[..., axis]
-    return np.where(valid, c, -np.inf).max(axis=1) - np.where(valid, c, np.inf).min(axis=1)
-
-
-def _observe(view: StepView) -> Observation:
-    return Observation(*assemble_observation(relative_positions(view.after.pos[ROBOT])))
-
-
-def _outcome(measure: Callable[[np.ndarray], np.ndarray], sign: float):
-    def outcome(view: StepView) -> tuple[np.ndarray, np.ndarray]:
-        m0, m1 = measure(view.before.pos[ROBOT]), measure(view.after.pos[ROBOT])
-        reward = (m1 - m0) if sign > 0 else (m0 - m1)
-        unstable = np.asarray(view.unstable, dtype=bool)
-        return np.where(unstable, reward - UNSTABLE_PENALTY, reward), unstable.copy()
-    return outcome
-
-
-def _area10(points: np.ndarray) -> np.ndarray:
-    return convex_hull_area(points) * 10
-
-
-def _observation_size(robot_points: int, n_actuators: int = 0) -> int:  # noqa: ARG001
-    return 2 * int(robot_points)
-
-
-def _task(task_id: str, measure, sign: float, reward_doc: str) -> Task:
+def _task(task_id: str, reward_doc: str, kind: str) -> Task:
     return Task(
-        task_id=task_id, observe=_observe, outcome=_outcome(measure, sign),
-        observation_size=_observation_size,
+        task_id=task_id, observation=(ObsPart("rel"),), rule=RewardRule(kind),
         description=(f"{task_id}\n"
                      f"  observation  [rel (2n)]  size 2n\n"
                      f"  reward       {reward_doc}; -3 if unstable\n"
@@ -119,12 +36,12 @@ def _task(task_id: str, measure, sign: float, reward_doc: str) -> Task:
 
 
 SHAPE_TASKS: dict[str, Task] = {
-    "AreaMaximizer-v0": _task("AreaMaximizer-v0", _area10, +1, "10 (hull area_1 - hull area_0)"),
-    "AreaMinimizer-v0": _task("AreaMinimizer-v0", _area10, -1, "10 (hull area_0 - hull area_1)"),
-    "WingspanMazimizer-v0": _task("WingspanMazimizer-v0", lambda p: extent(p, 0), +1,
-                                  "x extent_1 - x extent_0 (max - min of the points' x)"),
-    "HeightMaximizer-v0": _task("HeightMaximizer-v0", lambda p: extent(p, 1), +1,
-                                "y extent_1 - y extent_0"),
+    "AreaMaximizer-v0": _task("AreaMaximizer-v0", "10 (hull area_1 - hull area_0)", "area_max"),
+    "AreaMinimizer-v0": _task("AreaMinimizer-v0", "10 (hull area_0 - hull area_1)", "area_min"),
+    "WingspanMazimizer-v0": _task("WingspanMazimizer-v0",
+                                  "x extent_1 - x extent_0 (max - min of the points' x)", "wingspan"),
+    "HeightMaximizer-v0": _task("HeightMaximizer-v0",
+                                "y extent_1 - y extent_0", "height"),
 }
 
-__all__ = ["SHAPE_TASKS", "convex_hull_area", "extent"]
+__all__ = ["SHAPE_TASKS"]

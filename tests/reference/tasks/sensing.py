@@ -1,5 +1,6 @@
-"""EvoGym's observation helpers, batched over N environments: pure NumPy functions of
-`Snapshot` arrays.
+"""The NumPy reference's observation helpers (EvoGym's), batched over N environments: pure
+NumPy functions of `Snapshot` arrays. The kernel's twins are in `taichi_vox.kernels.observations`
+and `taichi_vox.kernels.readback`.
 
 Every input is in simulation units (0.1 per voxel), shaped (N, n_points, 2); padded points
 (past an environment's real point count) are NaN and are ignored. Every output is in the
@@ -15,8 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-VOXEL_SIZE = 0.1  # simulation units per voxel (EvoGym's BenchmarkBase.VOXEL_SIZE)
-EVOGYM_PI = 3.1415926  # the literal Environment::object_orientation_at_time uses for 2*pi - angle
+from taichi_vox.envs.constants import EVOGYM_PI, VOXEL_SIZE
 
 
 def point_mask(points: np.ndarray) -> np.ndarray:
