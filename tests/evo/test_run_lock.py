@@ -125,11 +125,11 @@ def test_heartbeat_refreshes_the_lock_and_notices_a_takeover(tmp_path):
     assert path.exists()  # not ours any more: left for its new holder
 
 
-def _take_stale(path, results):
+def _take_stale(path, results, all_reported):
     try:
         with RunLock(path):
             results.put(os.getpid())
-            time.sleep(1.0)
+            all_reported.wait(60)  # held until every contender has tried (a busy machine starts them late)
     except RunLockedError:
         results.put(None)
 
@@ -138,11 +138,12 @@ def test_only_one_of_many_takes_over_a_stale_lock(tmp_path):
     path = tmp_path / RunDir.LOCK
     write_holder(path, pid=dead_pid(), pid_start=None)
     ctx = multiprocessing.get_context("fork")
-    results = ctx.Queue()
-    procs = [ctx.Process(target=_take_stale, args=(path, results)) for _ in range(6)]
+    results, all_reported = ctx.Queue(), ctx.Event()
+    procs = [ctx.Process(target=_take_stale, args=(path, results, all_reported)) for _ in range(6)]
     for p in procs:
         p.start()
-    got = [results.get(timeout=30) for _ in procs]
+    got = [results.get(timeout=60) for _ in procs]
+    all_reported.set()
     for p in procs:
         p.join()
     assert len([g for g in got if g is not None]) == 1, got
