@@ -214,6 +214,7 @@ def test_served_page_reloads_while_runs_are_written(browser, tmp_path):
         thread.join(5)
 
 
+@pytest.mark.slow  # a 160-run grid written, its page loaded five times
 def test_grid_of_4_settings_x_10_seeds_loads_fast(browser, big_page):
     path, _ = big_page
     size = path.stat().st_size
@@ -237,6 +238,7 @@ def _replay_index(page, label: str) -> int:
                                  label)
 
 
+@pytest.mark.slow  # champions simulated for real, then 4 s of animation
 def test_replay_canvas_moves_and_readme_screenshots(browser, real_page, tmp_path):
     path, _ = real_page
     o = Opened(browser, path.as_uri(), viewport=(1400, 1000))
