@@ -396,7 +396,9 @@ def run_shards_on_ray(plan: LandscapePlan, out, n_shards: int, *, ray_address: s
         raise ValueError("--ray-address needs Ray: pip install 'taichi_vox[cluster]'") from None
     if not ray.is_initialized():
         if ray_address == "local":
-            ray.init(num_cpus=n_shards, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+            # address='local' starts a cluster of its own, even where another one runs on this machine
+            ray.init(address="local", num_cpus=n_shards, include_dashboard=False, ignore_reinit_error=True,
+                     log_to_driver=False)
         else:
             ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)
     from .storage import LandscapeDir

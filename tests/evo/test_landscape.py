@@ -188,7 +188,8 @@ def test_shards_on_local_ray_are_the_unsharded_run(unsharded, tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'taichi_vox[cluster]')")
     from taichi_vox.evo.landscape import run_shards_on_ray
 
-    ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    # a cluster of its own: another test's Ray on this machine would be joined otherwise
+    ray.init(address="local", num_cpus=2, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     try:
         summaries = run_shards_on_ray(LandscapePlan(chunk_size=2, **TINY), tmp_path, 2, checkpoint_every=1)
     finally:
