@@ -1,0 +1,51 @@
+"""Load held over long use (bench/soak.py's loops at CI size): a 256-environment VoxelVectorEnv
+stepped with resets keeps its resident memory flat after warm-up, make/close cycles leak neither
+memory nor file handles, and a long `tvox evolve` keeps its memory flat across generations.
+
+CI size, chosen from the throughput measured here (1,630 env steps/s for 256 Walker environments
+on 2 shared CPU cores): 1,000 vector steps (256,000 env steps, 4,864 resets), 1,000 make/close
+cycles and 30 generations; the issue's 1e6 vector steps (2.56e8 env steps, about 44 h at that
+rate) is `python bench/soak.py --steps 1000000`. Two of the three fail today (xfail, strict:
+they turn into failures once the growth is gone, so the marks must then be removed).
+"""
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+import soak  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+MAX_GROWTH = 0.05
+
+
+def test_vector_env_memory_stays_flat_over_many_steps_and_resets():
+    s = soak.vector_soak(steps=1000, envs=256, episode_steps=50, warmup=100, sample_every=100)
+    print("\n" + s.table())
+    assert s.resets >= 256 * 19  # every environment went through its episodes' resets
+    assert s.growth < MAX_GROWTH, s.table()
+    assert s.fd_change <= 0, s.table()
+
+
+@pytest.mark.xfail(strict=True, reason="measured here: 136 KiB of native memory per make/close of a 4-env "
+                   "VoxelVectorEnv (+8.3 % RSS over 380 cycles; Python objects: 0.4 KiB per cycle, by tracemalloc), "
+                   "allocated when the constructor starts the simulation (BatchSimulation.start: its ndarrays and "
+                   "prepared launches); file handles do not leak")
+def test_make_close_cycles_leak_neither_memory_nor_handles():
+    s = soak.make_close_cycles(1000, envs=4, warmup=100)
+    print("\n" + s.table())
+    assert s.growth < MAX_GROWTH, s.table()
+    assert s.fd_change <= 0, s.table()
+
+
+@pytest.mark.xfail(strict=True, reason="measured here: tvox evolve's RSS grows by 1.13 MiB per generation "
+                   "(walker3 modular, 2 seeds: one evaluate call of 34 robots per generation), 495 -> 523 MiB "
+                   "(+5.7 %) from generation 5 to 30, linearly: the same native growth per simulation built as "
+                   "the make/close cycles above")
+def test_long_evolve_keeps_memory_flat(tmp_path):
+    s = soak.evolve_soak(generations=30, warmup=5, size=3, steps=20, seeds="1-2", out=str(tmp_path))
+    print("\n" + s.table())
+    assert len(s.after_warmup) >= 20  # sampled at (nearly) every generation
+    assert s.growth < MAX_GROWTH, s.table()
