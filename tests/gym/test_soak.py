@@ -29,15 +29,23 @@ def test_vector_env_memory_stays_flat_over_many_steps_and_resets():
     assert s.fd_change <= 0, s.table()
 
 
+@pytest.fixture(scope="module")
+def cycles():
+    s = soak.make_close_cycles(1000, envs=4, warmup=100)
+    print("\n" + s.table())
+    return s
+
+
+def test_make_close_cycles_leak_no_file_handles(cycles):
+    assert cycles.fd_change <= 0, cycles.table()
+
+
 @pytest.mark.xfail(strict=True, reason="measured here: 136 KiB of native memory per make/close of a 4-env "
                    "VoxelVectorEnv (+8.3 % RSS over 380 cycles; Python objects: 0.4 KiB per cycle, by tracemalloc), "
                    "allocated when the constructor starts the simulation (BatchSimulation.start: its ndarrays and "
-                   "prepared launches); file handles do not leak")
-def test_make_close_cycles_leak_neither_memory_nor_handles():
-    s = soak.make_close_cycles(1000, envs=4, warmup=100)
-    print("\n" + s.table())
-    assert s.growth < MAX_GROWTH, s.table()
-    assert s.fd_change <= 0, s.table()
+                   "prepared launches)")
+def test_make_close_cycles_leak_no_memory(cycles):
+    assert cycles.growth < MAX_GROWTH, cycles.table()
 
 
 @pytest.mark.xfail(strict=True, reason="measured here: tvox evolve's RSS grows by 1.13 MiB per generation "
