@@ -42,16 +42,18 @@ def test_make_close_cycles_leak_no_file_handles(cycles):
 
 @pytest.mark.xfail(strict=True, reason="measured here: 136 KiB of native memory per make/close of a 4-env "
                    "VoxelVectorEnv (+8.3 % RSS over 380 cycles; Python objects: 0.4 KiB per cycle, by tracemalloc), "
-                   "allocated when the constructor starts the simulation (BatchSimulation.start: its ndarrays and "
-                   "prepared launches)")
+                   "allocated when the constructor starts the simulation. Cause: Taichi 1.7.4 never frees a "
+                   "vector-typed ndarray (taichi-dev/taichi#8763: only ScalarNdarray has __del__; measured: "
+                   "ti.ndarray(vector(2, f64), 10000) leaks 160 KiB each, freed with prog.delete_ndarray), and "
+                   "BatchSimulation allocates its point state and snapshot buffer as vec2 ndarrays")
 def test_make_close_cycles_leak_no_memory(cycles):
     assert cycles.growth < MAX_GROWTH, cycles.table()
 
 
 @pytest.mark.xfail(strict=True, reason="measured here: tvox evolve's RSS grows by 1.13 MiB per generation "
                    "(walker3 modular, 2 seeds: one evaluate call of 34 robots per generation), 495 -> 523 MiB "
-                   "(+5.7 %) from generation 5 to 30, linearly: the same native growth per simulation built as "
-                   "the make/close cycles above")
+                   "(+5.7 %) from generation 5 to 30, linearly: the vec2 ndarrays of each generation's simulation, "
+                   "never freed (taichi-dev/taichi#8763, see the make/close test)")
 def test_long_evolve_keeps_memory_flat(tmp_path):
     s = soak.evolve_soak(generations=30, warmup=5, size=3, steps=20, seeds="1-2", out=str(tmp_path))
     print("\n" + s.table())
