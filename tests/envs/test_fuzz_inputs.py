@@ -121,7 +121,10 @@ def connection_lists(draw):
     elif form == "bad value":
         conn = arr.astype(object if draw(st.booleans()) else np.float64)
         if conn.size:
-            conn[0, 0] = draw(st.sampled_from(HUGE + [None, "x", 0.5]))
+            bad = draw(st.sampled_from(HUGE + [None, "x", 0.5]))
+            if conn.dtype.kind == "f" and not isinstance(bad, (int, float)):
+                conn = conn.astype(object)  # a float array cannot hold None or text
+            conn[0, 0] = bad
     elif form == "wild":
         conn = draw(wild)
     elif form == "flat":
