@@ -7,8 +7,11 @@ and through `reference.host_env.HostVectorEnv` (the same physics, the task compu
 from the points by the NumPy definitions). They agree step for step: flags and masks exactly,
 observations and rewards to 1e-12 (the kernel sums in the same order; the margin covers Taichi's
 own libm), but for the orientation's reflection tie at rest (see `assert_observations_equal`).
-Catcher-v0's reference runs each environment in a world built at its drawn offsets; the kernel
-runs them as one batch with per-instance placements.
+On the floor / ceiling sensing tasks an environment whose robot COM sits on a voxel edge to
+1e-9 (a symmetric body at rest) is left out of that step's observation check: EvoGym's columns
+flip there for a last-bit change of the COM (bench/parity_tasks.py's "sensing ties"), and the
+kernel's sum may round differently from NumPy's. Catcher-v0's reference runs each environment in
+a world built at its drawn offsets; the kernel runs them as one batch with per-instance placements.
 """
 import numpy as np
 import pytest
@@ -50,9 +53,11 @@ def test_kernel_task_equals_the_numpy_reference(task_id):
     obs, info = kernel.reset(seed=3)
     ref_obs, ref_valid = host.reset(seed=3)
     np.testing.assert_array_equal(info["observation_mask"], ref_valid)
-    assert_observations_equal(obs, ref_obs, f"{task_id} reset")
+    sensing = any(p.kind in ("floor", "ceil") for p in kernel.task.observation)
+    exact = ~host.sensor_ties() if sensing else np.ones(len(BODIES), dtype=bool)
+    assert_observations_equal(obs[exact], ref_obs[exact], f"{task_id} reset")
     rng = np.random.default_rng(1)
-    resets = 0
+    resets, tie_steps = 0, 0
     for t in range(STEPS):
         actions = rng.uniform(0.5, 1.7, size=kernel.action_space.shape)
         obs, reward, term, trunc, info = kernel.step(actions)
@@ -62,9 +67,12 @@ def test_kernel_task_equals_the_numpy_reference(task_id):
         np.testing.assert_array_equal(trunc, ref_trunc, err_msg=where)
         np.testing.assert_array_equal(info["observation_mask"], ref_valid, err_msg=where)
         np.testing.assert_allclose(reward, ref_reward, rtol=0, atol=TOL, err_msg=where)
-        assert_observations_equal(obs, ref_obs, where)
+        exact = ~host.sensor_ties() if sensing else np.ones(len(BODIES), dtype=bool)
+        assert_observations_equal(obs[exact], ref_obs[exact], where)
+        tie_steps += int((~exact).sum())
         resets += int((term | trunc).sum())
     assert resets >= len(BODIES)  # every environment was reset at least once on its own
+    assert tie_steps <= STEPS  # a tie is a rest state's exact symmetry, not the rule
 
 
 def test_catcher_starts_are_per_environment_and_reproducible():

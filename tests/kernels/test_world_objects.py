@@ -3,6 +3,8 @@ and the per-object read-back (spec sections 1, 3, 4 and 7)."""
 import numpy as np
 import pytest
 
+from reference.tasks.sensing import orientation
+
 import taichi_vox as tv
 from taichi_vox.envs.voxel_object import build_voxel_object
 from taichi_vox.envs.worlds import make_world
@@ -124,27 +126,11 @@ def test_read_back_matches_numpy_from_the_points():
             np.testing.assert_allclose(r.objects[i, -1, k, 2:4], vel[i, lo:stop].mean(axis=0), atol=1e-12)
 
 
-def sequential_mean(p: np.ndarray) -> np.ndarray:
-    """Mean over points summed in point order, as the kernel sums (NumPy sums pairwise)."""
-    return np.cumsum(p, axis=0)[-1] / len(p)
-
-
 def numpy_orientation(p0: np.ndarray, p: np.ndarray) -> float:
-    """EvoGym's orientation estimate, written out in NumPy (Environment.cpp)."""
-    r0, r = p0 - sequential_mean(p0), p - sequential_mean(p)
-    m0, m = np.linalg.norm(r0, axis=1), np.linalg.norm(r, axis=1)
-    u0 = np.where(m0[:, None] > 0, r0 / np.where(m0 > 0, m0, 1)[:, None], r0)
-    u = np.where(m[:, None] > 0, r / np.where(m > 0, m, 1)[:, None], r)
-    dot = (u * u0).sum(axis=1)
-    dot = np.where(m * m0 < 1e-7, 0.99999, dot)
-    dot = np.where(dot > 1, 0.99999, np.where(dot < -1, -0.99999, dot))
-    angle = (np.arccos(dot) * m0).sum() / m0.sum()
-    # a point exactly at its COM has a NaN unit vector in EvoGym (Eigen divides by the zero norm):
-    # the summed cross product is then NaN and the estimate is never reflected
-    degenerate = (m == 0).any() or (m0 == 0).any()
-    if not degenerate and (u[:, 0] * u0[:, 1] - u[:, 1] * u0[:, 0]).sum() > 0:
-        angle = 2 * 3.1415926 - angle
-    return angle
+    """EvoGym's orientation estimate by the NumPy reference (Environment.cpp's, checked against
+    EvoGym's recorded states): COMs in Eigen's summation order, no reflection when a point sits
+    exactly at its COM (EvoGym's unit vector is NaN there)."""
+    return float(orientation(p[None], p0[None])[0])
 
 
 def test_one_world_per_batch():

@@ -137,3 +137,11 @@ class HostVectorEnv:
         self._needs_reset = terminated | truncated
         self._before = after
         return values, valid, reward, terminated, truncated
+
+    def sensor_ties(self) -> np.ndarray:
+        """(N,) bool: the robot's COM x (voxels, EvoGym's sensing frame) now sits within 1e-9 of a
+        voxel edge of the terrain's lattice, where EvoGym's floor / ceiling columns flip for a
+        last-bit change of the COM (the kernel and the reference round it differently there)."""
+        robot = self._before.pos["robot"] / 0.1
+        cx = np.nanmean(robot[..., 0], axis=1)
+        return np.abs(np.abs(cx - np.floor(cx)) - 0.5) < 1e-9
