@@ -10,8 +10,10 @@ import contextlib
 import io
 import os
 import threading
+import weakref
 
 import taichi as ti
+from taichi.lang import impl
 
 BANNER_ENV = "TVOX_TAICHI_BANNER"
 
@@ -34,6 +36,24 @@ def compiled_cache(cache):
     it can decorate. (The modules that compile register themselves; this one imports none of them.)"""
     _compiled_caches.append(cache)
     return cache
+
+
+def _delete_ndarray(prog, handle) -> None:
+    runtime = impl.get_runtime()
+    if runtime is not None and runtime.prog is prog:  # not after a re-initialisation: that freed it
+        prog.delete_ndarray(handle)
+
+
+def vector_ndarray(real, shape) -> ti.Ndarray:
+    """A Taichi ndarray of 2-vectors that gives its memory back when dropped.
+
+    Taichi 1.7.4's scalar ndarrays free themselves (``__del__``), its vector ndarrays do not
+    (taichi-dev/taichi#8763): each simulation built and dropped kept its point state and
+    snapshot buffer, 136 KiB per make/close of a 4-env VoxelVectorEnv and 1.1 MiB per
+    generation of a 3x3 ``tvox evolve`` (tests/gym/test_soak.py)."""
+    arr = ti.ndarray(dtype=ti.types.vector(2, real), shape=shape)
+    weakref.finalize(arr, _delete_ndarray, impl.get_runtime().prog, arr.arr)
+    return arr
 
 
 def _cuda_available() -> bool:

@@ -30,7 +30,7 @@ from .launch import PreparedLaunch
 from .rewards import TaskRules
 
 KERNEL_ARGUMENT_NAMES = tuple(name for name, _ in KERNEL_ARGUMENTS)
-from .runtime import compiled_cache, ensure_runtime
+from .runtime import compiled_cache, ensure_runtime, vector_ndarray
 
 
 @dataclass
@@ -107,7 +107,7 @@ def shared_deck(world: World, precision: str, arch: str, steps: int,
             return None
         real = ti.f64 if precision == "f64" else ti.f32
         nt = int(t.count[WORLD_COUNT.dynamic_points])
-        state = ti.ndarray(dtype=ti.types.vector(2, real), shape=(steps + 1, 3, nt))
+        state = vector_ndarray(real, (steps + 1, 3, nt))
         boxes = np.tile(np.array([np.inf, -np.inf, np.inf, -np.inf] * 2, dtype=probe.real_np),
                         (steps, t.n_groups, 1))
         probe.run(steps, FIXED_PLAN, deck_mode=DECK.record, trace=(state, boxes), goal_x=np.inf)
@@ -392,7 +392,7 @@ class BatchSimulation:
         N, _, n_points = self.pstate_shape
         if self._snapshot_buffer is None or self._snapshot_buffer.shape[0] != N * 2 * n_points:
             real = ti.f64 if self.precision == "f64" else ti.f32
-            self._snapshot_buffer = ti.ndarray(dtype=ti.types.vector(2, real), shape=(N * 2 * n_points,))
+            self._snapshot_buffer = vector_ndarray(real, (N * 2 * n_points,))
         snapshot_kernel(self.precision, self.arch)(self.pstate, self._snapshot_buffer, N, n_points)
         return self._snapshot_buffer.to_numpy().reshape(N, 2, n_points, 2).astype(np.float64)
 
@@ -413,10 +413,9 @@ class BatchSimulation:
         act_width = max(1, int(t.count[WORLD_COUNT.dynamic_points] + t.count[WORLD_COUNT.dynamic_edges]))
         scratch_width = controller_scratch_width(CR, A, plan.n_inputs)
         n_objects = len(self.world.objects)
-        vec2 = ti.types.vector(2, real)
         # state, flattened (see kernels.layout); numpy arrays are written through by the kernel
         self.pstate_shape = (N, POINT.count, n_points)
-        self.pstate = ti.ndarray(dtype=vec2, shape=(int(np.prod(self.pstate_shape)),))
+        self.pstate = vector_ndarray(real, (int(np.prod(self.pstate_shape)),))
         self.obj_state = ti.ndarray(dtype=real, shape=(
             N * READBACK_TIME.count * (n_objects + 1) * READBACK.count if readback else 1,))
         self.istate = np.zeros((N, INSTANCE.count), dtype=np.int32)

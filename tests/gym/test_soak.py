@@ -5,8 +5,9 @@ memory nor file handles, and a long `tvox evolve` keeps its memory flat across g
 CI size, chosen from the throughput measured here (1,630 env steps/s for 256 Walker environments
 on 2 shared CPU cores): 1,000 vector steps (256,000 env steps, 4,864 resets), 1,000 make/close
 cycles and 30 generations; the issue's 1e6 vector steps (2.56e8 env steps, about 44 h at that
-rate) is `python bench/soak.py --steps 1000000`. Two of the three fail today (xfail, strict:
-they turn into failures once the growth is gone, so the marks must then be removed).
+rate) is `python bench/soak.py --steps 1000000`. The make/close and evolve loops grew by 136 KiB per
+cycle and 1.1 MiB per generation until the simulation's vector ndarrays were freed when dropped
+(`kernels.runtime.vector_ndarray`: Taichi 1.7.4 never frees them itself, taichi-dev/taichi#8763).
 """
 import sys
 from pathlib import Path
@@ -40,20 +41,10 @@ def test_make_close_cycles_leak_no_file_handles(cycles):
     assert cycles.fd_change <= 0, cycles.table()
 
 
-@pytest.mark.xfail(strict=True, reason="measured here: 136 KiB of native memory per make/close of a 4-env "
-                   "VoxelVectorEnv (+8.3 % RSS over 380 cycles; Python objects: 0.4 KiB per cycle, by tracemalloc), "
-                   "allocated when the constructor starts the simulation. Cause: Taichi 1.7.4 never frees a "
-                   "vector-typed ndarray (taichi-dev/taichi#8763: only ScalarNdarray has __del__; measured: "
-                   "ti.ndarray(vector(2, f64), 10000) leaks 160 KiB each, freed with prog.delete_ndarray), and "
-                   "BatchSimulation allocates its point state and snapshot buffer as vec2 ndarrays")
 def test_make_close_cycles_leak_no_memory(cycles):
     assert cycles.growth < MAX_GROWTH, cycles.table()
 
 
-@pytest.mark.xfail(strict=True, reason="measured here: tvox evolve's RSS grows by 1.13 MiB per generation "
-                   "(walker3 modular, 2 seeds: one evaluate call of 34 robots per generation), 495 -> 523 MiB "
-                   "(+5.7 %) from generation 5 to 30, linearly: the vec2 ndarrays of each generation's simulation, "
-                   "never freed (taichi-dev/taichi#8763, see the make/close test)")
 def test_long_evolve_keeps_memory_flat(tmp_path):
     s = soak.evolve_soak(generations=30, warmup=5, size=3, steps=20, seeds="1-2", out=str(tmp_path))
     print("\n" + s.table())
