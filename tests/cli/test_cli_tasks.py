@@ -79,7 +79,7 @@ def test_unknown_task_lists_valid_ids(tmp_path):
 
 
 def test_task_not_scored_in_the_kernel_is_refused(tmp_path):
-    _refused(tmp_path, dict(env="Catcher-v0", size=3), "Catcher-v0 cannot be scored in the kernel")
+    _refused(tmp_path, dict(env="Catcher-v0", size=3), "Catcher-v0 cannot be scored by evaluate", "at random")
 
 
 def test_size_the_task_cannot_place_is_refused(tmp_path):
