@@ -227,8 +227,8 @@ class Executor:
             except ImportError:
                 raise ValueError("--ray-address needs Ray: pip install 'taichi_vox[cluster]'") from None
             if not ray.is_initialized():
-                if ray_address == "local":
-                    ray.init(num_cpus=max_parallel or os.cpu_count(), include_dashboard=False,
+                if ray_address == "local":  # a cluster of its own, even where another one runs here
+                    ray.init(address="local", num_cpus=max_parallel or os.cpu_count(), include_dashboard=False,
                              ignore_reinit_error=True, log_to_driver=False)
                 else:
                     ray.init(address=ray_address, ignore_reinit_error=True, log_to_driver=False)

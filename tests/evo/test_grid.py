@@ -79,7 +79,7 @@ def test_settings_are_parsed_and_checked():
 
 def test_grid_on_local_ray(tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'taichi_vox[cluster]')")
-    ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, ignore_reinit_error=True, log_to_driver=False)
     try:
         plan = GridPlan(**TINY)
         state = run_grid(plan, tmp_path / "grid", ray_address="local", max_parallel=2, report=grid_figures_and_report)
