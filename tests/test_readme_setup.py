@@ -13,8 +13,11 @@ def setup_section() -> str:
 
 
 def test_two_setup_commands_and_the_second_is_what_ci_runs():
-    blocks = re.findall(r"```bash\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
-    assert len(blocks) == 2 and blocks == re.findall(r"```bash\n(.*?)```", setup_section(), flags=re.S)
+    blocks = re.findall(r"```bash\n(.*?)```", setup_section(), flags=re.S)
+    assert len(blocks) == 2, blocks
+    # no other block of the README is a set-up command (usage examples elsewhere are)
+    everywhere = re.findall(r"```\w*\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+    assert [b for b in everywhere if b.lstrip().startswith("pip install")] == blocks
     install, tests = (b.strip() for b in blocks)
     assert install.startswith("pip install -e . && tvox evolve ")
     assert tests == 'pip install -e ".[test,cluster]" && python -m pytest -q'
