@@ -20,7 +20,9 @@ import numpy as np
 from .constants import GOAL_BONUS, ROBOT_NAME, UNSTABLE_PENALTY as _UNSTABLE_PENALTY  # noqa: F401 (GOAL_BONUS: evaluation's)
 from .task_worlds import (CATCHER_DEFAULT_OFFSETS, CATCHER_DX_RANGE, CATCHER_DY_RANGE, TASK_IDS, catcher_objects,
                           placed_spec, task_world)
-from .voxel_object import ACT_H, ACT_V, VOXEL, VoxelObject, build_voxel_object, connected_components
+from .tasks import registry
+from .tasks.base import Task
+from .voxel_object import ACT_H, ACT_V, VoxelObject, build_voxel_object, connected_components
 from .world_file import WorldSpec
 
 EPISODE_STEPS = 500
@@ -171,10 +173,10 @@ def world_from_spec(spec: WorldSpec, robot_origin: tuple[int, int], goal_x: floa
     return make_world(spec.name, objects, robot_origin, goal_x)
 
 
-PAPER_WORLDS = {  # short name -> (EvoGym task id, goal line on the robot's COM x)
-    "walker": ("Walker-v0", 99 * VOXEL),
-    "bridge": ("BridgeWalker-v0", 60 * VOXEL),
-}
+# the paper's worlds, from the task registry: short name -> (EvoGym task id, goal line on the
+# robot's COM x, the task's goal_x rule: 99 voxels on Walker-v0, 60 on BridgeWalker-v0)
+PAPER_WORLDS = {name: (task_id, registry.get_task(task_id).rule.values["goal_x"])
+                for name, task_id in registry.PAPER_WORLDS.items()}
 
 
 @lru_cache(maxsize=None)
@@ -192,9 +194,16 @@ def get_world(name: str) -> World:
                      f"({', '.join(TASK_IDS)})")
 
 
-def task_world_model(task_id: str, catcher_offsets: tuple[int, int] | None = None) -> World:
+def task_world_model(task_id: str | Task, catcher_offsets: tuple[int, int] | None = None) -> World:
     """The world of an EvoGym task; Catcher-v0's with its package and pegs at `catcher_offsets`,
-    or, without, with every placement EvoGym draws (`World.placements`)."""
+    or, without, with every placement EvoGym draws (`World.placements`). A `Task` that is not
+    the registered one of its id (one declared with its own placement) is built from its own."""
+    if isinstance(task_id, Task):
+        registered = registry.TASKS.get(task_id.task_id)
+        if task_id.world is not None and (registered is None or task_id.world != registered.world):
+            offsets = CATCHER_DEFAULT_OFFSETS if catcher_offsets is None else tuple(int(v) for v in catcher_offsets)
+            return world_from_spec(*task_world(task_id, catcher_offsets=offsets))
+        task_id = task_id.task_id
     if task_id != "Catcher-v0":
         return get_world(task_id)
     if catcher_offsets is None:

@@ -20,11 +20,10 @@ def register_envs() -> None:
     is free (idempotent)."""
     from gymnasium.envs.registration import register, registry
 
-    from ..envs.task_worlds import TASK_WORLDS
     from ..envs.tasks.registry import TASKS
 
-    for task_id in TASKS:
-        info = TASK_WORLDS[task_id]
+    for task_id, task in TASKS.items():
+        info = task.world
         for env_id in (f"{NAMESPACE}/{task_id}", task_id):
             if env_id in registry:
                 continue

@@ -57,10 +57,11 @@ class VoxelVectorEnv(VectorEnv):
                  render_mode: str | None = None, arch: str = "auto", precision: str = "f64",
                  max_episode_steps: int | None = None, physics: PhysicsConfig = EVOGYM_PHYSICS,
                  as_torch: bool = False, catcher_offsets=None, autoreset_mode: str | AutoresetMode = "next_step"):
-        # a registered task by id, or a Task given directly (its task_id places the world)
+        # a registered task by id, or a Task given directly (placed by its own world, or, without
+        # one, by the registered task of its id)
         self.task = task_id if isinstance(task_id, Task) else get_task(task_id)
         task_id = self.task.task_id
-        info = task_info(task_id)
+        info = task_info(self.task)
         if (body is None) == (bodies is None):
             raise ValueError("give either body= (every environment) or bodies= (one per environment)")
         if bodies is None:
@@ -83,7 +84,7 @@ class VoxelVectorEnv(VectorEnv):
         self.max_episode_steps = int(max_episode_steps or info.max_episode_steps)
         self.as_torch = as_torch
         arch = ensure_runtime(arch)
-        world = task_world_model(task_id, catcher_offsets)  # Catcher-v0 without offsets: every placement
+        world = task_world_model(self.task, catcher_offsets)  # Catcher-v0 without offsets: every placement
         self.sim = BatchSimulation.from_bodies(bodies, world, connections=connections, precision=precision,
                                                arch=arch, physics=physics)  # a lazy deck: bit for bit the whole one
         self._rules = compile_rule(task_id, self.task.rule, self.task.observation)

@@ -1,8 +1,12 @@
-"""What a task is, as data: its observation layout (`ObsPart`), its reward and termination rule
-table (`RewardRule`), which the kernel compiles (`kernels.observations`, `kernels.rewards`), its
-random per-environment starts, and a table describing it (Brax style). Placement and episode
-limit: `envs.task_worlds`. The NumPy definitions the kernel is checked against live in the tests
-(tests/reference/tasks).
+"""What a task is, as data: where its world puts the robot and objects and how long an episode
+runs (`TaskWorld`), its observation layout (`ObsPart`), its reward and termination rule table
+(`RewardRule`), which the kernel compiles (`kernels.observations`, `kernels.rewards`), its
+random per-environment starts, and a table describing it (Brax style).
+
+Every task's facts are written in its family module (`locomotion`, `manipulation`, `shape`),
+one place per task; `registry` collects them into the one list of task ids, and
+`envs.task_worlds` builds a task's world from its `TaskWorld`. The NumPy definitions the kernel
+is checked against live in the tests (tests/reference/tasks).
 """
 from __future__ import annotations
 
@@ -10,6 +14,31 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    """An object a task loads from a one-object world file, renames and places at cell (x, y)."""
+
+    world_file: str
+    name: str
+    x: int
+    y: int
+
+
+@dataclass(frozen=True)
+class TaskWorld:
+    """The world of one task: file, robot cell, objects added in code, episode limit.
+
+    ``objects_at(offsets)``: the code-added objects for a drawn offset (Catcher-v0's package and
+    pegs), which then replace ``extra_objects`` (those at the default offset)."""
+
+    task_id: str
+    world_file: str
+    robot_origin: tuple[int, int]  # world cell of the body's bottom-left cell
+    max_episode_steps: int
+    extra_objects: tuple[PlacedObject, ...] = ()  # added after the robot, in this order
+    objects_at: Callable[[tuple[int, int]], tuple[PlacedObject, ...]] | None = None
 
 
 @dataclass(frozen=True)
@@ -53,16 +82,18 @@ class RewardRule:
 
 @dataclass(frozen=True)
 class Task:
-    """One EvoGym task: its id (which places its world: `envs.task_worlds`), the observation the
-    kernel writes and the reward and termination rule it computes; ``init_state(rng, n) ->
-    dict``: the task's random per-environment state of new episodes (Catcher-v0's offsets,
-    BidirectionalWalker-v0's goals; ``None`` when deterministic), drawn on the host at resets."""
+    """One EvoGym task: its id, the observation the kernel writes and the reward and termination
+    rule it computes; ``init_state(rng, n) -> dict``: the task's random per-environment state of
+    new episodes (Catcher-v0's offsets, BidirectionalWalker-v0's goals; ``None`` when
+    deterministic), drawn on the host at resets; ``world``: its placement and episode limit
+    (``None``, for a task declared by hand: the registered task of the same id places it)."""
 
     task_id: str
     observation: tuple[ObsPart, ...]
     rule: RewardRule
     init_state: Callable[[np.random.Generator, int], dict] | None = None
     description: str = ""  # a short table of observation, reward and termination (Brax style)
+    world: TaskWorld | None = None
 
     def observation_size(self, robot_points: int, n_actuators: int = 0) -> int:  # noqa: ARG002
         """The length EvoGym declares for a robot of `robot_points` points."""

@@ -32,9 +32,15 @@ simulator is unstable EvoGym keeps the previous state (c1 == c0), subtracts 3 fr
 and terminates; the other rules below then still apply, in EvoGym's order. Thresholds are
 written as EvoGym writes them (e.g. ``99 * 0.1``, a float slightly above 9.9).
 
+Each row below holds all of one task's facts: where its world puts the robot (the cell given
+to ``add_from_array``), its gymnasium episode limit (``max_episode_steps``), the world file
+(the task id's own unless named) and any objects it adds in code (Traverser-v0's blocks), then
+its observation parts and the reward and termination rules the kernel compiles (`reward_rule`).
 Each task's ``description`` holds its table (observation layout, reward, termination). A new
-locomotion task with one of these rewards is one `LocomotionSpec` row below (and its world:
-a JSON file and a `task_worlds` row). Flipper-v0 counts its full turns in the kernel.
+locomotion task with one of these rewards is one `LocomotionSpec` row below and its world's
+JSON file (``envs/world_files``); `registry` picks it up. Flipper-v0 counts its full turns in
+the kernel. Placements and limits are read from EvoGym 2.0.0's ``evogym/__init__.py`` and
+``evogym/envs/*.py``.
 """
 from __future__ import annotations
 
@@ -43,7 +49,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from ..constants import VOXEL_SIZE
-from .base import ObsPart, RewardRule, Task
+from .base import ObsPart, PlacedObject, RewardRule, Task, TaskWorld
 
 
 # the flip rules: orientation strictly inside (lo, hi) terminates with -3
@@ -70,6 +76,8 @@ class LocomotionSpec:
 
     task_id: str
     evogym_class: str
+    robot_origin: tuple[int, int]  # world cell of the body's bottom-left cell
+    max_episode_steps: int
     parts: tuple  # of "vel", "ort", "rel" and Sensor, in EvoGym's order
     reward: str  # "dx" | "dy" | "climb2" | "jump" | "flip" | "balance"
     goal_x: float | None = None  # c1.x > goal_x: terminate, reward += goal_bonus
@@ -79,6 +87,14 @@ class LocomotionSpec:
     flip: tuple[float, float] | None = None  # lo < ort < hi: terminate, reward -= 3
     min_x: float | None = None  # c1.x < min_x: terminate (Flipper-v0, no penalty)
     balance_target: tuple[float, float] | None = None  # (x, y) of Balancer's reward
+    world_file: str | None = None  # the packaged world file; None: the one named as the task
+    extra_objects: tuple[PlacedObject, ...] = ()  # objects added after the robot, in this order
+
+    @property
+    def world(self) -> TaskWorld:
+        """The task's placement and episode limit."""
+        return TaskWorld(self.task_id, self.world_file or self.task_id, tuple(self.robot_origin),
+                         int(self.max_episode_steps), tuple(self.extra_objects))
 
     def observation_size(self, robot_points: int, n_actuators: int = 0) -> int:
         size = 0
@@ -92,39 +108,54 @@ def _v(k: float) -> float:
     return k * VOXEL_SIZE  # EvoGym's `k*self.VOXEL_SIZE`
 
 
+def _block_soup() -> tuple[PlacedObject, ...]:
+    """Traverser-v0's 27 rigid blocks `block_{i}`: (x, y, side) from EvoGym's BlockSoup."""
+    blocks = [
+        (20, 1, 3), (24, 1, 3), (27, 1, 2), (31, 1, 3), (34, 1, 3), (38, 1, 2), (41, 1, 3), (45, 1, 3),
+        (21, 4, 3), (24, 4, 2), (26, 4, 1), (29, 4, 2), (31, 4, 3), (34, 4, 2), (36, 4, 2), (40, 4, 3),
+        (43, 4, 2), (46, 4, 3),
+    ]
+    blocks += [(x, 7, 2) for x in range(20, 45, 3)]  # a top row of nine 2x2 blocks
+    return tuple(PlacedObject(f"rigid_{s}x{s}", f"block_{i}", x, y) for i, (x, y, s) in enumerate(blocks))
+
+
 _G = ("ground",)
-SPECS = (
-    LocomotionSpec("Walker-v0", "WalkingFlat", ("vel", "rel"), "dx", goal_x=_v(99), goal_bonus=1.0),
-    LocomotionSpec("BridgeWalker-v0", "SoftBridge", ("vel", "ort", "rel"), "dx", goal_x=_v(60), goal_bonus=1.0),
-    LocomotionSpec("UpStepper-v0", "StepsUp", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+SPECS = (  # task id, EvoGym class, robot cell, episode limit, observation parts, reward, rules
+    LocomotionSpec("Walker-v0", "WalkingFlat", (1, 1), 500, ("vel", "rel"), "dx", goal_x=_v(99), goal_bonus=1.0),
+    LocomotionSpec("BridgeWalker-v0", "SoftBridge", (2, 5), 500, ("vel", "ort", "rel"), "dx",
+                   goal_x=_v(60), goal_bonus=1.0),
+    LocomotionSpec("UpStepper-v0", "StepsUp", (1, 1), 600, ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
                    goal_x=_v(69), goal_bonus=2.0, flip=FLIP_WIDE),
-    LocomotionSpec("DownStepper-v0", "StepsDown", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+    LocomotionSpec("DownStepper-v0", "StepsDown", (1, 11), 500, ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
                    goal_x=_v(74), goal_bonus=2.0, flip=FLIP),
-    LocomotionSpec("ObstacleTraverser-v0", "WalkingBumpy", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
-                   goal_x=_v(79), goal_bonus=2.0, flip=FLIP),
-    LocomotionSpec("ObstacleTraverser-v1", "WalkingBumpy2", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
-                   goal_x=_v(59), goal_bonus=2.0),
-    LocomotionSpec("Hurdler-v0", "VerticalBarrier", ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
+    LocomotionSpec("ObstacleTraverser-v0", "WalkingBumpy", (2, 1), 1000,
+                   ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx", goal_x=_v(79), goal_bonus=2.0, flip=FLIP),
+    LocomotionSpec("ObstacleTraverser-v1", "WalkingBumpy2", (2, 4), 1000,
+                   ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx", goal_x=_v(59), goal_bonus=2.0),
+    LocomotionSpec("Hurdler-v0", "VerticalBarrier", (2, 4), 1000, ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
                    flip=FLIP),
-    LocomotionSpec("PlatformJumper-v0", "FloatingPlatform",
+    LocomotionSpec("PlatformJumper-v0", "FloatingPlatform", (1, 6), 1000,
                    ("vel", "ort", "rel", Sensor("floor", tuple(f"platform_{i}" for i in range(1, 8)), 5)), "dx",
                    fall_y=0.4, flip=FLIP),
-    LocomotionSpec("GapJumper-v0", "Gaps",
+    LocomotionSpec("GapJumper-v0", "Gaps", (1, 6), 1000,
                    ("vel", "ort", "rel", Sensor("floor", tuple(f"platform_{i}" for i in range(1, 6)), 5)), "dx",
                    fall_y=_v(4)),
-    LocomotionSpec("Traverser-v0", "BlockSoup",
+    LocomotionSpec("Traverser-v0", "BlockSoup", (1, 9), 600,
                    ("vel", "ort", "rel", Sensor("floor", ("ground",) + tuple(f"block_{i}" for i in range(27)), 5)),
-                   "dx", goal_x=_v(59), goal_bonus=2.0),
-    LocomotionSpec("CaveCrawler-v0", "Duck",
+                   "dx", goal_x=_v(59), goal_bonus=2.0, extra_objects=_block_soup()),
+    LocomotionSpec("CaveCrawler-v0", "Duck", (1, 2), 1000,
                    ("vel", "rel", Sensor("floor", ("terrain",), 5), Sensor("ceil", ("terrain",), 5)), "dx",
                    goal_x=_v(69), goal_bonus=1.0),
-    LocomotionSpec("Climber-v0", "Climb0", ("vel", "rel"), "dy", goal_y=_v(86), goal_bonus=1.0),
-    LocomotionSpec("Climber-v1", "Climb1", ("vel", "rel"), "dy", goal_y=_v(65), goal_bonus=1.0),
-    LocomotionSpec("Climber-v2", "Climb2", ("vel", "ort", "rel", Sensor("ceil", ("pipe",), 3)), "climb2"),
-    LocomotionSpec("Jumper-v0", "StationaryJump", ("vel", "rel", Sensor("floor", _G, 2)), "jump"),
-    LocomotionSpec("Flipper-v0", "Flipping", ("ort", "rel"), "flip", min_x=_v(1)),
-    LocomotionSpec("Balancer-v0", "Balance", ("ort", "rel"), "balance", balance_target=(_v(17), _v(5.0))),
-    LocomotionSpec("Balancer-v1", "BalanceJump", ("ort", "rel"), "balance", balance_target=(_v(17.5), _v(6))),
+    LocomotionSpec("Climber-v0", "Climb0", (1, 1), 400, ("vel", "rel"), "dy", goal_y=_v(86), goal_bonus=1.0),
+    LocomotionSpec("Climber-v1", "Climb1", (1, 1), 600, ("vel", "rel"), "dy", goal_y=_v(65), goal_bonus=1.0),
+    LocomotionSpec("Climber-v2", "Climb2", (1, 1), 1000, ("vel", "ort", "rel", Sensor("ceil", ("pipe",), 3)),
+                   "climb2"),
+    LocomotionSpec("Jumper-v0", "StationaryJump", (32, 1), 500, ("vel", "rel", Sensor("floor", _G, 2)), "jump"),
+    LocomotionSpec("Flipper-v0", "Flipping", (60, 1), 600, ("ort", "rel"), "flip", min_x=_v(1)),
+    LocomotionSpec("Balancer-v0", "Balance", (15, 3), 600, ("ort", "rel"), "balance",
+                   balance_target=(_v(17), _v(5.0))),
+    LocomotionSpec("Balancer-v1", "BalanceJump", (10, 1), 600, ("ort", "rel"), "balance",
+                   balance_target=(_v(17.5), _v(6))),
 )
 
 
@@ -210,12 +241,14 @@ def observation_parts(spec: LocomotionSpec) -> tuple[ObsPart, ...]:
     return tuple(parts)
 
 
-def _task(spec: LocomotionSpec) -> Task:
+def locomotion_task(spec: LocomotionSpec) -> Task:
+    """`spec` as a `Task`: placement and limit, observation parts, rule table, description."""
     return Task(task_id=spec.task_id, observation=observation_parts(spec), rule=reward_rule(spec),
-                description=_describe(spec))
+                description=_describe(spec), world=spec.world)
 
 
 LOCOMOTION_SPECS: MappingProxyType = MappingProxyType({s.task_id: s for s in SPECS})
-LOCOMOTION_TASKS: dict[str, Task] = {s.task_id: _task(s) for s in SPECS}
+LOCOMOTION_TASKS: dict[str, Task] = {s.task_id: locomotion_task(s) for s in SPECS}
 
-__all__ = ["LOCOMOTION_SPECS", "LOCOMOTION_TASKS", "LocomotionSpec", "Sensor", "observation_parts", "reward_rule"]
+__all__ = ["LOCOMOTION_SPECS", "LOCOMOTION_TASKS", "LocomotionSpec", "Sensor", "locomotion_task", "observation_parts",
+           "reward_rule"]

@@ -24,13 +24,17 @@ then all y offsets (2 n entries for n points). Every task also applies EvoGym's 
 on an unstable step (``after == before``) the reward gets -3 and the episode terminates, before
 the goal checks below (which still apply). Thresholds are EvoGym's expressions (``99 * 0.1``...).
 
+Placement and episode limit (``WORLDS``, from EvoGym 2.0.0's ``evogym/__init__.py`` and
+``evogym/envs/manipulate.py``): the world file, the robot's cell and ``max_episode_steps`` of
+each task; Catcher-v0 uses Walker-v0's world and adds its package (package.json) and two pegs
+(peg.json) in code, shifted by its drawn offset (`catcher_objects`).
+
 Randomness (EvoGym draws from Python's global ``random``; here from the ``rng`` given to
 ``init_state``):
 
 - Catcher-v0: the package/peg offset (dx, dy), dx in -6..4 and dy in 0..5, kept in
   ``state["offsets"]`` (N, 2); it changes the world, not the task functions: the simulation
-  side places the package and pegs with `catcher_offsets(state, i)` and
-  ``task_worlds.catcher_objects``.
+  side places the package and pegs with `catcher_offsets(state, i)` and `catcher_objects`.
 - BidirectionalWalker-v0: the goal x positions (voxels), ``randrange(20, 50)`` drawn from x = 35
   until the summed distance reaches 100 voxels, kept in ``state["goals"]`` (N, 64) int (-1 past
   ``state["n_goals"]``; a fixed width so that rows of a resetting environment can be replaced by
@@ -41,11 +45,12 @@ Randomness (EvoGym draws from Python's global ``random``; here from the ``rng`` 
 """
 from __future__ import annotations
 
+import random
+
 import numpy as np
 
 from ..constants import GOAL_BONUS, VOXEL_SIZE
-from ..task_worlds import CATCHER_DX_RANGE, CATCHER_DY_RANGE
-from .base import ObsPart, RewardRule, Task
+from .base import ObsPart, PlacedObject, RewardRule, Task, TaskWorld
 
 
 # ----------------------------------------------------------------------------- rewards
@@ -68,6 +73,41 @@ RULES: dict[str, RewardRule] = {
 
 
 # ----------------------------------------------------------------------------- Catcher's offsets
+# Catcher-v0 draws the package's offset with random.randint(-6, 4) and random.randint(0, 5)
+# (both ends included) every time the env is built or reset.
+CATCHER_DX_RANGE = (-6, 4)
+CATCHER_DY_RANGE = (0, 5)
+CATCHER_DEFAULT_OFFSETS = (0, 0)  # no offset: the cells EvoGym's code names before adding one
+
+
+def draw_catcher_offsets(rng: random.Random | np.random.Generator) -> tuple[int, int]:
+    """Draw Catcher-v0's (dx, dy) in EvoGym's ranges, both ends included.
+
+    A `random.Random` is called exactly as EvoGym calls the `random` module (randint for dx,
+    then for dy), so `random.Random(s)` reproduces EvoGym after `random.seed(s)`.
+    """
+    (dx_lo, dx_hi), (dy_lo, dy_hi) = CATCHER_DX_RANGE, CATCHER_DY_RANGE
+    if isinstance(rng, random.Random):
+        dx = rng.randint(dx_lo, dx_hi)
+        return dx, rng.randint(dy_lo, dy_hi)
+    if isinstance(rng, np.random.Generator):
+        return int(rng.integers(dx_lo, dx_hi + 1)), int(rng.integers(dy_lo, dy_hi + 1))
+    raise TypeError(f"rng must be a random.Random or numpy Generator, got {type(rng).__name__}")
+
+
+def catcher_objects(offsets: tuple[int, int] = CATCHER_DEFAULT_OFFSETS) -> tuple[PlacedObject, ...]:
+    """Catcher-v0's package (package.json) and two pegs (peg.json), shifted by (dx, dy)."""
+    dx, dy = offsets
+    (dx_lo, dx_hi), (dy_lo, dy_hi) = CATCHER_DX_RANGE, CATCHER_DY_RANGE
+    if not (dx_lo <= dx <= dx_hi and dy_lo <= dy <= dy_hi):
+        raise ValueError(f"catcher_offsets {offsets!r} outside EvoGym's ranges dx {dx_lo}..{dx_hi}, dy {dy_lo}..{dy_hi}")
+    return (
+        PlacedObject("package", "package", 21 + dx, 41 + dy),
+        PlacedObject("peg", "peg1", 17 + dx, 39 + dy),
+        PlacedObject("peg", "peg2", 19 + dx, 25 + dy),
+    )
+
+
 def catcher_init_state(rng: np.random.Generator, n: int) -> dict:
     """Catcher-v0's per-environment offsets (N, 2) int: dx in -6..4, dy in 0..5 (ends included,
     as EvoGym's ``random.randint``), drawn from ``rng``."""
@@ -78,7 +118,7 @@ def catcher_init_state(rng: np.random.Generator, n: int) -> dict:
 
 
 def catcher_offsets(state: dict, i: int) -> tuple[int, int]:
-    """Environment i's Catcher-v0 (dx, dy), for ``task_worlds.task_world(..., catcher_offsets=)``."""
+    """Environment i's Catcher-v0 (dx, dy), for ``envs.task_worlds.task_world(..., catcher_offsets=)``."""
     dx, dy = state["offsets"][i]
     return int(dx), int(dy)
 
@@ -111,7 +151,23 @@ def biwalk_init_state(rng: np.random.Generator, n: int) -> dict:
             "goal": np.zeros(n, dtype=np.int64)}
 
 
-# ----------------------------------------------------------------------------- registry
+# ----------------------------------------------------------------------------- placement
+# world file, robot cell, episode limit (EvoGym's max_episode_steps)
+WORLDS: dict[str, TaskWorld] = {
+    "BidirectionalWalker-v0": TaskWorld("BidirectionalWalker-v0", "BidirectionalWalker-v0", (33, 1), 1000),
+    "Carrier-v0": TaskWorld("Carrier-v0", "Carrier-v0", (1, 1), 500),
+    "Carrier-v1": TaskWorld("Carrier-v1", "Carrier-v1", (1, 4), 1000),
+    "Pusher-v0": TaskWorld("Pusher-v0", "Pusher-v0", (1, 1), 500),
+    "Pusher-v1": TaskWorld("Pusher-v1", "Pusher-v1", (13, 1), 600),
+    "Thrower-v0": TaskWorld("Thrower-v0", "Thrower-v0", (1, 1), 300),
+    "Catcher-v0": TaskWorld("Catcher-v0", "Walker-v0", (22, 1), 400, catcher_objects(), objects_at=catcher_objects),
+    "BeamToppler-v0": TaskWorld("BeamToppler-v0", "BeamToppler-v0", (1, 1), 1000),
+    "BeamSlider-v0": TaskWorld("BeamSlider-v0", "BeamSlider-v0", (1, 1), 1000),
+    "Lifter-v0": TaskWorld("Lifter-v0", "Lifter-v0", (2, 3), 300),
+}
+
+
+# ----------------------------------------------------------------------------- tasks
 _BELOW = "+ 10 (o_y1 - o_y0) if o_y1 < {h}"
 
 
@@ -172,6 +228,7 @@ def _manip_task(task_id, obj, layout, head, reward_doc, done_doc) -> Task:
         rule=RULES[task_id],
         init_state=catcher_init_state if task_id == "Catcher-v0" else None,
         description=_table(task_id, obj, OBSERVATION_TEXT[layout], f"{head} + 2n", reward_doc, done_doc),
+        world=WORLDS[task_id],
     )
 
 
@@ -188,6 +245,9 @@ MANIPULATION_TASKS["BidirectionalWalker-v0"] = Task(
         "               |0.1 g - r_x1| < 0.2 is passed and the next one evaluated too); -3 if unstable;\n"
         "               +1 when the last goal is passed\n"
         "  terminated   unstable; all goals passed"),
+    world=WORLDS["BidirectionalWalker-v0"],
 )
 
-__all__ = ["LAYOUTS", "MANIPULATION_TASKS", "RULES", "biwalk_init_state", "catcher_init_state", "catcher_offsets"]
+__all__ = ["CATCHER_DEFAULT_OFFSETS", "CATCHER_DX_RANGE", "CATCHER_DY_RANGE", "LAYOUTS", "MANIPULATION_TASKS", "RULES",
+           "WORLDS", "biwalk_init_state", "catcher_init_state", "catcher_objects", "catcher_offsets",
+           "draw_catcher_offsets"]
