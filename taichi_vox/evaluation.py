@@ -19,8 +19,10 @@ import torch
 from .controllers import get_controller
 from .controllers.constants import MAX_MULTIPLIER, MIN_MULTIPLIER
 from .envs.bodies import validate_bodies
-from .envs.task_worlds import TASK_IDS, task_info
-from .envs.worlds import EPISODE_STEPS, GOAL_BONUS, UNSTABLE_PENALTY, World, task_world_model
+from .envs.task_worlds import task_info
+from .envs.tasks.registry import PAPER_WORLDS, TASK_IDS
+from .envs.constants import GOAL_BONUS, ROBOT_NAME, UNSTABLE_PENALTY
+from .envs.worlds import EPISODE_STEPS, World, task_world_model
 from .kernels.batch import RobotBatch
 from .kernels.rewards import TaskRules, task_rules
 from .kernels.runtime import PRECISIONS
@@ -30,7 +32,7 @@ from .physics_config import EVOGYM_PHYSICS, PhysicsConfig
 
 DECISION_COST = 0.05  # protocol: each decision costs 0.05 (spec section 8)
 FITNESS_SHIFT = 5.0  # the paper's R = the code's fitness + 5 (spec section 8)
-PAPER_TASKS = ("Walker-v0", "BridgeWalker-v0")  # task ids that keep the paper's fitness R
+PAPER_TASKS = tuple(PAPER_WORLDS.values())  # task ids that keep the paper's fitness R (Walker-v0, BridgeWalker-v0)
 MAX_STEPS = 1_000_000  # longest episode `evaluate` runs (EvoGym's task limits are 1000 at most)
 
 
@@ -260,7 +262,7 @@ def rollout_points(bodies, world, actions, connections=None, arch="cpu", precisi
     N, w = sim.batch.size, sim.world
     n_r = sim.robot_points()
     PR = sim.batch.pos0.shape[1]
-    slots = [("robot", 0, int(n_r.max()))] + [
+    slots = [(ROBOT_NAME, 0, int(n_r.max()))] + [
         (o.name, PR + lo, PR + hi) for o, (lo, hi) in zip(w.objects, w.point_ranges)]
     pos_trace = np.full((N, steps + 1, PR + w.terrain.n_points, 2), np.nan)
     obj_trace = np.full((N, steps + 1, len(w.objects) + 1, len(READBACK_FIELDS)), np.nan)
@@ -285,7 +287,7 @@ def rollout_points(bodies, world, actions, connections=None, arch="cpu", precisi
     for name, lo, hi in slots:
         points[name] = pos_trace[:, :, lo:hi].copy()
     for i in range(N):  # padding past a smaller robot's points
-        points["robot"][i, :, n_r[i]:] = np.nan
+        points[ROBOT_NAME][i, :, n_r[i]:] = np.nan
     return Rollout(points, obj_trace, sim.unstable(), sim.time(), sim)
 
 
@@ -356,7 +358,7 @@ def episode_result(sim: BatchSimulation) -> EvaluationResult:
     final_x = com[np.arange(len(com)), simulated, 0]
     dx = final_x - com[:, 0, 0]
     decisions = -(-simulated // DECISION_PERIOD)
-    fitness = (dx + GOAL_BONUS * goal + UNSTABLE_PENALTY * unstable
+    fitness = (dx + GOAL_BONUS * goal - UNSTABLE_PENALTY * unstable
                - DECISION_COST * decisions + FITNESS_SHIFT)
     for i, n in enumerate(simulated):
         com[i, n + 1:] = np.nan

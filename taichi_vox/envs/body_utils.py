@@ -66,7 +66,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from . import bodies as _bodies
-from .task_worlds import TASK_IDS
+from .tasks.registry import EVOGYM_ORDER
 from .voxel_object import ACT_H, ACT_V, EMPTY, FIXED, RIGID, SOFT, full_connections
 
 __all__ = [
@@ -91,7 +91,7 @@ VOXEL_TYPES = {
     "FIXED": FIXED,
 }
 
-BASELINE_ENV_NAMES = list(TASK_IDS)
+BASELINE_ENV_NAMES = list(EVOGYM_ORDER)  # EvoGym's own list (a task added here is not in it)
 
 _N_ROBOT_MATERIALS = 5  # sample_robot draws materials 0..4
 

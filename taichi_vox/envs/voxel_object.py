@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-VOXEL = 0.1
+from .constants import VOXEL_SIZE
+
+VOXEL = VOXEL_SIZE  # simulation units per voxel
 
 EMPTY, RIGID, SOFT, ACT_H, ACT_V, FIXED = 0, 1, 2, 3, 4, 5
 

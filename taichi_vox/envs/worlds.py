@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .constants import GOAL_BONUS, ROBOT_NAME, UNSTABLE_PENALTY as _UNSTABLE_PENALTY  # noqa: F401 (GOAL_BONUS: evaluation's)
+from .constants import ROBOT_NAME
 from .task_worlds import (CATCHER_DEFAULT_OFFSETS, CATCHER_DX_RANGE, CATCHER_DY_RANGE, TASK_IDS, catcher_objects,
                           placed_spec, task_world)
 from .tasks import registry
@@ -26,7 +26,6 @@ from .voxel_object import ACT_H, ACT_V, VoxelObject, build_voxel_object, connect
 from .world_file import WorldSpec
 
 EPISODE_STEPS = 500
-UNSTABLE_PENALTY = -_UNSTABLE_PENALTY  # signed: the paper's fitness adds it (evaluation.fitness)
 
 
 @dataclass(frozen=True)

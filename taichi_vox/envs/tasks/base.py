@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..constants import ROBOT_NAME
+
 
 @dataclass(frozen=True)
 class PlacedObject:
@@ -54,7 +56,7 @@ class ObsPart:
     """
 
     kind: str
-    object: str = "robot"
+    object: str = ROBOT_NAME
     terrain: tuple[str, ...] = ()
     sight_dist: int = 0
 

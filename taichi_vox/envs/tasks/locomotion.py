@@ -48,7 +48,7 @@ import math
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from ..constants import VOXEL_SIZE
+from ..constants import GOAL_BONUS, TRAVERSE_GOAL_BONUS, VOXEL_SIZE
 from .base import ObsPart, PlacedObject, RewardRule, Task, TaskWorld
 
 
@@ -121,17 +121,17 @@ def _block_soup() -> tuple[PlacedObject, ...]:
 
 _G = ("ground",)
 SPECS = (  # task id, EvoGym class, robot cell, episode limit, observation parts, reward, rules
-    LocomotionSpec("Walker-v0", "WalkingFlat", (1, 1), 500, ("vel", "rel"), "dx", goal_x=_v(99), goal_bonus=1.0),
+    LocomotionSpec("Walker-v0", "WalkingFlat", (1, 1), 500, ("vel", "rel"), "dx", goal_x=_v(99), goal_bonus=GOAL_BONUS),
     LocomotionSpec("BridgeWalker-v0", "SoftBridge", (2, 5), 500, ("vel", "ort", "rel"), "dx",
-                   goal_x=_v(60), goal_bonus=1.0),
+                   goal_x=_v(60), goal_bonus=GOAL_BONUS),
     LocomotionSpec("UpStepper-v0", "StepsUp", (1, 1), 600, ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
-                   goal_x=_v(69), goal_bonus=2.0, flip=FLIP_WIDE),
+                   goal_x=_v(69), goal_bonus=TRAVERSE_GOAL_BONUS, flip=FLIP_WIDE),
     LocomotionSpec("DownStepper-v0", "StepsDown", (1, 11), 500, ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
-                   goal_x=_v(74), goal_bonus=2.0, flip=FLIP),
+                   goal_x=_v(74), goal_bonus=TRAVERSE_GOAL_BONUS, flip=FLIP),
     LocomotionSpec("ObstacleTraverser-v0", "WalkingBumpy", (2, 1), 1000,
-                   ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx", goal_x=_v(79), goal_bonus=2.0, flip=FLIP),
+                   ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx", goal_x=_v(79), goal_bonus=TRAVERSE_GOAL_BONUS, flip=FLIP),
     LocomotionSpec("ObstacleTraverser-v1", "WalkingBumpy2", (2, 4), 1000,
-                   ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx", goal_x=_v(59), goal_bonus=2.0),
+                   ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx", goal_x=_v(59), goal_bonus=TRAVERSE_GOAL_BONUS),
     LocomotionSpec("Hurdler-v0", "VerticalBarrier", (2, 4), 1000, ("vel", "ort", "rel", Sensor("floor", _G, 5)), "dx",
                    flip=FLIP),
     LocomotionSpec("PlatformJumper-v0", "FloatingPlatform", (1, 6), 1000,
@@ -142,12 +142,12 @@ SPECS = (  # task id, EvoGym class, robot cell, episode limit, observation parts
                    fall_y=_v(4)),
     LocomotionSpec("Traverser-v0", "BlockSoup", (1, 9), 600,
                    ("vel", "ort", "rel", Sensor("floor", ("ground",) + tuple(f"block_{i}" for i in range(27)), 5)),
-                   "dx", goal_x=_v(59), goal_bonus=2.0, extra_objects=_block_soup()),
+                   "dx", goal_x=_v(59), goal_bonus=TRAVERSE_GOAL_BONUS, extra_objects=_block_soup()),
     LocomotionSpec("CaveCrawler-v0", "Duck", (1, 2), 1000,
                    ("vel", "rel", Sensor("floor", ("terrain",), 5), Sensor("ceil", ("terrain",), 5)), "dx",
-                   goal_x=_v(69), goal_bonus=1.0),
-    LocomotionSpec("Climber-v0", "Climb0", (1, 1), 400, ("vel", "rel"), "dy", goal_y=_v(86), goal_bonus=1.0),
-    LocomotionSpec("Climber-v1", "Climb1", (1, 1), 600, ("vel", "rel"), "dy", goal_y=_v(65), goal_bonus=1.0),
+                   goal_x=_v(69), goal_bonus=GOAL_BONUS),
+    LocomotionSpec("Climber-v0", "Climb0", (1, 1), 400, ("vel", "rel"), "dy", goal_y=_v(86), goal_bonus=GOAL_BONUS),
+    LocomotionSpec("Climber-v1", "Climb1", (1, 1), 600, ("vel", "rel"), "dy", goal_y=_v(65), goal_bonus=GOAL_BONUS),
     LocomotionSpec("Climber-v2", "Climb2", (1, 1), 1000, ("vel", "ort", "rel", Sensor("ceil", ("pipe",), 3)),
                    "climb2"),
     LocomotionSpec("Jumper-v0", "StationaryJump", (32, 1), 500, ("vel", "rel", Sensor("floor", _G, 2)), "jump"),
