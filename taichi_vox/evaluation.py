@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from .controllers import get_controller
-from .controllers.constants import MAX_MULTIPLIER, MIN_MULTIPLIER
+from .controllers.constants import CONTROLLER_NAMES, DECISION_PERIOD, MAX_MULTIPLIER, MIN_MULTIPLIER
 from .envs.bodies import validate_bodies
 from .envs.task_worlds import task_info
 from .envs.tasks.registry import PAPER_WORLDS, TASK_IDS
@@ -26,8 +26,8 @@ from .envs.worlds import EPISODE_STEPS, World, task_world_model
 from .kernels.batch import RobotBatch
 from .kernels.rewards import TaskRules, task_rules
 from .kernels.runtime import PRECISIONS
-from .kernels.simulation import (CONTROLLER, CONTROLLER_KIND, DECISION_PERIOD, READBACK_FIELDS, BatchSimulation,
-                                 ControllerPlan, shared_deck)  # noqa: F401 (ControllerPlan, shared_deck re-exported)
+from .kernels.simulation import (READBACK_FIELDS, BatchSimulation, ControllerPlan,
+                                 shared_deck)  # noqa: F401 (shared_deck re-exported)
 from .physics_config import EVOGYM_PHYSICS, PhysicsConfig
 
 DECISION_COST = 0.05  # protocol: each decision costs 0.05 (spec section 8)
@@ -301,17 +301,15 @@ def _shape_of(x, what: str) -> tuple:
 
 def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record: bool) -> ControllerPlan:
     N = batch.size
-    dummy_w = np.zeros((1, 1))
     if isinstance(controller, str):
-        if controller not in CONTROLLER_KIND:
+        if controller not in CONTROLLER_NAMES:
             raise ValueError(
-                f"unknown controller {controller!r}: expected one of {', '.join(CONTROLLER_KIND)} "
+                f"unknown controller {controller!r}: expected one of {', '.join(CONTROLLER_NAMES)} "
                 "or an action array")
-        kind = CONTROLLER_KIND[controller]
-        if kind == CONTROLLER.fixed:
+        if controller == "fixed":
             if weights is not None and np.prod(_shape_of(weights, "weights")) > 0:
                 raise ValueError("the fixed controller takes no weights")
-            return ControllerPlan(kind, np.zeros((1, 1, 1)), dummy_w, record=record)
+            return ControllerPlan.fixed(record=record)
         spec = get_controller(controller, grid_shape=batch.max_shape)
         expected = (N, spec.n_params)
         if weights is None:
@@ -330,13 +328,13 @@ def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record:
         w = weights
         if not torch.isfinite(w).all():
             raise ValueError("weights contain NaN or infinite values")
-        return ControllerPlan(kind, np.zeros((1, 1, 1)), w.detach(), spec.n_inputs, batch.max_shape, record)
+        return ControllerPlan.network(controller, w.detach(), spec.n_inputs, batch.max_shape, record)
     if record:
         raise ValueError("record_decisions needs a fixed, modular or global controller")
     try:
         actions = np.asarray(controller, dtype=np.float64)
     except (ValueError, TypeError):
-        raise ValueError(f"controller must be {', '.join(map(repr, CONTROLLER_KIND))} or an action array "
+        raise ValueError(f"controller must be {', '.join(map(repr, CONTROLLER_NAMES))} or an action array "
                          f"(N, steps, actuators) of numbers, got {type(controller).__name__}") from None
     need = (N, steps, int(batch.n_actuators.max()))
     if actions.ndim != 3 or actions.shape[0] != N or actions.shape[1] < steps or actions.shape[2] < need[2]:
@@ -344,7 +342,7 @@ def _controller_plan(controller, weights, batch: RobotBatch, steps: int, record:
     if not np.all(np.isfinite(actions)):
         raise ValueError("action array contains NaN or infinite values")
     actions = np.ascontiguousarray(np.clip(actions, MIN_MULTIPLIER, MAX_MULTIPLIER))
-    return ControllerPlan(CONTROLLER.open_loop, actions, dummy_w)
+    return ControllerPlan.open_loop(actions)
 
 
 def episode_result(sim: BatchSimulation) -> EvaluationResult:

@@ -9,3 +9,4 @@ N_FEATURES = 8  # per cell: one-hot material (5), volume, vx, vy
 N_HIDDEN = 32
 OFFSET_SHIFT = 0.4  # research output: sigmoid(out) - 0.4, fixed: s - 0.4
 MIN_MULTIPLIER, MAX_MULTIPLIER = 0.6, 1.6  # target length multipliers (EvoGym action limits)
+DECISION_PERIOD = 5  # env steps a controller's decision is held (protocol: action skip 5)

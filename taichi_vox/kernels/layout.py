@@ -16,7 +16,7 @@ from types import SimpleNamespace
 
 import taichi as ti
 
-from ..controllers.constants import CONTROLLER_NAMES
+from ..controllers.constants import CONTROLLER_NAMES, DECISION_PERIOD  # noqa: F401 (DECISION_PERIOD: the kernels')
 from ..physics_config import PhysicsConfig
 
 
@@ -129,7 +129,6 @@ OBS_PART = Fields("kind", "object", "sight_dist", "terrain_mask")
 STEP_OUT = Fields("reward", "terminated", "truncated")
 LAZY_MARGIN = 0.05  # a group is taken over when a robot's box comes this close to its box
 MAX_GROUPS = 30  # groups a lazy deck can track in INSTANCE.active_groups
-DECISION_PERIOD = 5  # env steps a controller's decision is held (protocol: action skip 5)
 BOX_SLACK = 1e-9  # widening of a cell's box before the exact point-in-quad test
 CPU_SPREAD = 512  # Taichi's minimal CPU block range (make_cpu_multithreaded_range_for)
 

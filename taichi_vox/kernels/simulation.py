@@ -22,7 +22,7 @@ from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
 from .batch import RobotBatch, TerrainArrays, pack_robots, pack_terrain
 from .controllers import scratch_width as controller_scratch_width
 from .episode import episode_kernels, snapshot_kernel
-from .layout import (BOX, CANDIDATES, CELL, CONTROLLER, CONTROLLER_KIND,  # noqa: F401 (CONTROLLER_KIND: evaluation's)
+from .layout import (BOX, CANDIDATES, CELL, CONTROLLER, CONTROLLER_KIND,
                      DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS, MAX_GROUPS, OBS, OBS_PART, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_COUNT, ROBOT_INT_TABLES,
                      ROBOT_REAL_TABLES, STEP_OUT, WORLD_COUNT, WORLD_INT_TABLES, WORLD_REAL_TABLES, group_table_offsets,
                      int_params, real_params)
@@ -43,6 +43,23 @@ class ControllerPlan:
     n_inputs: int = 0
     grid: tuple[int, int] = (1, 1)  # the global controller's grid
     record: bool = False
+
+    @classmethod
+    def fixed(cls, record: bool = False) -> "ControllerPlan":
+        """The fixed controller (no weights)."""
+        return cls(CONTROLLER.fixed, np.zeros((1, 1, 1)), np.zeros((1, 1)), record=record)
+
+    @classmethod
+    def network(cls, name: str, weights, n_inputs: int, grid: tuple[int, int], record: bool = False) -> "ControllerPlan":
+        """A network controller by name ('modular', 'global') with per-robot weights (N, P)."""
+        if name not in CONTROLLER_KIND or CONTROLLER_KIND[name] == CONTROLLER.fixed:
+            raise ValueError(f"unknown network controller {name!r}")
+        return cls(CONTROLLER_KIND[name], np.zeros((1, 1, 1)), weights, int(n_inputs), tuple(grid), record)
+
+    @classmethod
+    def open_loop(cls, actions: np.ndarray) -> "ControllerPlan":
+        """Target length multipliers (N, steps, A) given for every env step."""
+        return cls(CONTROLLER.open_loop, actions, np.zeros((1, 1)))
 
     def subset(self, idx: np.ndarray) -> "ControllerPlan":
         """The plan of the robots `idx` of the batch."""
