@@ -16,14 +16,10 @@ import numpy as np
 
 from .voxel_object import ACT_H, ACT_V, EMPTY, FIXED, VoxelObject, build_voxel_object, full_connections, neighbour_links
 
-WORLD_FILE_NAMES = (
-    "Balancer-v0", "Balancer-v1", "BeamSlider-v0", "BeamToppler-v0", "BidirectionalWalker-v0",
-    "BridgeWalker-v0", "Carrier-v0", "Carrier-v1", "CaveCrawler-v0", "Climber-v0", "Climber-v1",
-    "Climber-v2", "DownStepper-v0", "Flipper-v0", "GapJumper-v0", "Hurdler-v0", "Jumper-v0",
-    "Lifter-v0", "ObstacleTraverser-v0", "ObstacleTraverser-v1", "PlatformJumper-v0", "Pusher-v0",
-    "Pusher-v1", "ShapeChange", "Thrower-v0", "Traverser-v0", "UpStepper-v0", "Walker-v0",
-    "package", "peg", "rigid_1x1", "rigid_2x2", "rigid_3x3",
-)  # the stems of EvoGym 2.0.0's envs/sim_files/*.json, shipped in world_files/
+WORLD_FILE_NAMES = tuple(sorted(
+    entry.name[:-len(".json")] for entry in resources.files(__package__).joinpath("world_files").iterdir()
+    if entry.name.endswith(".json")
+))  # the stems of the shipped world_files/*.json: EvoGym 2.0.0's envs/sim_files/*.json (and any task added here)
 
 
 MAX_OBJECT_CELLS = 1_000_000  # an object's bounding box, W * H cells: its matrix is allocated whole
@@ -181,7 +177,7 @@ def load_world_file(path: str | Path) -> WorldSpec:
 
 
 def packaged_world(name: str) -> WorldSpec:
-    """One of the 33 world files of EvoGym 2.0.0 shipped with the package (`WORLD_FILE_NAMES`)."""
+    """One of the world files shipped with the package (`WORLD_FILE_NAMES`: EvoGym 2.0.0's 33)."""
     stem = name[:-5] if name.endswith(".json") else name
     if stem not in WORLD_FILE_NAMES:
         raise ValueError(f"unknown world file {name!r}; packaged worlds: {', '.join(WORLD_FILE_NAMES)}")
