@@ -5,16 +5,19 @@ from pathlib import Path
 
 import click
 
-from .options import (algorithm_option, arch_option, checkpoint_every_option, controller_option, env_option, fail,
+from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
+from .options import (EVOLVE_CONTROLLER_HELP, algorithm_option, arch_option, checkpoint_every_option, controller_option, env_option, fail,
                       from_champions_option, generations_option, learnable_controller_option, out_option,
                       population_option, precision_option, seeds_option, steps_option)
 from .progress import echo_results, run_with_progress
+
+PPO_PRESETS = ("tvox", "evogym")  # learn.config.PRESETS, without importing torch for --help
 
 
 @click.command()
 @env_option(required=True)
 @click.option("--size", type=click.IntRange(3, 10), required=True, help="Body bounding box is SIZE x SIZE voxels.")
-@controller_option(required=True)
+@controller_option(required=True, type=click.Choice(EVOLVE_CONTROLLERS), help=EVOLVE_CONTROLLER_HELP)
 @seeds_option()
 @generations_option(default=10000)
 @population_option()
@@ -26,19 +29,36 @@ from .progress import echo_results, run_with_progress
 @checkpoint_every_option()
 @steps_option()
 @algorithm_option()
+@click.option("--ppo-timesteps", type=int, default=None,
+              help="--controller ppo: PPO timesteps per new body (default: the preset's, 400000 for tvox).")
+@click.option("--ppo-preset", type=click.Choice(PPO_PRESETS), default=None,
+              help="--controller ppo: tvox (batched defaults, 16 envs per body) or evogym (EvoGym's examples: "
+                   "1 env, batch 4)  [default: tvox]")
 def evolve(env, size, controller, seeds, generations, population, out, arch, precision, checkpoint_every, steps,
-           algorithm):
+           algorithm, ppo_timesteps, ppo_preset):
     """Co-optimise bodies and controllers with AFPO (or --algorithm); rerunning the same command resumes.
 
+    --controller ppo trains every generation's new bodies together with PPO (taichi_vox.learn.codesign;
+    an EvoGym task id as --env; ga, afpo or map-elites).
     Ctrl-C, SIGTERM or SIGUSR1 checkpoint after the current generation and exit (status 128 + the signal).
     """
+    if controller != PPO_CONTROLLER and (ppo_timesteps is not None or ppo_preset is not None):
+        fail(ValueError(f"--ppo-timesteps and --ppo-preset apply only to --controller ppo, not {controller!r}"))
+    if ppo_timesteps is not None and ppo_timesteps < 1:
+        fail(ValueError(f"--ppo-timesteps must be positive, got {ppo_timesteps}"))
     from ..evo import EvolutionConfig, default_run_dirs
 
     try:
+        ppo = {} if controller != PPO_CONTROLLER else {"ppo_timesteps": ppo_timesteps, "ppo_preset": ppo_preset or "tvox"}
         config = EvolutionConfig(env=env, size=size, controller=controller, generations=generations,
                                  seeds=seeds, population=population, checkpoint_every=checkpoint_every,
-                                 arch=arch, precision=precision, steps=steps, algorithm=algorithm)
-        results, _ = run_with_progress(config, default_run_dirs(out, config), desc=config.experiment)
+                                 arch=arch, precision=precision, steps=steps, algorithm=algorithm, **ppo)
+        run_kwargs = {}
+        if controller == PPO_CONTROLLER:
+            from ..learn.codesign import codesign_kwargs
+
+            run_kwargs = codesign_kwargs(config)
+        results, _ = run_with_progress(config, default_run_dirs(out, config), desc=config.experiment, **run_kwargs)
     except ValueError as exc:
         fail(exc)
     echo_results(results)

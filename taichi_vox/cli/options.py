@@ -69,6 +69,8 @@ def _option(*decls, **attrs):
 
 CONTROLLER_HELP = (f"fixed: open-loop {MIN_MULTIPLIER}/{MAX_MULTIPLIER} alternation; modular: shared "
                    "per-voxel MLP; global: one MLP.")
+EVOLVE_CONTROLLER_HELP = CONTROLLER_HELP + (" ppo: every new body's controller trained by PPO (an EvoGym task only; "
+                                            "see --ppo-timesteps).")
 
 arch_option = _option("--arch", type=click.Choice(ARCHES), default="auto", show_default=True,
                       help="Taichi backend (auto: CUDA when available).")

@@ -122,17 +122,18 @@ def configure_logging(verbose: bool) -> None:
     logger.setLevel(logging.INFO if verbose else logging.WARNING)
 
 
-def run_with_progress(config, dirs, bodies=None, desc="evolve"):
+def run_with_progress(config, dirs, bodies=None, desc="evolve", **run_kwargs):
     """run_evolution with a progress bar, holding the run directories' writer locks; returns
     (results, stopped). Stopped by a signal, it exits with `_StopFlag.exit_code`; a failed write
-    (full disk, read-only directory) is a one-line error."""
+    (full disk, read-only directory) is a one-line error. `run_kwargs` go to run_evolution
+    (controller 'ppo': `learn.codesign.codesign_kwargs`)."""
     from ..evo import run_evolution
     from ..evo.storage import lock_run_dirs
 
     bar, update = _progress_bar(config.generations, desc)
     try:
         with lock_run_dirs(dirs), graceful_interrupt() as stop:
-            results = run_evolution(config, dirs, bodies=bodies, progress=update, should_stop=stop)
+            results = run_evolution(config, dirs, bodies=bodies, progress=update, should_stop=stop, **run_kwargs)
     except OSError as exc:
         fail(exc)
     finally:

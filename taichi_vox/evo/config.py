@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controllers.constants import CONTROLLER_NAMES
+from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..envs import EPISODE_STEPS, WORLD_NAMES
 from ..envs.task_worlds import TASK_IDS, task_info, task_world
 from .settings import ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, experiment_name, is_task, setting_name
@@ -17,6 +17,12 @@ from .settings import ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, ex
 MODES = ("coopt", "retrain")
 ARCHES = ("auto", "cpu", "cuda")
 PRECISIONS = ("f64", "f32")
+PPO_PRESETS = ("tvox", "evogym")  # `learn.config.PRESETS` (evo does not import learn; a test checks they agree)
+# Strategies that cannot use a controller trained from scratch for every new body, and why.
+PPO_REFUSED = {"innovation-protection": "it protects a new body while its evolved controller re-adapts over "
+                                         "generations, but with --controller ppo every new body's controller is "
+                                         "trained from scratch, so there is nothing to protect: use ga, afpo or "
+                                         "map-elites"}
 
 # Keys of a run's config.json that may change between a run and its resumption: they do not
 # alter the trajectory (a longer `generations` extends a run; `checkpoint_every` only changes
@@ -129,6 +135,9 @@ class EvolutionConfig:
     source: str = ""  # retrain: the experiment whose champion bodies are frozen, e.g. 'walker5-fixed'
     source_env: str = ""  # transfer retrain: the env the frozen bodies were evolved in, when not `env`
     algorithm: str = DEFAULT_ALGORITHM  # the search strategy (`evo.strategies`): afpo, map-elites, ...
+    # controller 'ppo' only (`learn.codesign`): PPO timesteps per new body (None: the preset's) and the preset
+    ppo_timesteps: int | None = None
+    ppo_preset: str = "tvox"
 
     def __post_init__(self):
         seeds = (self.seeds,) if isinstance(self.seeds, numbers.Integral) else self.seeds
@@ -136,16 +145,16 @@ class EvolutionConfig:
         if self.steps is None and isinstance(self.env, str) and (self.env in WORLD_NAMES or is_task(self.env)):
             object.__setattr__(self, "steps", default_steps(self.env))
         for f in ("size", "generations", "population", "checkpoint_every", "steps",
-                  "mutation_rate", "weight_sigma"):
+                  "mutation_rate", "weight_sigma", "ppo_timesteps"):
             object.__setattr__(self, f, _plain(getattr(self, f)))
         self.validate()
 
     def validate(self) -> None:
         """Raise ValueError with a clear message for any bad parameter."""
         check_env(self.env)
-        if self.controller not in CONTROLLER_NAMES:
+        if self.controller not in EVOLVE_CONTROLLERS:
             raise ValueError(
-                f"unknown controller {self.controller!r}: expected one of {', '.join(CONTROLLER_NAMES)}"
+                f"unknown controller {self.controller!r}: expected one of {', '.join(EVOLVE_CONTROLLERS)}"
             )
         if self.mode not in MODES:
             raise ValueError(f"unknown mode {self.mode!r}: expected one of {', '.join(MODES)}")
@@ -188,6 +197,29 @@ class EvolutionConfig:
             raise ValueError(f"mutation_rate must be in (0, 1], got {self.mutation_rate!r}")
         if not float(self.weight_sigma) >= 0.0:
             raise ValueError(f"weight_sigma must be >= 0, got {self.weight_sigma!r}")
+        self._validate_ppo()
+
+    def _validate_ppo(self) -> None:
+        """Controller 'ppo' (a PPO inner loop, `learn.codesign`): an EvoGym task, co-optimisation,
+        a strategy that can use it, positive timesteps; the ppo_* fields belong to it alone."""
+        if self.controller != PPO_CONTROLLER:
+            if self.ppo_timesteps is not None:
+                raise ValueError(f"ppo-timesteps applies only to controller 'ppo', not {self.controller!r}")
+            if self.ppo_preset != "tvox":
+                raise ValueError(f"ppo-preset applies only to controller 'ppo', not {self.controller!r}")
+            return
+        if self.env in WORLD_NAMES:
+            raise ValueError(f"controller 'ppo' trains on an EvoGym task's reward and is scored by its eval return: "
+                             f"give a task id such as Walker-v0, not the paper's world {self.env!r}")
+        if self.mode != "coopt":
+            raise ValueError("controller 'ppo' trains every body's controller from scratch: mode 'retrain' "
+                             "(evolving controllers on frozen bodies) does not apply; use tvox ppo for fixed bodies")
+        if self.algorithm in PPO_REFUSED:
+            raise ValueError(f"algorithm {self.algorithm!r} cannot use controller 'ppo': {PPO_REFUSED[self.algorithm]}")
+        if self.ppo_timesteps is not None and (not _is_int(self.ppo_timesteps) or self.ppo_timesteps < 1):
+            raise ValueError(f"ppo-timesteps must be a positive integer, got {self.ppo_timesteps!r}")
+        if self.ppo_preset not in PPO_PRESETS:
+            raise ValueError(f"unknown ppo-preset {self.ppo_preset!r}: expected one of {', '.join(PPO_PRESETS)}")
 
     @property
     def setting(self) -> str:
@@ -206,6 +238,8 @@ class EvolutionConfig:
         del d["seeds"]
         if not d["source_env"]:  # only transfer runs record it: other runs' config.json are as before
             del d["source_env"]
+        if self.controller != PPO_CONTROLLER:  # only PPO runs record these: other runs' config.json are as before
+            del d["ppo_timesteps"], d["ppo_preset"]
         d["seed"] = int(seed)
         return d
 

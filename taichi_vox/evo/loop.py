@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from ..controllers.constants import PPO_CONTROLLER
 from .config import EvolutionConfig
 from .diversity import population_diversity
 from .selection import best_order
@@ -153,9 +154,11 @@ def _package_version() -> str:
         return "unknown"
 
 
-def run_config_of(config: EvolutionConfig, seed: int, spec, frozen_body) -> dict:
-    """The content of a run's config.json."""
+def run_config_of(config: EvolutionConfig, seed: int, spec, frozen_body, extra: dict | None = None) -> dict:
+    """The content of a run's config.json (`extra`: entries an evaluation step adds, e.g. the PPO
+    settings of `--controller ppo`, so that a run resumed under other settings is refused)."""
     d = config.run_config(seed)
+    d.update(extra or {})
     d["body"] = None if frozen_body is None else np.asarray(frozen_body).astype(int).tolist()
     source_algorithm = experiment_algorithm(config.source) if config.source else DEFAULT_ALGORITHM
     if config.source:  # e.g. 'walker5-fixed': the controller whose champion bodies are frozen
@@ -199,9 +202,9 @@ class _Run:
             self._restore(state)
 
     @classmethod
-    def open(cls, config: EvolutionConfig, seed: int, run_dir, spec, frozen_body) -> "_Run":
+    def open(cls, config: EvolutionConfig, seed: int, run_dir, spec, frozen_body, extra=None) -> "_Run":
         """Check the directory, then build the run (fresh or from its checkpoint)."""
-        run_config = run_config_of(config, seed, spec, frozen_body)
+        run_config = run_config_of(config, seed, spec, frozen_body, extra)
         state = RunDir(run_dir).open_run(run_config)
         run = cls(config, seed, run_dir, spec, frozen_body, state)
         run.run_config = run_config
@@ -341,6 +344,7 @@ def run_evolution(
     controller_spec=None,
     progress: Callable[[GenerationProgress], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    run_config_extra: dict | None = None,
 ) -> list[RunResult]:
     """Run (or resume) one run of `config.algorithm` per seed of `config`, all in lockstep, to
     `config.generations`.
@@ -359,10 +363,16 @@ def run_evolution(
     progress: called after every generation with a GenerationProgress.
     should_stop: polled after every generation; when it returns True every run is checkpointed
     and the function returns early (rerunning resumes). The CLI sets it from Ctrl-C.
+    run_config_extra: JSON-able entries added to every run's config.json (and compared on resume).
+    Controller 'ppo' needs its evaluation step, spec and settings: `taichi_vox.learn.codesign`
+    supplies all three (`run_codesign`).
     """
     config.validate()
     if evaluate is not None and evaluate_generation is not None:
         raise ValueError("give evaluate or evaluate_generation, not both")
+    if config.controller == PPO_CONTROLLER and (evaluate_generation is None or controller_spec is None):
+        raise ValueError("controller 'ppo' is trained by a PPO inner loop: run it through "
+                         "taichi_vox.learn.codesign.run_codesign (tvox evolve --controller ppo)")
     run_dirs = [Path(d) for d in run_dirs]
     if len(run_dirs) != len(config.seeds):
         raise ValueError(f"need one run directory per seed: {len(config.seeds)} seeds, {len(run_dirs)} dirs")
@@ -376,7 +386,7 @@ def run_evolution(
         raise ValueError(f"controller {config.controller!r} has no parameters to optimise")
     step = evaluate_generation if evaluate_generation is not None else simulator_evaluation(evaluate)
     # check every directory before writing to any of them
-    runs = [_Run.open(config, s, d, spec, b) for s, d, b in zip(config.seeds, run_dirs, frozen)]
+    runs = [_Run.open(config, s, d, spec, b, run_config_extra) for s, d, b in zip(config.seeds, run_dirs, frozen)]
     for r in runs:
         r.dir.write_run_config(r.run_config)
 

@@ -15,11 +15,11 @@ A task's experiments are '<task id>-<size>-<controller>': 'Climber-v0-5-fixed',
 
 World names come from `taichi_vox.envs.WORLD_NAMES`, task ids from
 `taichi_vox.envs.task_worlds.TASK_IDS` and controller names from
-`taichi_vox.controllers.CONTROLLER_NAMES`; nothing here lists them again.
+`taichi_vox.controllers.constants.EVOLVE_CONTROLLERS` (CONTROLLER_NAMES and 'ppo'); nothing here lists them again.
 """
 from __future__ import annotations
 
-from ..controllers.constants import CONTROLLER_NAMES
+from ..controllers.constants import EVOLVE_CONTROLLERS
 from ..envs import WORLD_NAMES
 from ..envs.task_worlds import TASK_IDS
 
@@ -156,7 +156,7 @@ def experiment_controller(name: str) -> str | None:
     if algorithm != DEFAULT_ALGORITHM:
         name = name[:-len(algorithm) - 1]
     last = name.rsplit("-", 1)[-1]
-    return last if last in CONTROLLER_NAMES else None
+    return last if last in EVOLVE_CONTROLLERS else None
 
 
 __all__ = ["MIN_SIZE", "MAX_SIZE", "ENV_LETTERS", "is_task", "setting_name", "parse_setting",

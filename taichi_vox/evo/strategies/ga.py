@@ -17,8 +17,9 @@ propose), redrawn until the child's body is new to the run (at most `MAX_TRIES` 
 last draw is kept, which only tiny bodies ever need). Controllers: EvoGym trains a fresh PPO
 controller for every child body; with an evolved controller, a child instead inherits its
 parent's controller with the paper's Gaussian mutation (sigma = weight_sigma), so a lineage's
-controller adapts across generations while its body changes every generation (`--controller ppo`
-of issue 22 can train each child's controller through `loop.GenerationBatch` instead). A child's
+controller adapts across generations while its body changes every generation (`--controller ppo`,
+`learn.codesign`, instead trains each child's controller from scratch through `loop.GenerationBatch`,
+as EvoGym does; the trained policy then replaces the inherited row). A child's
 age is its parent's + 1 (survivors age by one generation too), for the history's age columns.
 
 Budget: taichi_vox runs G generations (`--generations`) for every algorithm. E_max is the largest
