@@ -11,7 +11,7 @@ steps and each env step's reward counts, exactly as an EvoGym episode whose acti
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import torch
