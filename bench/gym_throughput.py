@@ -3,14 +3,15 @@
 
 Usage (from the repository root, with the project's Python)::
 
-    python bench/gym_throughput.py                      # Walker-v0, Carrier-v0, UpStepper-v0; N = 1,16,64,256
+    python bench/gym_throughput.py                      # Walker-v0, Carrier-v0, UpStepper-v0; N = 1,16,64,256; biped
     python bench/gym_throughput.py --quick              # N = 1,16,64, 100 steps, 2 bodies (< 2 min)
     python bench/gym_throughput.py --tasks Climber-v0,Traverser-v0 --batches 1,256 --steps 100
 
 What is measured
-  * Bodies: ``--n-bodies`` 5x5 bodies from ``bench/parity_worlds.py``'s sampler (EvoGym's
-    ``sample_robot`` weights, redrawn until connected with an actuator; seed ``--seed``), the same
-    for every task and both simulators.
+  * Bodies: ``--body biped`` (the default, as issue 20 measures): the 5x5 biped of
+    ``bench/parity_worlds.py`` in every environment; ``--body sampled``: ``--n-bodies`` 5x5 bodies
+    from ``bench/parity_worlds.py``'s sampler (EvoGym's ``sample_robot`` weights, redrawn until
+    connected with an actuator; seed ``--seed``). The same for every task and both simulators.
   * taichi_vox: ``gymnasium.make_vec("taichi_vox/<task>", num_envs=N,
     vectorization_mode="vector_entry_point", bodies=<the bodies cycled over N>, arch="cpu",
     precision="f64")``, ``reset(seed=0)``, ``--warmup`` steps (the first compiles), then ``--steps``
@@ -70,6 +71,16 @@ def sample_bodies(n: int, seed: int) -> list[np.ndarray]:
     finally:
         sys.path.remove(str(HERE))
     return sample(n, seed, 17)
+
+
+def biped() -> list[np.ndarray]:
+    """The 5x5 biped of bench/parity_worlds.py (one body: every environment gets it)."""
+    sys.path.insert(0, str(HERE))
+    try:
+        from parity_worlds import BIPED
+    finally:
+        sys.path.remove(str(HERE))
+    return [np.asarray(BIPED)]
 
 
 def cycled(bodies, n):
@@ -175,7 +186,9 @@ def parse_args(argv=None):
     ap.add_argument("--batches", default=None, help="taichi_vox num_envs values (default 1,16,64,256; --quick 1,16,64)")
     ap.add_argument("--steps", type=int, default=None, help="timed step calls per row (default 200; --quick 100)")
     ap.add_argument("--warmup", type=int, default=5, help="untimed taichi_vox step calls first (default 5)")
-    ap.add_argument("--n-bodies", type=int, default=None, help="sampled 5x5 bodies (default 4; --quick 2)")
+    ap.add_argument("--body", choices=("biped", "sampled"), default="biped",
+                    help="biped: the 5x5 biped in every env (default); sampled: --n-bodies sampled 5x5 bodies")
+    ap.add_argument("--n-bodies", type=int, default=None, help="with --body sampled: 5x5 bodies (default 4; --quick 2)")
     ap.add_argument("--workers", type=int, default=2, help="EvoGym AsyncVectorEnv workers = envs (default 2)")
     ap.add_argument("--seed", type=int, default=0, help="seed of bodies and actions (default 0)")
     ap.add_argument("--venv", default=str(DEFAULT_VENV), help=f"venv with evogym==2.0.0 (default {DEFAULT_VENV})")
@@ -203,7 +216,7 @@ def main(argv=None) -> int:
     if not python.exists():
         raise SystemExit(f"[gym_throughput] no Python at {python}: pass --venv DIR of a venv with evogym==2.0.0")
     tasks = [t.strip() for t in args.tasks.split(",") if t.strip()]
-    bodies = sample_bodies(args.n_bodies, args.seed)
+    bodies = biped() if args.body == "biped" else sample_bodies(args.n_bodies, args.seed)
     t_start = time.perf_counter()
     started = _dt.datetime.now().isoformat(timespec="seconds")
 
@@ -247,7 +260,8 @@ def main(argv=None) -> int:
             f"at the end {load}; wall {wall:.0f} s",
             f"command: `python bench/gym_throughput.py {' '.join(argv if argv is not None else sys.argv[1:])}`",
             "",
-            f"{args.n_bodies} sampled 5x5 bodies (seed {args.seed}), {args.steps} timed step calls of uniform "
+            ("the 5x5 biped in every env" if args.body == "biped" else
+             f"{args.n_bodies} sampled 5x5 bodies (seed {args.seed})") + f", {args.steps} timed step calls of uniform "
             f"[0.6, 1.6] actions per row. taichi_vox: one `make_vec(num_envs=N, bodies=...)` (bodies cycled), "
             f"one kernel call per step for all N, {args.warmup} warm-up calls untimed. EvoGym 2.0.0: its own envs "
             f"in `gymnasium.vector.AsyncVectorEnv` ({args.workers} workers, one env per process), one body at a "
