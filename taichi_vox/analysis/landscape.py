@@ -40,6 +40,30 @@ def landscape_table(frame: pd.DataFrame, size: int) -> pd.DataFrame:
     return table.reset_index(drop=True)
 
 
+def landscape_percentile(fitness, reference) -> np.ndarray:
+    """Percentile rank (0..100) of each value of `fitness` in the landscape distribution
+    `reference` (the bodies' final best fitness): 100 x (number of reference values below it +
+    half the number equal to it) / len(reference), the mid-rank rule, so a value equal to every
+    reference value sits at 50 and one above them all at 100. NaN for a NaN value; ValueError for
+    an empty or non-finite reference."""
+    ref = np.sort(np.asarray(reference, dtype=np.float64).ravel())
+    if ref.size == 0 or not np.isfinite(ref).all():
+        raise ValueError(f"the landscape reference needs at least one finite fitness, got {ref.size} values"
+                         + ("" if ref.size == 0 else " with non-finite ones"))
+    f = np.asarray(fitness, dtype=np.float64)
+    below = np.searchsorted(ref, f, side="left")
+    equal = np.searchsorted(ref, f, side="right") - below
+    return np.where(np.isnan(f), np.nan, 100.0 * (below + 0.5 * equal) / ref.size)
+
+
+def landscape_rank(fitness, reference) -> np.ndarray:
+    """Rank (1 = best) each value of `fitness` would take among the `reference` bodies, as
+    `landscape_table`'s rank: 1 + the number of reference values strictly greater."""
+    ref = np.sort(np.asarray(reference, dtype=np.float64).ravel())
+    f = np.asarray(fitness, dtype=np.float64)
+    return (1 + ref.size - np.searchsorted(ref, f, side="right")).astype(np.int64)
+
+
 def fig_landscape_distribution(table: pd.DataFrame, out_dir) -> list[Path]:
     f = np.sort(table["final_fitness"].to_numpy())
     fig = new_figure(figsize=(9.0, 3.6))
@@ -114,5 +138,5 @@ def make_landscape_figures(directory, out_dir=None) -> dict:
     return {"files": files, "table": table}
 
 
-__all__ = ["landscape_table", "make_landscape_figures", "fig_landscape_distribution", "fig_landscape_features",
+__all__ = ["landscape_table", "landscape_percentile", "landscape_rank", "make_landscape_figures", "fig_landscape_distribution", "fig_landscape_features",
            "fig_landscape_curves", "fig_landscape_top_bodies"]
