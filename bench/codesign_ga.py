@@ -165,6 +165,28 @@ def run_evogym(venv: Path, population: int, max_evaluations: int, timesteps: int
 
 
 # --------------------------------------------------------------------------- taichi_vox side
+REEVAL_TVOX = r"""
+import json, sys
+from pathlib import Path
+import numpy as np, torch
+from taichi_vox.evo import EvolutionConfig
+from taichi_vox.learn.codesign import evaluate_rows
+run = Path(sys.argv[1])
+c = json.loads((run / "config.json").read_text())
+config = EvolutionConfig(env=c["env"], size=c["size"], controller="ppo", generations=c["generations"], seeds=(c["seed"],),
+                         population=c["population"], arch="cpu", steps=c["steps"], algorithm=c["algorithm"],
+                         ppo_timesteps=c["ppo_timesteps"], ppo_preset=c["ppo_preset"])
+bodies = np.load(run / "checkpoint" / "population.npz")["bodies"]
+rows = torch.load(run / "checkpoint" / "weights.pt")
+champion = json.loads((run / "champion.json").read_text())
+out = {"population_deterministic": evaluate_rows(config, bodies, rows).tolist(),
+       "population_stochastic": evaluate_rows(config, bodies, rows, deterministic=False).tolist(),
+       "champion_deterministic": float(evaluate_rows(config, [np.asarray(champion["body"])],
+                                                     torch.load(run / "champion.pt")[None])[0])}
+print("RESULT " + json.dumps(out))
+"""
+
+
 def run_tvox(population: int, generations: int, timesteps: int, preset: str, timeout: float) -> dict:
     with tempfile.TemporaryDirectory(prefix="codesign_ga_tvox_") as tmp:
         out = Path(tmp) / "runs"
@@ -182,6 +204,12 @@ def run_tvox(population: int, generations: int, timesteps: int, preset: str, tim
         if proc.returncode != 0 or len(champions) != 1:
             raise RuntimeError(f"tvox evolve failed (rc {proc.returncode}): {proc.stderr.strip().splitlines()[-5:]}")
         champion = json.loads(champions[0].read_text())
+        # not timed: the final population's stored policies (4 of the 10 trained) evaluated once more,
+        # deterministically and with one stochastic episode each (EvoGym's callback's protocol)
+        reeval, _, _ = run_child([sys.executable, "-c", REEVAL_TVOX, str(champions[0].parent)], 900,
+                                 one_thread_env(TVOX_CPU_THREADS="1"), cwd=ROOT)
+        line = next((ln for ln in reeval.stdout.splitlines() if ln.startswith("RESULT ")), None)
+        again = json.loads(line[7:]) if line else {"error": reeval.stderr.strip().splitlines()[-3:]}
         import pandas as pd
 
         history = pd.read_parquet(champions[0].parent / "history.parquet")
@@ -189,6 +217,8 @@ def run_tvox(population: int, generations: int, timesteps: int, preset: str, tim
                 "best_generation": champion["generation"], "best_body": champion["body"],
                 "evaluations": int(history["evaluations"].iloc[-1]), "generations": int(len(history)),
                 "best_per_generation": [float(x) for x in history["best_fitness"]], "rc": proc.returncode,
+                "reeval": again,
+                "best_reward_stochastic_final_population": max(again.get("population_stochastic", [float("nan")])),
                 "uptime_before": load_before, "uptime_after": load_after, "command": "tvox " + " ".join(args)}
 
 
@@ -199,8 +229,9 @@ LABELS = {"evogym": "EvoGym 2.0.0 run_ga.py (SB3 PPO, 1 env/body, num-cores 1)",
 
 
 def table(results: dict) -> str:
-    lines = ["| side | wall s | CPU s | bodies trained | best reward (its own eval) | best, deterministic policy | ran at |",
-             "|---|---:|---:|---:|---:|---:|---|"]
+    lines = ["| side | wall s | CPU s | bodies trained | best reward (its own eval) | best, deterministic policy | "
+             "best, stochastic policy | ran at |",
+             "|---|---:|---:|---:|---:|---:|---:|---|"]
     for part in PARTS:
         r = results.get(part)
         if r is None:
@@ -208,8 +239,10 @@ def table(results: dict) -> str:
         own = "stochastic" if part == "evogym" else "deterministic"
         det = r.get("best_reward_deterministic", r["best_reward"] if part != "evogym" else None)
         n = r.get("evaluations")
+        sto = r["best_reward"] if part == "evogym" else r.get("best_reward_stochastic_final_population")
+        fmt = lambda x: "n/a" if x is None else f"{x:.4f}"  # noqa: E731
         lines.append(f"| {LABELS[part]} | {r['wall_s']:.0f} | {r['cpu_s']:.0f} | {n} | {r['best_reward']:.4f} ({own}) | "
-                     f"{det if det is None else f'{det:.4f}'} | {r['ran_at']} |")
+                     f"{fmt(det)} | {fmt(sto)}{'' if part == 'evogym' else ' (final population)'} | {r['ran_at']} |")
     return "\n".join(lines)
 
 

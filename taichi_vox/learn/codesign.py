@@ -242,9 +242,11 @@ def run_codesign(config: EvolutionConfig, run_dirs, *, progress=None, should_sto
 
 
 @torch.no_grad()
-def evaluate_rows(config: EvolutionConfig, bodies, rows: torch.Tensor) -> np.ndarray:
-    """The deterministic evaluation return of stored policy rows (e.g. champion.pt) on their
-    bodies, as the training scored them."""
+def evaluate_rows(config: EvolutionConfig, bodies, rows: torch.Tensor, deterministic: bool = True) -> np.ndarray:
+    """The evaluation return of stored policy rows (e.g. champion.pt) on their bodies: the
+    deterministic policy, as the training scored them, or (`deterministic` False) one sample of
+    the stochastic policy, as EvoGym 2.0.0's callback scores (noise from generators seeded 0..B-1
+    as `ppo.body_seeds(0, B)`)."""
     from .ppo import PPOTrainer
 
     settings = ppo_settings(config)
@@ -256,7 +258,7 @@ def evaluate_rows(config: EvolutionConfig, bodies, rows: torch.Tensor) -> np.nda
         from .ppo import torch_threads
 
         with torch_threads(1 if trainer.device.type == "cpu" else None):
-            return trainer.evaluate(deterministic=True)
+            return trainer.evaluate(deterministic=deterministic)
     finally:
         _close(trainer)
 

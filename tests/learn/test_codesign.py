@@ -173,6 +173,7 @@ def test_ga_with_ppo_resumes_exactly(tmp_path):
     champion = json.loads((a / "champion.json").read_text())
     again = evaluate_rows(config, [np.asarray(champion["body"])], wa[None])
     assert again[0] == pytest.approx(champion["fitness"], rel=1e-9, abs=1e-12)
+    assert np.isfinite(evaluate_rows(config, [np.asarray(champion["body"])], wa[None], deterministic=False)).all()
 
 
 @pytest.mark.slow
