@@ -189,3 +189,18 @@ def test_other_strategies_train_with_ppo(tmp_path, algorithm):
     assert np.isfinite(history["best_fitness"]).all()
     suffix = "" if algorithm == "afpo" else f"-{algorithm}"  # afpo's experiments carry no suffix
     assert run_dir.name == "seed1" and run_dir.parent.name == f"Walker-v0-3-ppo{suffix}"
+
+
+def test_only_ppo_runs_record_ppo_settings():
+    """Other controllers' config.json stay as before (their runs resume as before)."""
+    from taichi_vox.evo import EvolutionConfig
+
+    plain = EvolutionConfig(env="Walker-v0", size=3, controller="modular", generations=2).run_config(1)
+    assert not any(k.startswith("ppo") for k in plain)
+    ppo = EvolutionConfig(env="Walker-v0", size=3, controller="ppo", generations=2, algorithm="ga",
+                          ppo_timesteps=2048).run_config(1)
+    assert (ppo["ppo_timesteps"], ppo["ppo_preset"]) == (2048, "tvox")
+    with pytest.raises(ValueError, match="applies only to controller 'ppo'"):
+        EvolutionConfig(env="Walker-v0", size=3, controller="global", generations=2, ppo_timesteps=10)
+    with pytest.raises(ValueError, match="mode 'retrain'"):
+        EvolutionConfig(env="Walker-v0", size=3, controller="ppo", generations=2, mode="retrain")
