@@ -458,7 +458,9 @@ def fig_landscape(ranks: dict, path: Path, b: Budget) -> Path:
     cr = ranks.get("champions")
     if cr is not None:
         ymax = ax.get_ylim()[1]
-        for k, (alg, g) in enumerate(cr[cr["valid"]].groupby("algorithm", sort=False)):
+        valid = cr[cr["valid"]]
+        for k, alg in enumerate(a for a in ALGO_COLORS if (valid["algorithm"] == a).any()):
+            g = valid[valid["algorithm"] == alg]
             col = ALGO_COLORS.get(alg, "k")
             x = g["landscape_fitness"].to_numpy()
             ax.scatter(x, np.full(len(x), ymax * (0.95 - 0.07 * k)), marker="v", s=30, color=col, label=alg, zorder=3)
@@ -899,6 +901,18 @@ is applied in the tables, so single P-values near 0.05 are leads, not findings.
   generations, coverage 26–28 % of 210 cells, alike for fixed and modular, P ≥ 0.17), but that is what an
   archive keeps by construction, not a population that search converged less; its QD score is far higher
   with the fixed controller (P = 0.0079) because its elites are fitter.
+- **Part 2: the champions' bodies rank above a random body, but mostly not at the top.** 5 of the 20
+  champions are not landscape bodies (2 actuators, which co-optimisation allows). The other 15 sit at a
+  median 83rd percentile of the 64-body sample (Wilcoxon against the 50th: P = 0.0041), 4 in its top 10 %,
+  2 below its median; per strategy the medians are 75–86 with 3–5 bodies each, too few to tell strategies
+  apart. So at this budget co-optimisation picked better-than-random bodies, and, in line with Mertan &
+  Cheney, seldom the ones with the most potential: 11 of 15 lie outside the top 10 %, and the best
+  co-optimised run (GA seed 5, 3.85) stands on a body at the 83rd percentile. Caveat: 10 controller-only
+  generations measure how easily a body starts to move more than its potential.
+- **The GA beats AFPO on 3×3 bodies** (median 2.10 vs 0.72, P = 0.0079) while scoring fewer episodes (270 vs
+  441 a run); protection and MAP-Elites do not differ from AFPO (P = 0.84, 0.69).
+- **Time:** 82 min wall and 45 CPU min for the whole study, over the ~55 min asked for: wall ran at about
+  1.8x CPU time because the machine's load average stayed at 4-9 (median 6.5) on its 2 vCPUs.
 """
 
 
@@ -945,7 +959,7 @@ def _limits_text(b: Budget, T) -> str:
         "and the diversity curves show the first decline only.\n"
         f"- Landscape: {b.landscape_sample} of 1,305,840 bodies with {b.landscape_generations} generations each "
         "(the study: all bodies, 300 generations). A longer budget would first buy more controller generations per "
-        "body (the ranking after 12 generations mostly reflects how easy a body is to move at all), then more "
+        "body (the ranking after so few generations mostly reflects how easy a body is to move at all), then more "
         "bodies (percentile resolution).")
 
 
