@@ -17,6 +17,8 @@ from taichi_vox import cli
 from taichi_vox.learn.codesign import PolicyLayout
 from taichi_vox.learn.policy import StackedActorCritic
 
+from .cli_errors import one_line_error
+
 PACKAGE = Path(__file__).resolve().parents[2] / "taichi_vox"
 TINY = ["--env", "Walker-v0", "--size", "3", "--controller", "ppo", "--population", "4", "--seeds", "1",
         "--steps", "40", "--arch", "cpu", "--ppo-timesteps", "2048"]
@@ -24,14 +26,6 @@ TINY = ["--env", "Walker-v0", "--size", "3", "--controller", "ppo", "--populatio
 
 def invoke(args):
     return CliRunner().invoke(cli.main, ["evolve", *args], catch_exceptions=False)
-
-
-def _one_line_error(result, *words):
-    assert result.exit_code != 0
-    lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("Error:"), result.output
-    for w in words:
-        assert w in lines[0], lines[0]
 
 
 # ---------------------------------------------------------------- bad input
@@ -45,7 +39,7 @@ def test_bad_ppo_input_is_one_line_and_writes_nothing(tmp_path, args, words):
     out = tmp_path / "out"
     base = [a for a in TINY if a not in ("--ppo-timesteps", "2048")]
     result = invoke([*base, "--generations", "2", *args, "--out", str(out)])
-    _one_line_error(result, *words)
+    one_line_error(result, *words)
     assert not out.exists()
 
 
@@ -58,7 +52,7 @@ def test_ppo_options_need_the_ppo_controller_and_a_task(tmp_path, args, words):
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v0", "--size", "3", "--generations", "2", "--seeds", "1", *args,
                      "--out", str(out)])
-    _one_line_error(result, *words)
+    one_line_error(result, *words)
     assert not out.exists()
 
 

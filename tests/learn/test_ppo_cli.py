@@ -12,6 +12,8 @@ from click.testing import CliRunner
 
 from taichi_vox import cli
 
+from .cli_errors import one_line_error
+
 BIPED = [[3, 3, 3], [3, 0, 3]]
 
 
@@ -26,14 +28,6 @@ def body_file(tmp_path):
     return path
 
 
-def _one_line_error(result, *words):
-    assert result.exit_code != 0
-    lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("Error:"), result.output
-    for w in words:
-        assert w in lines[0], lines[0]
-
-
 @pytest.mark.parametrize("content,words", [
     (b"not a numpy file", ("cannot read a body",)),
     (None, ("no such body file",)),
@@ -44,7 +38,7 @@ def test_unreadable_body_file(tmp_path, content, words):
         path.write_bytes(content)
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v0", "--body", str(path), "--timesteps", "100", "--out", str(out)])
-    _one_line_error(result, str(path), *words)
+    one_line_error(result, str(path), *words)
     assert not out.exists()
 
 
@@ -53,7 +47,7 @@ def test_body_the_task_cannot_place(tmp_path):
     np.save(path, np.full((8, 8), 3))  # Climber-v0's pipe is narrower than 8 voxels
     out = tmp_path / "out"
     result = invoke(["--env", "Climber-v0", "--body", str(path), "--timesteps", "100", "--out", str(out)])
-    _one_line_error(result, "Climber-v0 cannot place", "overlaps")
+    one_line_error(result, "Climber-v0 cannot place", "overlaps")
     assert not out.exists()
 
 
@@ -62,7 +56,7 @@ def test_unsimulable_body_in_a_bodies_list(tmp_path):
     path.write_text(json.dumps([BIPED, [[3, 0, 3]]]))  # the second is not connected
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v0", "--bodies", str(path), "--timesteps", "100", "--out", str(out)])
-    _one_line_error(result, "bodies.json[1]", "not 4-connected")
+    one_line_error(result, "bodies.json[1]", "not 4-connected")
     assert not out.exists()
 
 
@@ -70,14 +64,14 @@ def test_unsimulable_body_in_a_bodies_list(tmp_path):
 def test_non_positive_timesteps(body_file, tmp_path, timesteps):
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v0", "--body", str(body_file), "--timesteps", timesteps, "--out", str(out)])
-    _one_line_error(result, "--timesteps must be positive")
+    one_line_error(result, "--timesteps must be positive")
     assert not out.exists()
 
 
 def test_unknown_task(body_file, tmp_path):
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v9", "--body", str(body_file), "--timesteps", "100", "--out", str(out)])
-    _one_line_error(result, "unknown task 'Walker-v9'")
+    one_line_error(result, "unknown task 'Walker-v9'")
     assert not out.exists()
 
 
@@ -105,4 +99,4 @@ def test_tiny_run_writes_its_files_and_reruns_without_training(tmp_path):
     assert again.exit_code == 0
     assert json.loads((out / "summary.json").read_text())["resumed"] is True
     changed = invoke([*args[:-4], "--seed", "3", "--device", "cpu", "--out", str(out)])
-    _one_line_error(changed, "holds another PPO run", "seed")
+    one_line_error(changed, "holds another PPO run", "seed")

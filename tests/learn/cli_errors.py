@@ -1,0 +1,10 @@
+"""The one-line CLI refusal check shared by the PPO command tests."""
+
+
+def one_line_error(result, *words):
+    """The command failed with exactly one line, click's ``Error: ...``, holding every word."""
+    assert result.exit_code != 0
+    lines = [ln for ln in result.output.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("Error:"), result.output
+    for w in words:
+        assert w in lines[0], lines[0]
