@@ -59,11 +59,6 @@ def ppo_settings(config: EvolutionConfig) -> PPOConfig:
     return preset(config.ppo_preset).replace(**changes)
 
 
-def device_of(arch: str) -> str:
-    """`EvolutionConfig.arch` as a PPOTrainer device (the networks follow the physics)."""
-    return {"auto": "auto", "cpu": "cpu", "cuda": "cuda"}[arch]
-
-
 def body_seed(seed: int, generation: int, k: int) -> int:
     """Generator seed of body k of run `seed`'s generation (module docstring)."""
     return int(np.random.SeedSequence([int(seed), int(generation), int(k)]).generate_state(1, dtype=np.uint64)[0] >> 1)
@@ -119,6 +114,16 @@ class PolicyLayout:
             out.append((d, a))
         return out
 
+    @staticmethod
+    def _real(shape, obs_axis, act_axis, d: int, a: int) -> tuple:
+        """The index of a body's real entries in a padded block: its first d observation and a actuator entries."""
+        index = [slice(None)] * len(shape)
+        if obs_axis is not None:
+            index[obs_axis] = slice(0, d)
+        if act_axis is not None:
+            index[act_axis] = slice(0, a)
+        return tuple(index)
+
     def _check(self, d: int, a: int) -> None:
         if d > self.obs_width or a > self.act_width:
             raise ValueError(f"a body with {d} observation entries and {a} actuators does not fit the layout "
@@ -133,13 +138,8 @@ class PolicyLayout:
             start = 0
             for name, shape, obs_axis, act_axis in self.entries():
                 block = torch.zeros(shape, dtype=WEIGHT_DTYPE)
-                src = state[name][b]
-                index = [slice(None)] * len(shape)
-                if obs_axis is not None:
-                    index[obs_axis] = slice(0, d)
-                if act_axis is not None:
-                    index[act_axis] = slice(0, a)
-                block[tuple(index)] = src[tuple(index)].detach().to("cpu", WEIGHT_DTYPE)
+                index = self._real(shape, obs_axis, act_axis, d, a)
+                block[index] = state[name][b][index].detach().to("cpu", WEIGHT_DTYPE)
                 n = block.numel()
                 rows[b, start:start + n] = block.reshape(-1)
                 start += n
@@ -162,12 +162,8 @@ class PolicyLayout:
                 start += n
                 target = params[name][b]
                 target.zero_()
-                index = [slice(None)] * len(shape)
-                if obs_axis is not None:
-                    index[obs_axis] = slice(0, d)
-                if act_axis is not None:
-                    index[act_axis] = slice(0, a)
-                target[tuple(index)] = block[tuple(index)].to(target.device, target.dtype)
+                index = self._real(shape, obs_axis, act_axis, d, a)
+                target[index] = block[index].to(target.device, target.dtype)
 
 
 class PPOSpec:
@@ -189,12 +185,6 @@ def policy_layout(config: EvolutionConfig, settings: PPOConfig | None = None) ->
 
 # ---------------------------------------------------------------- the evaluation step
 
-def _close(trainer) -> None:
-    for env in (trainer.env, trainer._eval_env):
-        if env is not None:
-            env.close()
-
-
 def ppo_evaluation(config: EvolutionConfig, settings: PPOConfig | None = None, on_trained=None):
     """The loop's evaluation step for controller 'ppo' (module docstring). `on_trained(batch,
     result)` is called after each generation's training (a `ppo.PPOResult`), e.g. for timings."""
@@ -202,7 +192,7 @@ def ppo_evaluation(config: EvolutionConfig, settings: PPOConfig | None = None, o
 
     settings = settings if settings is not None else ppo_settings(config)
     layout = policy_layout(config, settings)
-    device = device_of(config.arch)
+    device = config.arch  # auto | cpu | cuda: the networks follow the physics
 
     def evaluate_generation(batch: GenerationBatch) -> GenerationScores:
         seeds = [0] * len(batch.bodies)
@@ -215,7 +205,7 @@ def ppo_evaluation(config: EvolutionConfig, settings: PPOConfig | None = None, o
         try:
             result = trainer.learn()
         finally:
-            _close(trainer)
+            trainer.close()
         if on_trained is not None:
             on_trained(batch, result)
         # fitness: each body's best deterministic evaluation; its row: the weights that scored it
@@ -252,7 +242,7 @@ def evaluate_rows(config: EvolutionConfig, bodies, rows: torch.Tensor, determini
     settings = ppo_settings(config)
     layout = policy_layout(config, settings)
     rows = torch.as_tensor(rows, dtype=WEIGHT_DTYPE).reshape(len(bodies), -1)
-    trainer = PPOTrainer(config.env, [np.asarray(b) for b in bodies], settings, seed=0, device=device_of(config.arch))
+    trainer = PPOTrainer(config.env, [np.asarray(b) for b in bodies], settings, seed=0, device=config.arch)
     try:
         layout.load(trainer.policy, rows)
         from .ppo import torch_threads
@@ -260,7 +250,7 @@ def evaluate_rows(config: EvolutionConfig, bodies, rows: torch.Tensor, determini
         with torch_threads(1 if trainer.device.type == "cpu" else None):
             return trainer.evaluate(deterministic=deterministic)
     finally:
-        _close(trainer)
+        trainer.close()
 
 
 __all__ = ["ppo_settings", "PolicyLayout", "PPOSpec", "policy_layout", "ppo_evaluation", "codesign_kwargs",

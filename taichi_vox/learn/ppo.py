@@ -263,6 +263,12 @@ class PPOTrainer:
                     self.best_state[k][torch.as_tensor(better)] = v.detach()[torch.as_tensor(better)].clone()
         return ret
 
+    def close(self) -> None:
+        """Close the training environment and, once one was built, the evaluation environment."""
+        for env in (self.env, self._eval_env):
+            if env is not None:
+                env.close()
+
     # --- the loop -----------------------------------------------------------------------------
     def done(self) -> bool:
         return self.timesteps >= self.config.total_timesteps
