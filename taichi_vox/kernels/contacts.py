@@ -115,6 +115,22 @@ def build_contacts(real, ix, geo, cl, deck):
                                       weight)
 
     @ti.func
+    def corners_in_box(point_state: ti.template(), d, b, cm, cr, w):
+        """Whether a corner of m (indices cm) not shared with r (corners cr) lies in r's box w
+        widened by BOX_SLACK: test_corners' own filter, unrolled and branch-free, so that a pair
+        none of whose corners can be inside the other cell (most neighbour pairs) costs eight
+        comparisons instead of the resolution's loops."""
+        sl = real(BOX_SLACK)
+        hit = False
+        for k in ti.static(range(4)):
+            p = cm[k]
+            pp = cl.position(point_state, d, b, p)
+            inside = (pp[0] >= w[0] - sl) & (pp[0] <= w[1] + sl) & (pp[1] >= w[2] - sl) & (pp[1] <= w[3] + sl)
+            unshared = (p != cr[0]) & (p != cr[1]) & (p != cr[2]) & (p != cr[3])
+            hit = hit | (inside & unshared)
+        return hit
+
+    @ti.func
     def contact_pair(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
                      instance_state: ti.template(), ph, d, b, c1, c2, k1, k2, u, w, weight):
         """Both directions of the test for an overlapping pair (corners k1, k2; boxes u, w)."""
@@ -266,8 +282,10 @@ def build_contacts(real, ix, geo, cl, deck):
                         if phase >= 2 and (world_ints[ix.world_cell(d, c1 - d.robot_cells, CELL.object)]
                                            != world_ints[ix.world_cell(d, c2 - d.robot_cells, CELL.object)]):
                             weight = real(1.0)  # two world objects: one visit, not a self-pair
-                        contact_pair(point_state, robot_ints, world_ints, instance_state, ph, d, b,
-                                     c1, c2, k1, k2, u, w, weight)
+                        if corners_in_box(point_state, d, b, k1, k2, w) | corners_in_box(point_state, d, b, k2,
+                                                                                           k1, u):
+                            contact_pair(point_state, robot_ints, world_ints, instance_state, ph, d, b,
+                                         c1, c2, k1, k2, u, w, weight)
         return close_pairs
 
     return SimpleNamespace(robot_surface_boxes=robot_surface_boxes, near_world_cells=near_world_cells,
