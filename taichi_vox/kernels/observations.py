@@ -55,8 +55,9 @@ def build_observations(real, ix, cl, voxel_size: float):
         """EvoGym's floor (below) or ceiling distances in 2 sight_dist + 1 voxel columns around the
         robot's COM, from the points of the world objects in `mask`, into step_out from k."""
         c = ti.Vector([0.0, 0.0], dt=real)
-        for i in range(n_robot):
-            c += to_voxels(cl.position(point_state, d, b, i), d)
+        for i in range(n_robot):  # summed in point order, as numpy's mean of EvoGym's (2, n) array is
+            s = c + to_voxels(cl.position(point_state, d, b, i), d)
+            c = ti.Vector([opaque(s[0], d, 13), opaque(s[1], d, 14)], dt=real)
         n = ti.cast(n_robot, real)
         c = ti.Vector([c[0] / opaque(n, d, 3), c[1] / opaque(n, d, 4)], dt=real)  # (two true divisions, too)
         n_objects = world_ints[d.world_table_objects]

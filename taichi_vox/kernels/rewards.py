@@ -68,14 +68,12 @@ def compile_rule(task_id: str, rule: RewardRule, observation: tuple = ()) -> Tas
 
 FUSED_TASKS: dict[str, TaskRules] = {t: compile_rule(t, task.rule, task.observation) for t, task in TASKS.items()}
 
-# the tasks that `evaluate` does not score, and why (the gymnasium environments step them in
-# the kernel: their starts are drawn per episode there)
+# the tasks that `evaluate` does not score, and why: those whose start a task draws anew for every
+# episode (`Task.init_state`); the gymnasium environments step them in the kernel, drawing there
 NOT_FUSED: dict[str, str] = {
-    "Catcher-v0": "its package and pegs are placed anew at random for every episode; evaluate scores fixed "
-                  "episodes (step it through the gymnasium environment)",
-    "BidirectionalWalker-v0": "its goals are drawn anew at random for every episode; evaluate scores fixed "
-                              "episodes (step it through the gymnasium environment)",
-}
+    t: "its start is drawn anew at random for every episode; evaluate scores fixed episodes "
+       "(step it through the gymnasium environment)"
+    for t, task in TASKS.items() if task.init_state is not None}
 
 
 def task_rules(task_id: str) -> TaskRules:

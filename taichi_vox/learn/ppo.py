@@ -42,6 +42,9 @@ from .rollout import Rollout, bootstrap_truncated, gae
 from .update import ppo_update
 
 EVAL_SEED = 42  # EvoGym's eval_policy default
+# minibatch rows (bodies x batch_size) from which the update runs on all of torch's threads on CPU
+# (16 bodies x 128: 7 % more env-steps/s than one thread; 1 x 128: 4 % fewer; 2 cores)
+PARALLEL_UPDATE_ROWS = 1024
 
 
 @contextmanager
@@ -278,6 +281,10 @@ class PPOTrainer:
         t0 = time.perf_counter()
         with torch_threads(1 if self.device.type == "cpu" else None):
             finished = self.collect_rollout()
+        # a big update (many bodies' minibatches at once) gains from every core; the pool's threads
+        # spinning after it overlap only the next rollout's first kernel call
+        big = self.B * self.config.batch_size >= PARALLEL_UPDATE_ROWS
+        with torch_threads(None if big or self.device.type != "cpu" else 1):
             terms = self.update()
         self.train_seconds += time.perf_counter() - t0
         evaluated = None
