@@ -2,15 +2,27 @@
 
 `EVOGYM_PRESET` is EvoGym 2.0.0's examples (`examples/ppo/args.py` and `run.py`: one env per
 body, stable-baselines3's `MlpPolicy`, its defaults for everything the examples leave out).
-`TVOX_PRESET` is taichi_vox's batched default: 16 environments per body step together, so a
-rollout of 128 steps holds 2,048 samples per body, cut into minibatches of 128 (64 Adam steps
-per update, 4 epochs) at lr 5e-4; gamma, GAE, clip, entropy, value and gradient-norm terms are
-EvoGym's. Measured on Walker-v0 (2 shared vCPUs, random actions): the VectorEnv gives 2,092,
-2,349, 2,127 and 1,766 env-steps/s at 16, 64, 128 and 256 environments (f32; f64 2,254 at 16),
-so more environments per body buy no speed on a CPU and only cost updates per timestep: 16
-per body keeps 195 updates in 400,000 timesteps, and 16 bodies fill 256 environments. The
-learning-rate/minibatch pair was not tuned by measurement (the machine was too loaded for
-400k-step sweeps when this was written); `bench/ppo_speed.py` shows what it reaches.
+`TVOX_PRESET` is taichi_vox's batched default, chosen by measurement (2026-12-22, 2 vCPUs, the
+biped on Walker-v0, 400,000 timesteps, seed 0; wall includes the warm-cache kernel load):
+
+| envs x steps, minibatch | eval return | env-steps/s | wall |
+|---|---|---|---|
+| 16 x 128, 128 (the earlier default) | (not rerun) | 4,463 (over 6 updates) | 90 s of training alone |
+| 64 x 32, 128 | 4.60 | 4,086 | 110 s |
+| 64 x 32, 512 | 4.09 | 6,541 | 73 s |
+| 64 x 32, 512, lr 1e-3 | 3.39 | 5,707 | 82 s |
+| 128 x 16, 512 | 3.96 | 6,439 | 74 s |
+| 64 x 32, 1,024 | 2.59 | 6,650 | 72 s |
+| 64 x 32, 512, mean bias at the action centre (this default) | 4.43 (seed 1: 4.03, against 2.80) | 6,082 | 78 s |
+
+A rollout of 64 environments for 32 steps holds 2,048 samples per body, as 16 x 128 did, so a
+run keeps 195 updates in 400,000 timesteps; minibatches of 512 (16 Adam steps per update, 4
+epochs) at lr 5e-4. Each Adam step costs about 2.5 ms of torch overhead whatever its size, so
+the minibatch count sets the update's cost; the kernel's cost per env step falls up to about 64
+environments. The mean head's bias starts at the centre of the action range (1.1), not at SB3's
+0: from 0 every mean action is clipped to the 0.6 limit, so the deterministic policy that is
+evaluated barely moves until the means have climbed into the range. gamma, GAE, clip,
+entropy, value and gradient-norm terms are EvoGym's.
 """
 from __future__ import annotations
 
@@ -36,9 +48,9 @@ class PPOConfig:
     """
 
     total_timesteps: int = 400_000  # per body
-    envs_per_body: int = 16
-    n_steps: int = 128
-    batch_size: int = 128
+    envs_per_body: int = 64
+    n_steps: int = 32
+    batch_size: int = 512
     n_epochs: int = 4
     learning_rate: float = 5e-4
     gamma: float = 0.99
@@ -50,6 +62,7 @@ class PPOConfig:
     normalize_advantage: bool = True
     hidden: tuple[int, ...] = (64, 64)
     log_std_init: float = 0.0
+    centre_actions: bool = True  # the mean head's bias starts at the action range's centre (SB3: 0)
     adam_eps: float = 1e-5
     eval_interval: int = 100_000
     n_evals: int = 1
@@ -102,6 +115,7 @@ class PPOConfig:
 # the stochastic policy; this preset evaluates the deterministic one (eval_deterministic=False
 # gives the callback's choice).
 EVOGYM_PRESET = PPOConfig(total_timesteps=1_000_000, envs_per_body=1, n_steps=128, batch_size=4, n_epochs=4,
+                          centre_actions=False,
                           learning_rate=2.5e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.1, ent_coef=0.01,
                           vf_coef=0.5, max_grad_norm=0.5, eval_interval=100_000, n_evals=1, precision="f64")
 

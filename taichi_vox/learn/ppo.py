@@ -141,6 +141,10 @@ class PPOTrainer:
         self.policy = StackedActorCritic(torch.as_tensor(obs_mask), torch.as_tensor(act_mask), config.hidden,
                                          config.log_std_init, self.dtype)
         self.policy.initialise(self.generators)
+        if config.centre_actions:  # the deterministic policy starts mid-range, not clipped at the low limit
+            with torch.no_grad():
+                centre = ((self.low + self.high) / 2).cpu().to(self.dtype)
+                self.policy.mean_b.copy_(torch.where(self.policy.act_mask[:, None, :], centre, 0.0))
         self.policy.to(self.device)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.learning_rate, eps=config.adam_eps)
         self.rollout = Rollout.empty(config.n_steps, B, E, D, A, self.dtype, self.device)

@@ -11,6 +11,7 @@ import torch
 from click.testing import CliRunner
 
 from taichi_vox import cli
+from taichi_vox.learn.config import TVOX_PRESET
 
 from .cli_errors import one_line_error
 
@@ -88,11 +89,12 @@ def test_tiny_run_writes_its_files_and_reruns_without_training(tmp_path):
     first = invoke(args)
     assert first.exit_code == 0, first.output
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["num_envs"] == 2 and summary["timesteps"] == 256  # one 128-step rollout of 2 envs
+    one_rollout = 2 * TVOX_PRESET.n_steps  # one rollout of 2 envs covers the 64 timesteps
+    assert summary["num_envs"] == 2 and summary["timesteps"] == one_rollout
     assert len(summary["eval_return"]) == 1 and np.isfinite(summary["eval_return"][0])
     assert summary["env_steps_per_s"] > 0
     history = pd.read_parquet(out / "history.parquet")
-    assert list(history.timesteps) == [256] and history.eval_return.notna().all()
+    assert list(history.timesteps) == [one_rollout] and history.eval_return.notna().all()
     policy = torch.load(out / "policy.pt", weights_only=False)
     assert set(policy) >= {"final", "best", "config", "obs_mask", "act_mask"}
     again = invoke(args)
