@@ -137,3 +137,24 @@ def test_resume_is_exact(pair_run, tmp_path):
     np.testing.assert_array_equal(out.eval_return, res.eval_return)
     cols = ["body", "timesteps", "episodes", "episode_return", "policy_loss", "value_loss", "eval_return"]
     assert out.history[cols].equals(res.history[cols])
+
+
+@pytest.mark.parametrize("centre", [True, False])
+def test_mean_actions_start_at_the_centre_of_the_range_or_at_sb3s_zero(centre):
+    """`centre_actions` (the tvox preset) starts every real actuator's mean at the middle of the
+    action range, so the deterministic policy is not clipped at the low limit; without it (the
+    evogym preset) the means start near SB3's 0. Padded actuators stay at 0 either way."""
+    from dataclasses import replace
+
+    cfg = replace(TINY, centre_actions=centre)
+    trainer = PPOTrainer("Walker-v0", [BIG, SMALL], cfg, seed=0)
+    try:
+        with torch.no_grad():
+            mean, _ = trainer.policy(trainer._obs)
+        centre_value = float((trainer.low + trainer.high)[0] / 2)
+        real = trainer.policy.act_mask[:, None, :].expand_as(mean)
+        expected = centre_value if centre else 0.0
+        assert torch.allclose(mean[real], torch.full_like(mean[real], expected), atol=0.05)
+        assert (mean[~real] == 0).all()
+    finally:
+        trainer.close()
