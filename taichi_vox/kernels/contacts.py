@@ -92,6 +92,15 @@ def build_contacts(real, ix, geo, cl, deck):
                 point_state[at] = point_state[at] + (weight * f)
 
     @ti.func
+    def corner_may_enter(pp, p, cr, w):
+        """Whether corner p (at pp) of a cell may lie inside cell r (corners cr, box w): p is not
+        one of r's corners, and pp is in r's box widened by BOX_SLACK. The one filter before the
+        quad test; branch-free, so that it also serves the pair pre-test unrolled."""
+        sl = real(BOX_SLACK)
+        inside = (pp[0] >= w[0] - sl) & (pp[0] <= w[1] + sl) & (pp[1] >= w[2] - sl) & (pp[1] <= w[3] + sl)
+        return inside & (p != cr[0]) & (p != cr[1]) & (p != cr[2]) & (p != cr[3])
+
+    @ti.func
     def test_corners(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
                      instance_state: ti.template(), ph, d, b, m, r, cm, cr, w, weight):
         """EvoGym's test(M->R): each corner of m (indices cm) inside r (corners cr, box w) and
@@ -101,33 +110,25 @@ def build_contacts(real, ix, geo, cl, deck):
         skipped for it. This only drops EvoGym's degenerate "on the infinite TL-BR line" hits
         far from the cell.
         """
-        sl = real(BOX_SLACK)
         for k in range(4):  # a runtime loop: one copy of resolve_point per call site
             p = cm[k]
-            if p != cr[0] and p != cr[1] and p != cr[2] and p != cr[3]:  # shared: no contact
-                pp = cl.position(point_state, d, b, p)
-                if pp[0] >= w[0] - sl and pp[0] <= w[1] + sl and pp[1] >= w[2] - sl and pp[1] <= w[3] + sl:
-                    if geo.point_in_quad(pp, cl.position(point_state, d, b, cr[0]),
-                                         cl.position(point_state, d, b, cr[1]),
-                                         cl.position(point_state, d, b, cr[2]),
-                                         cl.position(point_state, d, b, cr[3])):
-                        resolve_point(point_state, robot_ints, world_ints, instance_state, ph, d, b, m, k, p, r,
-                                      weight)
+            pp = cl.position(point_state, d, b, p)
+            if corner_may_enter(pp, p, cr, w):
+                if geo.point_in_quad(pp, cl.position(point_state, d, b, cr[0]),
+                                     cl.position(point_state, d, b, cr[1]),
+                                     cl.position(point_state, d, b, cr[2]),
+                                     cl.position(point_state, d, b, cr[3])):
+                    resolve_point(point_state, robot_ints, world_ints, instance_state, ph, d, b, m, k, p, r,
+                                  weight)
 
     @ti.func
     def corners_in_box(point_state: ti.template(), d, b, cm, cr, w):
-        """Whether a corner of m (indices cm) not shared with r (corners cr) lies in r's box w
-        widened by BOX_SLACK: test_corners' own filter, unrolled and branch-free, so that a pair
-        none of whose corners can be inside the other cell (most neighbour pairs) costs eight
-        comparisons instead of the resolution's loops."""
-        sl = real(BOX_SLACK)
+        """Whether any corner of m (indices cm) may enter r (`corner_may_enter`), unrolled: a pair
+        none of whose corners can (most neighbour pairs) costs eight comparisons instead of the
+        resolution's loops."""
         hit = False
         for k in ti.static(range(4)):
-            p = cm[k]
-            pp = cl.position(point_state, d, b, p)
-            inside = (pp[0] >= w[0] - sl) & (pp[0] <= w[1] + sl) & (pp[1] >= w[2] - sl) & (pp[1] <= w[3] + sl)
-            unshared = (p != cr[0]) & (p != cr[1]) & (p != cr[2]) & (p != cr[3])
-            hit = hit | (inside & unshared)
+            hit = hit | corner_may_enter(cl.position(point_state, d, b, cm[k]), cm[k], cr, w)
         return hit
 
     @ti.func
