@@ -67,7 +67,7 @@ def check_env(env) -> None:
 
         raise ValueError(f"unknown env {env!r}: expected {' or '.join(WORLD_NAMES)} (the paper's worlds) or an "
                          f"EvoGym task id; valid ids: {', '.join(evolvable_task_ids())} "
-                         f"(not scored yet: {', '.join(NOT_FUSED)})")
+                         f"(not scored yet: {', '.join(t for t in TASK_IDS if t in NOT_FUSED)})")
     from ..evaluation import scoring_task
 
     scoring_task(env)  # raises for a task the kernel cannot score, naming it and why

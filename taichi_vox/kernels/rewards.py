@@ -68,19 +68,18 @@ def compile_rule(task_id: str, rule: RewardRule, observation: tuple = ()) -> Tas
 
 FUSED_TASKS: dict[str, TaskRules] = {t: compile_rule(t, task.rule, task.observation) for t, task in TASKS.items()}
 
-# the tasks that `evaluate` does not score, and why: those whose start a task draws anew for every
+# the tasks that `evaluate` does not score: those whose start a task draws anew for every
 # episode (`Task.init_state`); the gymnasium environments step them in the kernel, drawing there
-NOT_FUSED: dict[str, str] = {
-    t: "its start is drawn anew at random for every episode; evaluate scores fixed episodes "
-       "(step it through the gymnasium environment)"
-    for t, task in TASKS.items() if task.init_state is not None}
+NOT_FUSED: frozenset[str] = frozenset(t for t, task in TASKS.items() if task.init_state is not None)
+NOT_FUSED_REASON = ("its start is drawn anew at random for every episode; evaluate scores fixed episodes "
+                    "(step it through the gymnasium environment)")
 
 
 def task_rules(task_id: str) -> TaskRules:
     """The in-kernel rules of `task_id` for whole scored episodes; ValueError naming the task and
     why for one that `evaluate` does not score."""
     if task_id in NOT_FUSED:
-        raise ValueError(f"{task_id} cannot be scored by evaluate: {NOT_FUSED[task_id]}")
+        raise ValueError(f"{task_id} cannot be scored by evaluate: {NOT_FUSED_REASON}")
     if task_id not in FUSED_TASKS:
         raise ValueError(f"{task_id} has no in-kernel reward")
     return FUSED_TASKS[task_id]
