@@ -60,10 +60,11 @@ class StackedActorCritic(nn.Module):
 
     # --- initialisation ---------------------------------------------------------------------
     @torch.no_grad()
-    def initialise(self, generators: list[torch.Generator]) -> None:
+    def initialise(self, generators: list[torch.Generator], action_centre: torch.Tensor | None = None) -> None:
         """SB3's orthogonal initialisation, body by body on its real widths: hidden layers gain
         sqrt(2), mean head 0.01, value head 1, biases 0; body b draws from `generators[b]`
-        (policy layers, then value layers, then the heads)."""
+        (policy layers, then value layers, then the heads). With `action_centre` (A,), the mean
+        head's bias starts there on every real actuator instead of 0."""
         for b, gen in enumerate(generators):
             rows = torch.nonzero(self.obs_mask[b]).flatten()
             acts = torch.nonzero(self.act_mask[b]).flatten()
@@ -81,6 +82,8 @@ class StackedActorCritic(nn.Module):
             self.value_w[b] = _orthogonal(1, self.value_w.shape[1], 1.0, gen, self.value_w.dtype).T
         for p in (*self.pi_b, *self.vf_b, self.mean_b, self.value_b):
             p.zero_()
+        if action_centre is not None:
+            self.mean_b.copy_(torch.where(self.act_mask[:, None, :], action_centre.to(self.mean_b.dtype), 0.0))
 
     # --- forward ----------------------------------------------------------------------------
     @staticmethod

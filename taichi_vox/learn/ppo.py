@@ -140,14 +140,16 @@ class PPOTrainer:
         self.eval_generators = [torch.Generator().manual_seed(s ^ 0x5EED) for s in self.seeds]
         self.policy = StackedActorCritic(torch.as_tensor(obs_mask), torch.as_tensor(act_mask), config.hidden,
                                          config.log_std_init, self.dtype)
-        self.policy.initialise(self.generators)
-        if config.centre_actions:  # the deterministic policy starts mid-range, not clipped at the low limit
-            with torch.no_grad():
-                centre = ((self.low + self.high) / 2).cpu().to(self.dtype)
-                self.policy.mean_b.copy_(torch.where(self.policy.act_mask[:, None, :], centre, 0.0))
+        # centred: the deterministic policy starts mid-range, not clipped at the low limit
+        self.policy.initialise(self.generators, ((self.low + self.high) / 2).cpu() if config.centre_actions else None)
         self.policy.to(self.device)
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=config.learning_rate, eps=config.adam_eps)
         self.rollout = Rollout.empty(config.n_steps, B, E, D, A, self.dtype, self.device)
+        # torch threads on CPU (None: torch's own): rollouts on one, so that idle pool threads do not
+        # spin beside the kernel; a big update (many bodies' minibatches at once) on every core
+        on_cpu = self.device.type == "cpu"
+        self._rollout_threads = 1 if on_cpu else None
+        self._update_threads = 1 if on_cpu and B * config.batch_size < PARALLEL_UPDATE_ROWS else None
         self._eval_env = None
         # the run's position
         self.timesteps = 0  # per body
@@ -257,7 +259,7 @@ class PPOTrainer:
 
     def _evaluate_and_keep_best(self) -> np.ndarray:
         t0 = time.perf_counter()
-        with torch_threads(1 if self.device.type == "cpu" else None):
+        with torch_threads(self._rollout_threads):
             ret = self.evaluate()
         self.eval_seconds += time.perf_counter() - t0
         self.last_eval = ret
@@ -283,12 +285,9 @@ class PPOTrainer:
     def step(self) -> None:
         """One rollout and one update (and an evaluation when one is due); history rows appended."""
         t0 = time.perf_counter()
-        with torch_threads(1 if self.device.type == "cpu" else None):
+        with torch_threads(self._rollout_threads):
             finished = self.collect_rollout()
-        # a big update (many bodies' minibatches at once) gains from every core; the pool's threads
-        # spinning after it overlap only the next rollout's first kernel call
-        big = self.B * self.config.batch_size >= PARALLEL_UPDATE_ROWS
-        with torch_threads(None if big or self.device.type != "cpu" else 1):
+        with torch_threads(self._update_threads):  # its spinning threads overlap one kernel call at most
             terms = self.update()
         self.train_seconds += time.perf_counter() - t0
         evaluated = None
