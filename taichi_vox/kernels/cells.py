@@ -17,7 +17,7 @@ PARTS = (0, 1)  # 0: the robot's points / edges, 1: the instance's simulated wor
 
 def build_cells(real, ix):
     @ti.func
-    def cell_col(robot_ints: ti.template(), world_ints: ti.template(), d, b, c, col):
+    def cell_col(robot_ints: ti.template(), world_ints: ti.template(), d: ti.template(), b, c, col):
         """Column `col` of cell c (a robot cell below d.robot_cells, else a world cell)."""
         v = 0
         if c < d.robot_cells:
@@ -27,19 +27,19 @@ def build_cells(real, ix):
         return v
 
     @ti.func
-    def robot_corners(robot_ints: ti.template(), d, b, c):
+    def robot_corners(robot_ints: ti.template(), d: ti.template(), b, c):
         """Point indices TL, TR, BR, BL of robot cell c."""
         return ti.Vector([robot_ints[ix.robot_cell(d, b, c, CELL.tl + k)] for k in ti.static(range(4))],
                          dt=ti.i32)
 
     @ti.func
-    def world_corners(world_ints: ti.template(), d, c):
+    def world_corners(world_ints: ti.template(), d: ti.template(), c):
         """Point indices TL, TR, BR, BL of world cell c (a cell number past the robot's)."""
         return ti.Vector([world_ints[ix.world_cell(d, c - d.robot_cells, CELL.tl + k)]
                           for k in ti.static(range(4))], dt=ti.i32)
 
     @ti.func
-    def cell_corners(robot_ints: ti.template(), world_ints: ti.template(), d, b, c):
+    def cell_corners(robot_ints: ti.template(), world_ints: ti.template(), d: ti.template(), b, c):
         v = ti.Vector([0, 0, 0, 0], dt=ti.i32)
         if c < d.robot_cells:
             v = robot_corners(robot_ints, d, b, c)
@@ -48,16 +48,16 @@ def build_cells(real, ix):
         return v
 
     @ti.func
-    def position(point_state: ti.template(), d, b, i):
+    def position(point_state: ti.template(), d: ti.template(), b, i):
         return point_state[ix.point(d, b, POINT.pos, i)]
 
     @ti.func
-    def load_box(boxes: ti.template(), d, b, c):
+    def load_box(boxes: ti.template(), d: ti.template(), b, c):
         return ti.Vector([boxes[ix.box(d, b, c, k)] for k in ti.static(range(BOX.count))], dt=real)
 
     @ti.func
     def update_cell_box(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
-                        boxes: ti.template(), d, b, c):
+                        boxes: ti.template(), d: ti.template(), b, c):
         """Cell c's box: min and max of its corners (section 4, broad phase)."""
         corners = cell_corners(robot_ints, world_ints, d, b, c)
         p = position(point_state, d, b, corners[0])
@@ -73,14 +73,14 @@ def build_cells(real, ix):
         boxes[ix.box(d, b, c, BOX.y1)] = hi[1]
 
     @ti.func
-    def is_fixed(world_ints: ti.template(), d, i):
+    def is_fixed(world_ints: ti.template(), d: ti.template(), i):
         f = False
         if i >= d.robot_points:
             f = world_ints[d.world_table_fixed + i - d.robot_points] != 0
         return f
 
     @ti.func
-    def point_group(world_ints: ti.template(), d, i):
+    def point_group(world_ints: ti.template(), d: ti.template(), i):
         """Movable world group of point i (-1 for robot points and static world points)."""
         g = -1
         if i >= d.robot_points:
@@ -95,9 +95,8 @@ def build_cells(real, ix):
         return n
 
     @ti.func
-    def edge_of(part: ti.template(), robot_ints: ti.template(), robot_reals: ti.template(),
-                world_ints: ti.template(), world_reals: ti.template(), world_lists: ti.template(), d, b, k,
-                n_dynamic):
+    def edge_of(part: ti.template(), robot_ints: ti.template(), robot_reals: ti.template(), world_ints: ti.template(),
+                world_reals: ti.template(), world_lists: ti.template(), d: ti.template(), b, k, n_dynamic):
         """Ends, rest length, stiffness and state index of the k-th simulated edge of `part`
         (0: robot edge k; 1: the instance's k-th simulated world edge)."""
         ia, ib, e = 0, 0, k
@@ -117,7 +116,7 @@ def build_cells(real, ix):
         return ia, ib, L0, stiffness, e
 
     @ti.func
-    def point_of(part: ti.template(), world_lists: ti.template(), d, b, k):
+    def point_of(part: ti.template(), world_lists: ti.template(), d: ti.template(), b, k):
         """Point index of the k-th simulated point of `part` (robot point k, or the k-th
         simulated world point)."""
         i = k
@@ -126,7 +125,7 @@ def build_cells(real, ix):
         return i
 
     @ti.func
-    def initial_position(robot_reals: ti.template(), world_reals: ti.template(), d, b, i, placement):
+    def initial_position(robot_reals: ti.template(), world_reals: ti.template(), d: ti.template(), b, i, placement):
         """Point i at reset; the world points a placement moves come from the instance's
         `placement` (INSTANCE.placement) of the world's placements table."""
         p = ti.Vector([0.0, 0.0], dt=real)

@@ -18,7 +18,7 @@ from .layout import BOX, BOX_SLACK, CANDIDATES, CELL, DECK, INSTANCE, POINT, ROB
 def build_contacts(real, ix, geo, cl, deck):
     @ti.func
     def resolve_point(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
-                      instance_state: ti.template(), ph, d, b, m, k, p, r, weight):
+                      instance_state: ti.template(), ph: ti.template(), d: ti.template(), b, m, k, p, r, weight):
         """Contact force of corner slot k (point p) of cell m inside cell r, added to the
         contact forces of p and of the ends of r's nearest crossed surface side (section 4,
         resolution)."""
@@ -102,7 +102,7 @@ def build_contacts(real, ix, geo, cl, deck):
 
     @ti.func
     def test_corners(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
-                     instance_state: ti.template(), ph, d, b, m, r, cm, cr, w, weight):
+                     instance_state: ti.template(), ph: ti.template(), d: ti.template(), b, m, r, cm, cr, w, weight):
         """EvoGym's test(M->R): each corner of m (indices cm) inside r (corners cr, box w) and
         not shared with r is resolved.
 
@@ -122,7 +122,7 @@ def build_contacts(real, ix, geo, cl, deck):
                                   weight)
 
     @ti.func
-    def corners_in_box(point_state: ti.template(), d, b, cm, cr, w):
+    def corners_in_box(point_state: ti.template(), d: ti.template(), b, cm, cr, w):
         """Whether any corner of m (indices cm) may enter r (`corner_may_enter`), unrolled: a pair
         none of whose corners can (most neighbour pairs) costs eight comparisons instead of the
         resolution's loops."""
@@ -133,7 +133,8 @@ def build_contacts(real, ix, geo, cl, deck):
 
     @ti.func
     def contact_pair(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
-                     instance_state: ti.template(), ph, d, b, c1, c2, k1, k2, u, w, weight):
+                     instance_state: ti.template(), ph: ti.template(), d: ti.template(), b, c1, c2, k1, k2, u, w,
+                     weight):
         """Both directions of the test for an overlapping pair (corners k1, k2; boxes u, w)."""
         for direction in range(2):  # runtime, as above
             m, r, km, kr, box = c1, c2, k1, k2, w
@@ -142,7 +143,7 @@ def build_contacts(real, ix, geo, cl, deck):
             test_corners(point_state, robot_ints, world_ints, instance_state, ph, d, b, m, r, km, kr, box, weight)
 
     @ti.func
-    def first_static(world_reals: ti.template(), d, n_static, xmin):
+    def first_static(world_reals: ti.template(), d: ti.template(), n_static, xmin):
         """First position in the x-sorted static surface cells whose key (box left edge at the
         world's default placement, `layout.WORLD_REAL_TABLES`) is >= xmin - static_shift: a
         placement moves static cells by at most static_shift from their keys, so no cell before
@@ -159,7 +160,7 @@ def build_contacts(real, ix, geo, cl, deck):
 
     @ti.func
     def robot_surface_boxes(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
-                            boxes: ti.template(), d, b):
+                            boxes: ti.template(), d: ti.template(), b):
         """Boxes of the robot's surface cells, and of the whole robot."""
         lo = ti.Vector([1e30, 1e30], dt=real)
         hi = ti.Vector([-1e30, -1e30], dt=real)
@@ -174,8 +175,8 @@ def build_contacts(real, ix, geo, cl, deck):
 
     @ti.func
     def near_world_cells(boxes: ti.template(), world_ints: ti.template(), world_reals: ti.template(),
-                         candidates: ti.template(), instance_state: ti.template(), ph, d, b, robot_box, static_list,
-                         n_static):
+                         candidates: ti.template(), instance_state: ti.template(), ph: ti.template(), d: ti.template(),
+                         b, robot_box, static_list, n_static):
         """World cells whose box meets the robot's: static ones from a binary search in their x
         order, then the simulated movable ones. Returns their number."""
         n_near = 0
@@ -196,7 +197,7 @@ def build_contacts(real, ix, geo, cl, deck):
         return n_near
 
     @ti.func
-    def sort_sweeps(boxes: ti.template(), candidates: ti.template(), d, b, n_surf, n_world_surf):
+    def sort_sweeps(boxes: ti.template(), candidates: ti.template(), d: ti.template(), b, n_surf, n_world_surf):
         """Robot and world surface cells by their box's left edge (insertion sort, nearly
         sorted from the previous substep; world ties by cell index)."""
         for side in range(2):
@@ -220,7 +221,7 @@ def build_contacts(real, ix, geo, cl, deck):
     @ti.func
     def cell_pairs(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
                    world_reals: ti.template(), instance_state: ti.template(), boxes: ti.template(),
-                   candidates: ti.template(), ph, d, b,
+                   candidates: ti.template(), ph: ti.template(), d: ti.template(), b,
                    n_surf, n_near, n_world_surf, static_list, n_static):
         """Every overlapping pair of cells, in four phases: 0 robot self-contact (sweep;
         doubled, and counted for the instability rule), 1 robot vs nearby world cells (once),

@@ -20,11 +20,11 @@ def scratch_width(robot_cells: int, actuator_width: int, n_inputs: int) -> int:
 
 def build_controllers(real, ix):
     @ti.func
-    def hidden_offset(d):
+    def hidden_offset(d: ti.template()):
         return 3 * d.robot_cells
 
     @ti.func
-    def multiplier_offset(d):
+    def multiplier_offset(d: ti.template()):
         return 3 * d.robot_cells + N_HIDDEN
 
     @ti.func
@@ -36,7 +36,8 @@ def build_controllers(real, ix):
         return real(1.0) / (real(1.0) + ti.exp(-x))
 
     @ti.func
-    def cell_features(point_state: ti.template(), robot_ints: ti.template(), scratch: ti.template(), d, b, nc):
+    def cell_features(point_state: ti.template(), robot_ints: ti.template(), scratch: ti.template(), d: ti.template(),
+                      b, nc):
         """Volume (shoelace area over TR, TL, BL, BR, /0.01 - 1) and mean corner velocity."""
         for c in range(nc):
             q_tl = robot_ints[ix.robot_cell(d, b, c, CELL.tl)]
@@ -57,7 +58,7 @@ def build_controllers(real, ix):
             scratch[ix.scratch_at(d, b, 3 * c + 2)] = v[1]
 
     @ti.func
-    def feature(robot_ints: ti.template(), scratch: ti.template(), d, b, c, f):
+    def feature(robot_ints: ti.template(), scratch: ti.template(), d: ti.template(), b, c, f):
         """Feature f of robot cell c (c < 0: empty or outside the box -> one-hot of empty)."""
         x = real(0.0)
         if c < 0:
@@ -71,7 +72,7 @@ def build_controllers(real, ix):
         return x
 
     @ti.func
-    def grid_cell(robot_ints: ti.template(), d, b, n_act_width, W, H, r, c):
+    def grid_cell(robot_ints: ti.template(), d: ti.template(), b, n_act_width, W, H, r, c):
         """Robot cell index at body row r, column c, or -1 when empty or outside the body."""
         v = -1
         if r >= 0 and r < H and c >= 0 and c < W:
@@ -81,7 +82,7 @@ def build_controllers(real, ix):
     @ti.func
     def decide(point_state: ti.template(), robot_ints: ti.template(), scratch: ti.template(),
                actions: ti.template(), weights: ti.template(), rec_obs: ti.template(), rec_act: ti.template(),
-               d, b, t):
+               d: ti.template(), b, t):
         """Multipliers for env step t into scratch: open loop every step; the fixed and the
         network controllers at every decision (and held in between)."""
         n_act = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.actuators)]

@@ -22,7 +22,7 @@ def build_deck(real, ix, geo, cl):
     group_offsets = ti.func(group_table_offsets)  # the same table layout, in Taichi scope
 
     @ti.func
-    def group_simulated(instance_state: ti.template(), d, b, g):
+    def group_simulated(instance_state: ti.template(), d: ti.template(), b, g):
         """Whether instance b simulates world group g (every group, unless lazy)."""
         active = True
         if d.deck_mode != DECK.eager:
@@ -31,7 +31,7 @@ def build_deck(real, ix, geo, cl):
 
     @ti.func
     def check_contact(robot_ints: ti.template(), world_ints: ti.template(), instance_state: ti.template(),
-                      d, b, m, r, p, pa, pb):
+                      d: ti.template(), b, m, r, p, pa, pb):
         """Lazy deck: a contact pushing a point of a group left on the shared trajectory breaks
         that trajectory. Recording: a contact whose points span two groups couples them."""
         if d.deck_mode == DECK.lazy:
@@ -66,12 +66,12 @@ def build_deck(real, ix, geo, cl):
                         instance_state[ix.instance(b, INSTANCE.violated)] = 1
 
     @ti.func
-    def recorded_box(trace_box: ti.template(), d, t, g, col):
+    def recorded_box(trace_box: ti.template(), d: ti.template(), t, g, col):
         return ti.Vector([trace_box[ix.trace_box_at(d, t, g, col + k)] for k in ti.static(range(4))], dt=real)
 
     @ti.func
-    def group_reached(boxes: ti.template(), trace_box: ti.template(), d, b, t, g, mask, group_box_row, n_groups,
-                      robot_box, robot_col, grow):
+    def group_reached(boxes: ti.template(), trace_box: ti.template(), d: ti.template(), b, t, g, mask, group_box_row,
+                      n_groups, robot_box, robot_col, grow):
         """Whether the robot's box (x0, x1, y0, y1) meets group g's recorded box for step t
         (columns robot_col..+3 of trace_box), or an active group's cells' box meets g's cells'
         box (columns 0..3), both recorded boxes grown by `grow`."""
@@ -86,7 +86,7 @@ def build_deck(real, ix, geo, cl):
     @ti.func
     def activate(point_state: ti.template(), instance_state: ti.template(), world_lists: ti.template(),
                  candidates: ti.template(), boxes: ti.template(), robot_ints: ti.template(),
-                 world_ints: ti.template(), trace_state: ti.template(), d, b, g, t, copy: ti.template()):
+                 world_ints: ti.template(), trace_state: ti.template(), d: ti.template(), b, g, t, copy: ti.template()):
         """Start simulating world group g in instance b: append its points, edges and surface
         cells to the instance's lists; with `copy`, take its state at env step t from the
         shared trajectory (which it has followed exactly so far)."""
@@ -127,7 +127,7 @@ def build_deck(real, ix, geo, cl):
     @ti.func
     def activate_all(point_state: ti.template(), instance_state: ti.template(), world_lists: ti.template(),
                      candidates: ti.template(), boxes: ti.template(), robot_ints: ti.template(),
-                     world_ints: ti.template(), d, b):
+                     world_ints: ti.template(), d: ti.template(), b):
         """At reset, unless lazy: every group is simulated from its start state."""
         if d.deck_mode != DECK.lazy:
             for g in range(world_ints[d.world_table_groups]):
@@ -135,7 +135,7 @@ def build_deck(real, ix, geo, cl):
                          point_state, d, b, g, 0, False)
 
     @ti.func
-    def robot_bounds(point_state: ti.template(), d, b, n_robot):
+    def robot_bounds(point_state: ti.template(), d: ti.template(), b, n_robot):
         lo = cl.position(point_state, d, b, 0)
         hi = lo
         for i in range(1, n_robot):
@@ -147,7 +147,7 @@ def build_deck(real, ix, geo, cl):
     def take_over_reached_groups(point_state: ti.template(), instance_state: ti.template(),
                                  world_lists: ti.template(), candidates: ti.template(), boxes: ti.template(),
                                  robot_ints: ti.template(), world_ints: ti.template(), trace_state: ti.template(),
-                                 trace_box: ti.template(), d, b, t, n_robot):
+                                 trace_box: ti.template(), d: ti.template(), b, t, n_robot):
         """Lazy: take over every group the robot may reach during env step t (its recorded box
         over the step's substeps, grown by the static cells touching its points, is near the
         robot), or whose cells an active group's cells near."""
@@ -162,7 +162,8 @@ def build_deck(real, ix, geo, cl):
                              world_ints, trace_state, d, b, g, t, True)
 
     @ti.func
-    def record_state(point_state: ti.template(), world_ints: ti.template(), trace_state: ti.template(), d, b, t):
+    def record_state(point_state: ti.template(), world_ints: ti.template(), trace_state: ti.template(),
+                     d: ti.template(), b, t):
         """Recording: the dynamic world points' state after env step t."""
         for j in range(world_ints[d.world_table_count + WORLD_COUNT.dynamic_points]):
             i = world_ints[d.world_table_dynamic + j]
@@ -172,7 +173,7 @@ def build_deck(real, ix, geo, cl):
 
     @ti.func
     def sync_untouched_groups(point_state: ti.template(), instance_state: ti.template(), world_ints: ti.template(),
-                              trace_state: ti.template(), d, b, t):
+                              trace_state: ti.template(), d: ti.template(), b, t):
         """Lazy, with read-back: the points of the groups this instance leaves on the shared
         trajectory take its state after env step t, so that whatever reads the instance's points
         (read-back, observations, the host) sees the world an eager run has. A copy per env step
@@ -191,8 +192,8 @@ def build_deck(real, ix, geo, cl):
 
     @ti.func
     def update_group_boxes(point_state: ti.template(), instance_state: ti.template(), robot_ints: ti.template(),
-                           world_ints: ti.template(), boxes: ti.template(), trace_box: ti.template(), d, b, t,
-                           robot_box):
+                           world_ints: ti.template(), boxes: ti.template(), trace_box: ti.template(), d: ti.template(),
+                           b, t, robot_box):
         """Boxes of the simulated groups' surface cells and of each group (static cells never
         change); recording, the union of a group's boxes over the step; lazy, the check that
         nothing reached a group left on the shared trajectory (its cells are not in this

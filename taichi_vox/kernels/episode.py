@@ -75,7 +75,7 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
                        com_trace: ti.template(), episode_return: ti.template(), instance_state: ti.template(),
                        candidates: ti.template(),
                        world_lists: ti.template(), robot_ints: ti.template(), robot_reals: ti.template(),
-                       world_ints: ti.template(), world_reals: ti.template(), d, b):
+                       world_ints: ti.template(), world_reals: ti.template(), d: ti.template(), b):
         """Start state of instance b: robot and world at rest, goals at rest lengths (section 2)."""
         n_robot = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.points)]
         placement = instance_state[ix.instance(b, INSTANCE.placement)]
@@ -117,7 +117,7 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
     def substep(point_state: ti.template(), edge_state: ti.template(), boxes: ti.template(),
                 instance_state: ti.template(), candidates: ti.template(), world_lists: ti.template(),
                 robot_ints: ti.template(), robot_reals: ti.template(), world_ints: ti.template(),
-                world_reals: ti.template(), trace_box: ti.template(), ph, d, b, t):
+                world_reals: ti.template(), trace_box: ti.template(), ph: ti.template(), d: ti.template(), b, t):
         """One substep (section 3); returns whether the instability rule fired (section 6)."""
         n_robot = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.points)]
         n_robot_edges = robot_ints[ix.robot_count(d, b, ROBOT_COUNT.edges)]

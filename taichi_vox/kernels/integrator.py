@@ -12,7 +12,7 @@ from .layout import EDGE, EDGE_PARAM, POINT, ROBOT_EDGE
 def build_integrator(real, ix, geo, cl):
     @ti.func
     def set_actuator_goals(robot_ints: ti.template(), robot_reals: ti.template(), scratch: ti.template(),
-                           edge_state: ti.template(), d, b, n_edges, multipliers):
+                           edge_state: ti.template(), d: ti.template(), b, n_edges, multipliers):
         """Goal length of every driven side: the mean multiplier of the actuators driving it
         times its rest length (section 5). `multipliers`: their offset in scratch."""
         for e in range(n_edges):
@@ -30,7 +30,8 @@ def build_integrator(real, ix, geo, cl):
     @ti.func
     def spring_forces(point_state: ti.template(), edge_state: ti.template(), robot_ints: ti.template(),
                       robot_reals: ti.template(), world_ints: ti.template(), world_reals: ti.template(),
-                      world_lists: ti.template(), ph, d, b, stage, n_robot_edges, n_world_edges, n_dynamic):
+                      world_lists: ti.template(), ph: ti.template(), d: ti.template(), b, stage, n_robot_edges,
+                      n_world_edges, n_dynamic):
         """Spring forces of the stage state into POINT.force. The rest lengths are re-based on
         the current lengths during the first stage, whose state is the current one (5)."""
         for part in ti.static(PARTS):
@@ -52,8 +53,8 @@ def build_integrator(real, ix, geo, cl):
                 point_state[fb] = point_state[fb] + sd
 
     @ti.func
-    def advance_points(point_state: ti.template(), world_ints: ti.template(), world_lists: ti.template(), ph,
-                       d, b, stage, n_robot_points, n_world_points):
+    def advance_points(point_state: ti.template(), world_ints: ti.template(), world_lists: ti.template(),
+                       ph: ti.template(), d: ti.template(), b, stage, n_robot_points, n_world_points):
         """One RK4 stage for every simulated point: the derivative (springs, drag, gravity,
         contact, ground half-plane, section 3.1), then the stage state, or the final
         increment (fixed points drop theirs, 3.2). The stage state lives in POS/VEL; FORCE is
@@ -107,8 +108,8 @@ def build_integrator(real, ix, geo, cl):
     @ti.func
     def rk4_step(point_state: ti.template(), edge_state: ti.template(), robot_ints: ti.template(),
                  robot_reals: ti.template(), world_ints: ti.template(), world_reals: ti.template(),
-                 world_lists: ti.template(), ph, d, b, n_robot_points, n_robot_edges, n_world_points, n_world_edges,
-                 n_dynamic):
+                 world_lists: ti.template(), ph: ti.template(), d: ti.template(), b, n_robot_points, n_robot_edges,
+                 n_world_points, n_world_edges, n_dynamic):
         """Classic RK4 on (pos, vel) with contact forces and rest lengths frozen (3.2)."""
         for stage in range(4):  # a runtime loop: unrolled, it costs ~0.5 s of every kernel load
             spring_forces(point_state, edge_state, robot_ints, robot_reals, world_ints, world_reals, world_lists,
@@ -116,8 +117,8 @@ def build_integrator(real, ix, geo, cl):
             advance_points(point_state, world_ints, world_lists, ph, d, b, stage, n_robot_points, n_world_points)
 
     @ti.func
-    def finite_difference_velocity(point_state: ti.template(), world_lists: ti.template(), ph, d, b,
-                                   n_robot_points, n_world_points):
+    def finite_difference_velocity(point_state: ti.template(), world_lists: ti.template(), ph: ti.template(),
+                                   d: ti.template(), b, n_robot_points, n_world_points):
         """vel_true = (pos - pos_last) / dt for the next contacts, and contact forces cleared."""
         for part in ti.static(PARTS):
             for k in range(cl.part_count(part, n_robot_points, n_world_points)):

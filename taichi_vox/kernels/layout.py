@@ -228,19 +228,23 @@ def build_indexing():
     """
     @ti.func
     def load_ints(ints: ti.template()):
-        """The extents, offsets and modes as locals (registers), read once per instance."""
+        """The extents, offsets and modes as locals (registers), read once per instance.
+
+        Every Taichi function takes this struct (`d`) and the physics constants (`ph`) as
+        `ti.template()`, by reference: a plain struct argument is copied member by member at
+        each of the kernel's ~1,000 call sites, which Taichi's frontend rebuilds at every load."""
         return Ints(**{n: ints[i] for i, n in ti.static(enumerate(INT_PARAMS))})
 
     @ti.func
-    def point(d, b, slot, i):  # points[b, slot, i]
+    def point(d: ti.template(), b, slot, i):  # points[b, slot, i]
         return (b * POINT.count + slot) * d.points + i
 
     @ti.func
-    def edge(d, b, slot, e):  # edges[b, slot, e]
+    def edge(d: ti.template(), b, slot, e):  # edges[b, slot, e]
         return (b * EDGE.count + slot) * d.edges + e
 
     @ti.func
-    def box(d, b, c, k):  # boxes[b, c, k]: cell (or group) c's box
+    def box(d: ti.template(), b, c, k):  # boxes[b, c, k]: cell (or group) c's box
         return (b * d.box_rows + c) * BOX.count + k
 
     @ti.func
@@ -248,75 +252,75 @@ def build_indexing():
         return b * INSTANCE.count + field
 
     @ti.func
-    def candidate(d, b, row, q):  # candidates[b, row, q]
+    def candidate(d: ti.template(), b, row, q):  # candidates[b, row, q]
         return (b * CANDIDATES.count + row) * d.candidate_width + q
 
     @ti.func
-    def world_list(d, b, q):  # world_lists[b, q]: simulated world points, then edges
+    def world_list(d: ti.template(), b, q):  # world_lists[b, q]: simulated world points, then edges
         return b * d.world_list_width + q
 
     @ti.func
-    def scratch_at(d, b, q):  # scratch[b, q]
+    def scratch_at(d: ti.template(), b, q):  # scratch[b, q]
         return b * d.scratch_width + q
 
     @ti.func
-    def readback_at(d, b, n_objects, k, o, field):  # readback[b, k (READBACK_TIME), o, field]
+    def readback_at(d: ti.template(), b, n_objects, k, o, field):  # readback[b, k (READBACK_TIME), o, field]
         return ((b * READBACK_TIME.count + k) * (n_objects + 1) + o) * READBACK.count + field
 
     @ti.func
-    def robot_count(d, b, field):  # robot tables: count[b, field]
+    def robot_count(d: ti.template(), b, field):  # robot tables: count[b, field]
         return b * d.robot_int_stride + d.robot_table_count + field
 
     @ti.func
-    def robot_edge(d, b, e, col):  # edges[b, e, col]
+    def robot_edge(d: ti.template(), b, e, col):  # edges[b, e, col]
         return b * d.robot_int_stride + d.robot_table_edges + e * ROBOT_EDGE.count + col
 
     @ti.func
-    def robot_cell(d, b, c, col):  # cells[b, c, col]
+    def robot_cell(d: ti.template(), b, c, col):  # cells[b, c, col]
         return b * d.robot_int_stride + d.robot_table_cells + c * CELL.count + col
 
     @ti.func
-    def robot_list(d, b, row, q):  # lists[b, row, q]
+    def robot_list(d: ti.template(), b, row, q):  # lists[b, row, q]
         return b * d.robot_int_stride + d.robot_table_lists + row * d.robot_list_width + q
 
     @ti.func
-    def robot_control(d, b, q):  # controls[b, q]: actuator cells, then the cell at each (r, c)
+    def robot_control(d: ti.template(), b, q):  # controls[b, q]: actuator cells, then the cell at each (r, c)
         return b * d.robot_int_stride + d.robot_table_controls + q
 
     @ti.func
-    def robot_edge_param(d, b, e, col):  # edge_params[b, e, col]
+    def robot_edge_param(d: ti.template(), b, e, col):  # edge_params[b, e, col]
         return b * d.robot_real_stride + d.robot_real_table_edge_params + e * EDGE_PARAM.count + col
 
     @ti.func
-    def robot_initial(d, b, i, k):  # initial_positions[b, i, k]
+    def robot_initial(d: ti.template(), b, i, k):  # initial_positions[b, i, k]
         return b * d.robot_real_stride + d.robot_real_table_initial_positions + i * 2 + k
 
     @ti.func
-    def world_edge(d, e, k):  # world edges[e, end]
+    def world_edge(d: ti.template(), e, k):  # world edges[e, end]
         return d.world_table_edges + e * 2 + k
 
     @ti.func
-    def world_cell(d, c, col):  # world cells[c, col] (c counted from the world's first cell)
+    def world_cell(d: ti.template(), c, col):  # world cells[c, col] (c counted from the world's first cell)
         return d.world_table_cells + c * CELL.count + col
 
     @ti.func
-    def world_edge_param(d, e, col):
+    def world_edge_param(d: ti.template(), e, col):
         return d.world_real_table_edge_params + e * EDGE_PARAM.count + col
 
     @ti.func
-    def world_initial(d, j, k):
+    def world_initial(d: ti.template(), j, k):
         return d.world_real_table_initial_positions + j * 2 + k
 
     @ti.func
-    def placed_initial(d, placement, j, k):  # placements[placement, j - placed_lo, k]
+    def placed_initial(d: ti.template(), placement, j, k):  # placements[placement, j - placed_lo, k]
         return d.world_real_table_placements + (placement * (d.placed_hi - d.placed_lo) + j - d.placed_lo) * 2 + k
 
     @ti.func
-    def step_out_at(d, b, q):  # step_out[b, q]
+    def step_out_at(d: ti.template(), b, q):  # step_out[b, q]
         return b * d.step_out_width + q
 
     @ti.func
-    def trace_box_at(d, t, g, col):  # trace_box[t, g, col]
+    def trace_box_at(d: ti.template(), t, g, col):  # trace_box[t, g, col]
         return (t * d.trace_groups + g) * 8 + col
 
     return SimpleNamespace(

@@ -29,29 +29,29 @@ def build_observations(real, ix, cl, voxel_size: float):
     int_t = ti.i64 if real == ti.f64 else ti.i32
 
     @ti.func
-    def opaque(v, d, k: ti.template()):
+    def opaque(v, d: ti.template(), k: ti.template()):
         """v, a value the compiler cannot see through (see `readback.rounded`); each k a
         different-looking one, so that no two divisions share a divisor."""
         return ti.bit_cast(ti.bit_cast(v, int_t) ^ (ti.cast(d.zero, int_t) * k), real)
 
     @ti.func
-    def to_voxels(p, d):
+    def to_voxels(p, d: ti.template()):
         """p / voxel size, component by component, as true divisions: LLVM turns two divisions by
         one value into a reciprocal and two products (1.25 / 0.1 -> 2.5000000000000004), which
         moves a robot centred on a voxel edge across it."""
         return ti.Vector([p[0] / opaque(real(voxel_size), d, 1), p[1] / opaque(real(voxel_size), d, 2)], dt=real)
 
     @ti.func
-    def read(readback: ti.template(), d, b, n_objects, o, f):
+    def read(readback: ti.template(), d: ti.template(), b, n_objects, o, f):
         return readback[ix.readback_at(d, b, n_objects, READBACK_TIME.after, o, f)]
 
     @ti.func
-    def put(step_out: ti.template(), d, b, k, v):
+    def put(step_out: ti.template(), d: ti.template(), b, k, v):
         step_out[ix.step_out_at(d, b, k)] = v
 
     @ti.func
-    def sensor(point_state: ti.template(), world_ints: ti.template(), step_out: ti.template(), d, b, n_robot, k,
-               below, sight_dist, mask):
+    def sensor(point_state: ti.template(), world_ints: ti.template(), step_out: ti.template(), d: ti.template(), b,
+               n_robot, k, below, sight_dist, mask):
         """EvoGym's floor (below) or ceiling distances in 2 sight_dist + 1 voxel columns around the
         robot's COM, from the points of the world objects in `mask`, into step_out from k."""
         c = ti.Vector([0.0, 0.0], dt=real)
@@ -101,15 +101,15 @@ def build_observations(real, ix, cl, voxel_size: float):
             put(step_out, d, b, k + col, ti.min(ti.max(dist, real(0.0)), real(SIGHT_RANGE)) * real(voxel_size))
 
     @ti.func
-    def goal_x(task_ints: ti.template(), d, b, index):
+    def goal_x(task_ints: ti.template(), d: ti.template(), b, index):
         """BidirectionalWalker-v0's goal `index` (clipped to the drawn ones' width) in simulation units."""
         k = ti.min(ti.max(index, 0), d.goal_width - 2)
         return ti.cast(task_ints[d.task_goals + b * d.goal_width + 1 + k], real) * real(voxel_size)
 
     @ti.func
     def write(point_state: ti.template(), readback: ti.template(), world_ints: ti.template(),
-              task_ints: ti.template(), instance_state: ti.template(), step_out: ti.template(), d, b, n_robot,
-              points_valid):
+              task_ints: ti.template(), instance_state: ti.template(), step_out: ti.template(), d: ti.template(), b,
+              n_robot, points_valid):
         """The observation of instance b into its step_out row (see the module docstring)."""
         n_objects = world_ints[d.world_table_objects]
         k = 0

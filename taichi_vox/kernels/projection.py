@@ -11,8 +11,9 @@ from .layout import CELL, EDGE_PARAM, POINT, ROBOT_EDGE, ROBOT_LIST
 def build_projection(real, ix, geo, cl, deck):
     @ti.func
     def project_edges(point_state: ti.template(), robot_ints: ti.template(), robot_reals: ti.template(),
-                      world_ints: ti.template(), world_reals: ti.template(), world_lists: ti.template(), ph, d, b,
-                      n_robot_points, n_robot_edges, n_world_points, n_world_edges, n_dynamic):
+                      world_ints: ti.template(), world_reals: ti.template(), world_lists: ti.template(),
+                      ph: ti.template(), d: ti.template(), b, n_robot_points, n_robot_edges, n_world_points,
+                      n_world_edges, n_dynamic):
         """Pass 1: every correction from the post-RK4 positions first (into POINT.force), then
         applied; fixed world points stay."""
         n_corr = 0
@@ -52,7 +53,7 @@ def build_projection(real, ix, geo, cl, deck):
                     point_state[ix.point(d, b, POINT.force, i)] = ti.Vector([0.0, 0.0], dt=real)
 
     @ti.func
-    def project_rigid_side(point_state: ti.template(), ph, d, b, ia, ib, L0):
+    def project_rigid_side(point_state: ti.template(), ph: ti.template(), d: ti.template(), b, ia, ib, L0):
         """Pass 2 on one side: back within the rigid band, half the correction on each end."""
         dv = cl.position(point_state, d, b, ia) - cl.position(point_state, d, b, ib)
         L = geo.length(dv)
@@ -70,8 +71,8 @@ def build_projection(real, ix, geo, cl, deck):
 
     @ti.func
     def project_rigid_cells(point_state: ti.template(), instance_state: ti.template(), robot_ints: ti.template(),
-                            robot_reals: ti.template(), world_ints: ti.template(), world_reals: ti.template(), ph,
-                            d, b, n_rigid, rigid_list, n_world_rigid):
+                            robot_reals: ti.template(), world_ints: ti.template(), world_reals: ti.template(),
+                            ph: ti.template(), d: ti.template(), b, n_rigid, rigid_list, n_world_rigid):
         """Pass 2 (Gauss-Seidel) over rigid cells' sides, top, right, bottom, left: the robot's,
         then the world's in object and scan order (those of groups this instance simulates:
         two groups share no point, so skipping one does not change the others)."""

@@ -13,7 +13,7 @@ from .layout import POINT, READBACK, READBACK_TIME, REWARD
 
 def build_readback(real, ix, geo, cl):
     @ti.func
-    def robot_com(point_state: ti.template(), d, b, n_robot):
+    def robot_com(point_state: ti.template(), d: ti.template(), b, n_robot):
         """The robot's COM: the plain mean of its points (unit masses, spec section 0)."""
         s = ti.Vector([0.0, 0.0], dt=real)
         for i in range(n_robot):
@@ -23,7 +23,7 @@ def build_readback(real, ix, geo, cl):
     int_t = ti.i64 if real == ti.f64 else ti.i32
 
     @ti.func
-    def rounded(v, d):
+    def rounded(v, d: ti.template()):
         """v as computed, a value the compiler cannot see through: Taichi compiles with fast
         math, which lets LLVM reassociate sums and fuse multiply-adds; a bit pattern xor-ed
         with a run-time zero (`Ints.zero`) keeps the order and the rounding of the code, as
@@ -35,8 +35,8 @@ def build_readback(real, ix, geo, cl):
         return out
 
     @ti.func
-    def point_at(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(), d, b, i,
-                 initial, placement):
+    def point_at(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(), d: ti.template(),
+                 b, i, initial, placement):
         """Point i now, or at reset where `initial` (a run-time flag: one copy of the code)."""
         p = ti.Vector([0.0, 0.0], dt=real)
         if initial:
@@ -46,8 +46,8 @@ def build_readback(real, ix, geo, cl):
         return p
 
     @ti.func
-    def eigen_mean(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(), d, b,
-                   lo, hi, initial, placement):
+    def eigen_mean(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(),
+                   d: ti.template(), b, lo, hi, initial, placement):
         """The mean of points [lo, hi) (now, or at reset with `initial`) summed in the order of
         Eigen 3.4's vectorised rowwise().sum(), as EvoGym's C++ orientation does (host twin:
         envs.tasks.sensing.eigen_mean): x_lo, then blocks ((x_i + x_i+1) + (x_i+2 + x_i+3)),
@@ -68,7 +68,7 @@ def build_readback(real, ix, geo, cl):
         return acc / ti.cast(n, real)
 
     @ti.func
-    def hull_area(point_state: ti.template(), d, b, lo, hi):
+    def hull_area(point_state: ti.template(), d: ti.template(), b, lo, hi):
         """The area of the convex hull of points [lo, hi) (EvoGym's AreaMaximizer/AreaMinimizer
         measure), by gift wrapping counter-clockwise from the lowest of the leftmost points: the
         next vertex is the point of smallest turn from the current edge's direction (the farthest
@@ -122,7 +122,7 @@ def build_readback(real, ix, geo, cl):
 
     @ti.func
     def object_readback(point_state: ti.template(), robot_reals: ti.template(), world_reals: ti.template(),
-                        readback: ti.template(), d, b, o, n_objects, lo, hi, placement, with_area):
+                        readback: ti.template(), d: ti.template(), b, o, n_objects, lo, hi, placement, with_area):
         """COM, COM velocity (mean of the points' RK4 velocities), orientation and extents of
         the object with points [lo, hi), into readback[b, after, o, :].
 
@@ -201,7 +201,7 @@ def build_readback(real, ix, geo, cl):
 
     @ti.func
     def objects_readback(point_state: ti.template(), robot_reals: ti.template(), world_ints: ti.template(),
-                         world_reals: ti.template(), readback: ti.template(), d, b, n_robot, placement):
+                         world_reals: ti.template(), readback: ti.template(), d: ti.template(), b, n_robot, placement):
         """Read-back of the robot and of every world object (the world's objects table: count,
         then each object's (first, end) world point); the robot's hull area only for the area
         tasks (it costs a gift-wrapping march)."""
@@ -215,7 +215,7 @@ def build_readback(real, ix, geo, cl):
                             o == 0 and (d.task == REWARD.area_max or d.task == REWARD.area_min))
 
     @ti.func
-    def shift(readback: ti.template(), world_ints: ti.template(), d, b):
+    def shift(readback: ti.template(), world_ints: ti.template(), d: ti.template(), b):
         """The read-back at the end of the last env step becomes that of the next step's start."""
         n_objects = world_ints[d.world_table_objects]
         for o in range(n_objects + 1):

@@ -111,7 +111,7 @@ def build_rewards(real, ix):
         return (ti.cast(new_flips * 2, real) * real(PI) + o1) - unrolled0
 
     @ti.func
-    def biwalk_reward(instance_state: ti.template(), task_ints: ti.template(), d, b, x0, x1):
+    def biwalk_reward(instance_state: ti.template(), task_ints: ti.template(), d: ti.template(), b, x0, x1):
         """BidirectionalWalker-v0 (EvoGym's GoalBase.get_reward): the current goal's distance
         gained; a goal the robot's COM ends within BIWALK_REACHED of is passed and the next one
         scored with the same positions. INSTANCE.goal_index advances; goal_index_start keeps the
@@ -134,7 +134,8 @@ def build_rewards(real, ix):
         return reward
 
     @ti.func
-    def base_reward(instance_state: ti.template(), task_ints: ti.template(), ph, d, b, c0, c1, q0, q1, r0, r1):
+    def base_reward(instance_state: ti.template(), task_ints: ti.template(), ph: ti.template(), d: ti.template(), b,
+                    c0, c1, q0, q1, r0, r1):
         """The kind's reward from the robot's read-back (c*: COM, q*: orientation and extents)
         and the task object's COM (r*) at the step's start (0) and end (1)."""
         k = d.task
@@ -201,12 +202,12 @@ def build_rewards(real, ix):
         return reward
 
     @ti.func
-    def read(readback: ti.template(), d, b, n_objects, t, o, f):
+    def read(readback: ti.template(), d: ti.template(), b, n_objects, t, o, f):
         return readback[ix.readback_at(d, b, n_objects, t, o, f)]
 
     @ti.func
     def outcome(readback: ti.template(), instance_state: ti.template(), world_ints: ti.template(),
-                task_ints: ti.template(), ph, d, b, unstable):
+                task_ints: ti.template(), ph: ti.template(), d: ti.template(), b, unstable):
         """The step's (reward, terminated, goal reached) of the call's task, as a 3-vector."""
         n_objects = world_ints[d.world_table_objects]
         bt, at = READBACK_TIME.before, READBACK_TIME.after

@@ -108,8 +108,42 @@ def ensure_runtime(arch: str = "auto") -> str:
         return resolved
 
 
+def _memoise_source_positions() -> None:
+    """Make Taichi's source-position messages a lookup after their first use.
+
+    Taichi's AST transformer formats a message naming the source line of every node it visits
+    (`ASTTransformerContext.get_pos_info`, text-wrapped for error reports), and it visits a
+    `ti.func`'s body again at every call site: the episode kernel asks for 45,000 of them, 2-3 s
+    of every kernel load, warm cache or cold. The message is a function of the node's place and
+    the source lines it spans, so those are the key and the messages are the same strings."""
+    try:
+        from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+    except ImportError:  # pragma: no cover - another Taichi layout: keep its own method
+        return
+    original = ASTTransformerContext.get_pos_info
+    if getattr(original, "_tvox_memoised", False):
+        return
+    messages: dict[tuple, str] = {}
+
+    def get_pos_info(self, node):
+        body = getattr(node, "body", None)
+        first_body_line = body[0].lineno if isinstance(body, list) and body and hasattr(body[0], "lineno") else None
+        span = tuple(self.src[node.lineno - 1:max(node.end_lineno or node.lineno, node.lineno)])
+        key = (self.file, self.lineno_offset, self.indent, self.func.func.__name__, type(node).__name__,
+               node.lineno, node.end_lineno, node.col_offset, node.end_col_offset, first_body_line, span)
+        msg = messages.get(key)
+        if msg is None:
+            msg = messages[key] = original(self, node)
+        return msg
+
+    get_pos_info._tvox_memoised = True
+    get_pos_info._tvox_original = original
+    ASTTransformerContext.get_pos_info = get_pos_info
+
+
 def _init(ti_arch, kwargs: dict) -> None:
     """Taichi's own initialisation, with the package's compiler settings."""
+    _memoise_source_positions()
     ti.init(
         arch=ti_arch,
         default_fp=ti.f64,

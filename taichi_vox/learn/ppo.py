@@ -313,16 +313,24 @@ class PPOTrainer:
         sps = self.timesteps * self.B / self.train_seconds if self.train_seconds else 0.0
         return Progress(self.timesteps, self.config.total_timesteps, sps, ret)
 
-    def learn(self, progress=None, should_stop=None, checkpoint=None) -> PPOResult:
-        """Train to `total_timesteps`; `progress(Progress)` after every update, `checkpoint(state)`
-        after every update (a state_dict), stop early (after a checkpoint) when `should_stop()`."""
+    def learn(self, progress=None, should_stop=None, checkpoint=None, checkpoint_every_s: float = 0.0) -> PPOResult:
+        """Train to `total_timesteps`; `progress(Progress)` after every update; `checkpoint(state)`
+        (a state_dict) after an update once `checkpoint_every_s` seconds have passed since the
+        last one (0: after every update), and always after the last update and before stopping
+        early when `should_stop()` (a rerun then finds the job finished or resumes it exactly).
+        A checkpoint of the tvox preset is ~2 MB (mostly the action log): written after each of a
+        run's 195 updates, it cost 4 % of the run."""
+        last_checkpoint = time.perf_counter()
         while not self.done():
             self.step()
-            if checkpoint is not None:
+            stop = should_stop is not None and should_stop()
+            due = stop or self.done() or time.perf_counter() - last_checkpoint >= checkpoint_every_s
+            if checkpoint is not None and due:
                 checkpoint(self.state_dict())
+                last_checkpoint = time.perf_counter()
             if progress is not None:
                 progress(self.progress())
-            if should_stop is not None and should_stop():
+            if stop:
                 break
         return self.result()
 

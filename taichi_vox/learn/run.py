@@ -14,6 +14,7 @@ from .config import PPOConfig
 from .storage import PPODir
 
 PROGRESS_EVERY_S = 2.0
+CHECKPOINT_EVERY_S = 30.0  # a crash loses at most this much training (and a stop nothing)
 
 
 def check_task_and_bodies(task_id: str, bodies: list[BodyFile]) -> None:
@@ -43,7 +44,8 @@ def train_ppo(task_id: str, bodies: list[BodyFile], out, config: PPOConfig, seed
     """Train every body of `bodies` together; write `out`; return the summary (module docstring).
 
     `progress(trainer.progress())` is called at most every PROGRESS_EVERY_S seconds;
-    `should_stop()` true ends the job after the next checkpoint (summary["stopped"] True)."""
+    `should_stop()` true ends the job after a checkpoint (summary["stopped"] True); otherwise a
+    checkpoint is written every CHECKPOINT_EVERY_S seconds of training."""
     from .ppo import PPOTrainer, resolve_device
 
     check_task_and_bodies(task_id, bodies)
@@ -62,7 +64,8 @@ def train_ppo(task_id: str, bodies: list[BodyFile], out, config: PPOConfig, seed
             last[0] = time.perf_counter()
             progress(p)
 
-    result = trainer.learn(progress=report, should_stop=should_stop, checkpoint=run_dir.save_checkpoint)
+    result = trainer.learn(progress=report, should_stop=should_stop, checkpoint=run_dir.save_checkpoint,
+                           checkpoint_every_s=CHECKPOINT_EVERY_S)
     summary = {
         "task_id": task_id, "seed": int(seed), "bodies": [b.name for b in bodies],
         "eval_return": [float(x) for x in result.eval_return],

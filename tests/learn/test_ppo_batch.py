@@ -158,3 +158,23 @@ def test_mean_actions_start_at_the_centre_of_the_range_or_at_sb3s_zero(centre):
         assert (mean[~real] == 0).all()
     finally:
         trainer.close()
+
+
+@pytest.mark.parametrize("every_s, expected", [(0.0, [1, 2, 3]), (1e9, [3])])
+@pytest.mark.parametrize("ends_by", ["stop", "finish"])
+def test_checkpoints_follow_their_interval_and_always_close_a_run(every_s, expected, ends_by):
+    """`learn` checkpoints after every update with interval 0, and with an interval longer than
+    the run only once: after the last update, whether `should_stop` ends the run (a stop loses
+    no update) or the timesteps run out (a rerun finds the job finished)."""
+    from dataclasses import replace
+
+    total = 10_000 if ends_by == "stop" else 3 * TINY.rollout_size
+    trainer = PPOTrainer("Walker-v0", [BIG], replace(TINY, total_timesteps=total), seed=0, device="cpu")
+    try:
+        saved = []
+        trainer.learn(should_stop=lambda: ends_by == "stop" and trainer.updates >= 3,
+                      checkpoint=lambda state: saved.append(state), checkpoint_every_s=every_s)
+        assert [s["updates"] for s in saved] == expected
+        assert trainer.updates == 3 and trainer.done() == (ends_by == "finish")
+    finally:
+        trainer.close()

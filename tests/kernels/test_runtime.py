@@ -1,0 +1,56 @@
+"""The Taichi runtime settings of `kernels.runtime`: the memoised source-position messages are
+Taichi's own, node for node."""
+
+import ast
+import inspect
+import textwrap
+from types import SimpleNamespace
+
+import pytest
+import taichi as ti
+
+from taichi_vox.kernels import integrator
+from taichi_vox.kernels.runtime import ensure_runtime
+
+
+def _contexts_and_nodes(fn):
+    """Taichi's view of `fn`'s source (as its `_get_tree_and_ctx` builds it) and every node."""
+    from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+
+    lines, start = inspect.getsourcelines(fn)
+    src = [textwrap.fill(line, tabsize=4, width=9999) for line in lines]
+    tree = ast.parse(textwrap.dedent("\n".join(src)))
+    ctx = ASTTransformerContext(func=SimpleNamespace(func=fn), file=inspect.getsourcefile(fn), src=src,
+                                start_lineno=start)
+    return ctx, [n for n in ast.walk(tree) if isinstance(n, (ast.stmt, ast.expr))]
+
+
+def test_memoised_positions_are_taichis_messages():
+    from taichi.lang.ast.ast_transformer_utils import ASTTransformerContext
+
+    ensure_runtime("cpu")
+    memoised = ASTTransformerContext.get_pos_info
+    assert getattr(memoised, "_tvox_memoised", False)
+    ctx, nodes = _contexts_and_nodes(integrator.build_integrator)
+    assert len(nodes) > 300  # the integrator's functions: loops, ifs, calls, subscripts
+    for node in nodes:
+        expected = memoised._tvox_original(ctx, node)
+        assert memoised(ctx, node) == expected
+        assert memoised(ctx, node) == expected  # and again, from the memo
+
+
+def test_an_error_in_a_taichi_function_still_names_its_line():
+    ensure_runtime("cpu")
+
+    @ti.func
+    def broken(x):
+        return x + undefined_name  # noqa: F821
+
+    @ti.kernel
+    def calls_it_twice() -> ti.f64:
+        return broken(1.0) + broken(2.0)
+
+    with pytest.raises(Exception) as info:
+        calls_it_twice()
+    message = str(info.value)
+    assert "undefined_name" in message and "return x + undefined_name" in message
