@@ -125,12 +125,12 @@ def _memoise_source_positions() -> None:
         return
     messages: dict[tuple, str] = {}
 
-    def get_pos_info(self, node):
-        body = getattr(node, "body", None)
-        first_body_line = body[0].lineno if isinstance(body, list) and body and hasattr(body[0], "lineno") else None
-        span = tuple(self.src[node.lineno - 1:max(node.end_lineno or node.lineno, node.lineno)])
+    def get_pos_info(self, node):  # asked of statements and expressions, which carry end positions
+        body = getattr(node, "body", None)  # a compound statement's message stops before its body
+        first_body_line = body[0].lineno if isinstance(body, list) and body else None
         key = (self.file, self.lineno_offset, self.indent, self.func.func.__name__, type(node).__name__,
-               node.lineno, node.end_lineno, node.col_offset, node.end_col_offset, first_body_line, span)
+               node.lineno, node.end_lineno, node.col_offset, node.end_col_offset, first_body_line,
+               tuple(self.src[node.lineno - 1:node.end_lineno]))
         msg = messages.get(key)
         if msg is None:
             msg = messages[key] = original(self, node)

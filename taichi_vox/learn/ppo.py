@@ -317,9 +317,7 @@ class PPOTrainer:
         """Train to `total_timesteps`; `progress(Progress)` after every update; `checkpoint(state)`
         (a state_dict) after an update once `checkpoint_every_s` seconds have passed since the
         last one (0: after every update), and always after the last update and before stopping
-        early when `should_stop()` (a rerun then finds the job finished or resumes it exactly).
-        A checkpoint of the tvox preset is ~2 MB (mostly the action log): written after each of a
-        run's 195 updates, it cost 4 % of the run."""
+        early when `should_stop()` (a rerun then finds the job finished or resumes it exactly)."""
         last_checkpoint = time.perf_counter()
         while not self.done():
             self.step()

@@ -14,7 +14,9 @@ from .config import PPOConfig
 from .storage import PPODir
 
 PROGRESS_EVERY_S = 2.0
-CHECKPOINT_EVERY_S = 30.0  # a crash loses at most this much training (and a stop nothing)
+# a crash loses at most this much training (a stop nothing); a tvox-preset checkpoint is ~2 MB,
+# mostly the action log, and one after each of a run's 195 updates cost 4 % of the run
+CHECKPOINT_EVERY_S = 30.0
 
 
 def check_task_and_bodies(task_id: str, bodies: list[BodyFile]) -> None:

@@ -1,5 +1,5 @@
-"""The Taichi runtime settings of `kernels.runtime`: the memoised source-position messages are
-Taichi's own, node for node."""
+"""What keeps kernel loads short: the memoised source-position messages of `kernels.runtime` are
+Taichi's own, node for node, and the shared structs go to Taichi functions by reference."""
 
 import ast
 import inspect
@@ -54,3 +54,20 @@ def test_an_error_in_a_taichi_function_still_names_its_line():
         calls_it_twice()
     message = str(info.value)
     assert "undefined_name" in message and "return x + undefined_name" in message
+
+
+def test_every_taichi_function_takes_the_shared_structs_by_reference():
+    """`d` (layout.load_ints) and `ph` (the physics constants) go to every `ti.func` of the
+    kernels as `ti.template()`: one plain parameter brings back a member-by-member copy at each of
+    its call sites, and the load time with it."""
+    from pathlib import Path
+
+    import taichi_vox.kernels as kernels
+
+    plain = []
+    for path in sorted(Path(kernels.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and any(ast.unparse(x) == "ti.func" for x in node.decorator_list):
+                plain += [f"{path.name}:{node.name}({a.arg})" for a in node.args.args if a.arg in ("d", "ph")
+                          and not (a.annotation and ast.unparse(a.annotation) == "ti.template()")]
+    assert not plain, plain
