@@ -22,10 +22,12 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from child_result import run_child  # noqa: E402
 
 BIPED = [[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]]
 BASE_PACKAGE = "tvox_interleaved_base"  # the name the base tree's package is imported under
@@ -78,13 +80,8 @@ print("RESULT " + json.dumps({"base": steps / seconds["base"], "new": steps / se
 
 
 def run_task(new: Path, task: str, envs: int, rounds: int, block: int, alias_dir: str) -> dict:
-    proc = subprocess.run([sys.executable, "-c", CHILD, alias_dir, BASE_PACKAGE, task, str(envs), str(rounds),
-                           str(block), json.dumps(BIPED)], capture_output=True, text=True, timeout=1800,
-                          cwd=new, env=dict(os.environ, PYTHONPATH=str(new)))
-    for line in proc.stdout.splitlines():
-        if line.startswith("RESULT "):
-            return json.loads(line[7:])
-    raise RuntimeError(f"{task} failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    return run_child([sys.executable, "-c", CHILD, alias_dir, BASE_PACKAGE, task, str(envs), str(rounds), str(block),
+                      json.dumps(BIPED)], task, timeout=1800, cwd=new, env=dict(os.environ, PYTHONPATH=str(new)))
 
 
 def main(argv=None) -> int:

@@ -16,14 +16,14 @@ over `--steps` env steps with the fixed controller.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from child_result import run_child  # noqa: E402
 
 CHILD = r"""
 import json, os, sys, time
@@ -58,12 +58,8 @@ print("RESULT " + json.dumps(out))
 
 def run(tree: Path, world: str, batch: int, steps: int, cache: str) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree.resolve()), TI_OFFLINE_CACHE_FILE_PATH=cache)
-    proc = subprocess.run([sys.executable, "-c", CHILD, world, str(batch), str(steps)], env=env,
-                          capture_output=True, text=True, timeout=1200)
-    for line in proc.stdout.splitlines():
-        if line.startswith("RESULT "):
-            return json.loads(line[7:])
-    raise RuntimeError(f"run failed in {tree}:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+    return run_child([sys.executable, "-c", CHILD, world, str(batch), str(steps)], f"run in {tree}", env=env,
+                     timeout=1200)
 
 
 def main(argv=None) -> int:
