@@ -43,6 +43,8 @@ from taichi_vox.gym.vector import VoxelVectorEnv as NewEnv
 new_runtime.ensure_runtime("cpu")
 sys.path.insert(0, alias_dir)
 base = __import__(base_name + ".kernels.runtime", fromlist=["_active"])
+if not isinstance(getattr(base, "_active", None), dict):
+    raise SystemExit("the base tree's kernels.runtime keeps no _active arch: too old for this bench")
 base._active["arch"] = "cpu"  # one Taichi runtime: the base tree must not re-initialise it
 BaseEnv = __import__(base_name + ".gym.vector", fromlist=["VoxelVectorEnv"]).VoxelVectorEnv
 bodies = [np.array(body)] * n
