@@ -6,12 +6,13 @@ from pathlib import Path
 import click
 
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
+from ..learn.config import PRESETS, preset_summary
 from .options import (EVOLVE_CONTROLLER_HELP, algorithm_option, arch_option, checkpoint_every_option, controller_option, env_option, fail,
                       from_champions_option, generations_option, learnable_controller_option, out_option,
                       population_option, precision_option, seeds_option, steps_option)
 from .progress import echo_results, run_with_progress
 
-PPO_PRESETS = ("tvox", "evogym")  # learn.config.PRESETS, without importing torch for --help
+PPO_PRESETS = PRESETS  # (learn.config imports no torch)
 
 
 @click.command()
@@ -32,8 +33,8 @@ PPO_PRESETS = ("tvox", "evogym")  # learn.config.PRESETS, without importing torc
 @click.option("--ppo-timesteps", type=int, default=None,
               help="--controller ppo: PPO timesteps per new body (default: the preset's, 400000 for tvox).")
 @click.option("--ppo-preset", type=click.Choice(PPO_PRESETS), default=None,
-              help="--controller ppo: tvox (batched defaults, 16 envs per body) or evogym (EvoGym's examples: "
-                   "1 env, batch 4)  [default: tvox]")
+              help=f"--controller ppo: tvox (batched defaults: {preset_summary('tvox')}) or evogym (EvoGym's "
+                   f"examples: {preset_summary('evogym')})  [default: tvox]")
 def evolve(env, size, controller, seeds, generations, population, out, arch, precision, checkpoint_every, steps,
            algorithm, ppo_timesteps, ppo_preset):
     """Co-optimise bodies and controllers with AFPO (or --algorithm); rerunning the same command resumes.

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import click
 
+from ..learn.config import preset_summary
 from .options import fail, out_option
 from .progress import ProgressLine, graceful_interrupt
 
@@ -25,8 +26,8 @@ def _ppo_settings(preset, timesteps, envs_per_body, precision):
               help="Timesteps per body (default: the preset's, 400000 for tvox, 1e6 for evogym).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the weights, noise and minibatches.")
 @click.option("--preset", type=click.Choice(["tvox", "evogym"]), default="tvox", show_default=True,
-              help="tvox: batched defaults (16 envs per body, minibatch 128, lr 5e-4); evogym: EvoGym's "
-                   "examples (1 env, batch 4, lr 2.5e-4).")
+              help=f"tvox: batched defaults ({preset_summary('tvox')}); evogym: EvoGym's examples "
+                   f"({preset_summary('evogym')}).")
 @click.option("--envs-per-body", type=click.IntRange(1), default=None, help="Environments per body (preset's default).")
 @click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
               help="Physics precision (default f64, as EvoGym).")

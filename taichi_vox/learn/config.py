@@ -122,6 +122,13 @@ EVOGYM_PRESET = PPOConfig(total_timesteps=1_000_000, envs_per_body=1, n_steps=12
 TVOX_PRESET = PPOConfig()
 
 
+def preset_summary(name: str) -> str:
+    """The preset's rollout and update in a few words (the CLI's help, so that it never goes stale)."""
+    c = preset(name)
+    return (f"{c.envs_per_body} env{'s' if c.envs_per_body > 1 else ''} x {c.n_steps} steps per body, "
+            f"minibatch {c.batch_size}, lr {c.learning_rate:g}")
+
+
 def preset(name: str) -> PPOConfig:
     if name == "tvox":
         return TVOX_PRESET

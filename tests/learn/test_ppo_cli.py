@@ -102,3 +102,15 @@ def test_tiny_run_writes_its_files_and_reruns_without_training(tmp_path):
     assert json.loads((out / "summary.json").read_text())["resumed"] is True
     changed = invoke([*args[:-4], "--seed", "3", "--device", "cpu", "--out", str(out)])
     one_line_error(changed, "holds another PPO run", "seed")
+
+
+def test_help_states_the_presets_own_settings():
+    """The presets' help is made from the presets (it once said 16 envs per body, minibatch 128,
+    two tunings after they had changed)."""
+    from taichi_vox.learn.config import EVOGYM_PRESET
+
+    for command, flag in (("ppo", "--preset"), ("evolve", "--ppo-preset")):
+        text = " ".join(CliRunner().invoke(cli.main, [command, "--help"]).output.split())
+        for config in (TVOX_PRESET, EVOGYM_PRESET):
+            assert f"{config.n_steps} steps per body, minibatch {config.batch_size}" in text, (command, flag)
+        assert f"{TVOX_PRESET.envs_per_body} envs x" in text
