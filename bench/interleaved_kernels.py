@@ -28,8 +28,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from child_result import run_child  # noqa: E402
+from parity_worlds import BIPED  # noqa: E402  (the benches' 5x5 biped)
 
-BIPED = [[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]]
 BASE_PACKAGE = "tvox_interleaved_base"  # the name the base tree's package is imported under
 
 CHILD = r"""
@@ -54,28 +54,25 @@ n_act = envs["new"].single_action_space.shape[0]
 rng = np.random.default_rng(0)
 actions = [rng.uniform(0.6, 1.6, (n, n_act)) for _ in range(rounds * block + 3)]
 seconds = {k: 0.0 for k in envs}
-def outputs(step):  # observations, rewards and flags of one step, as one copy
-    obs, rew, term, trunc, _ = step
-    return np.concatenate([np.asarray(obs, dtype=np.float64).ravel(), np.asarray(rew, dtype=np.float64),
-                           np.asarray(term, dtype=np.float64), np.asarray(trunc, dtype=np.float64)])
-outputs_of = {k: [] for k in envs}  # every step's outputs
+outputs_of = {k: [] for k in envs}  # every step's (observations, rewards, terminated, truncated)
 ratios = []
 for name, env in envs.items():
     env.reset(seed=0)
     for a in actions[:3]:  # warm-up: first calls, page faults
-        outputs_of[name].append(outputs(env.step(a)))
+        outputs_of[name].append(env.step(a)[:4])  # fresh arrays: kept, compared after timing
 for r in range(rounds):
     took = {}
     for name in (("base", "new") if r % 2 == 0 else ("new", "base")):
         env = envs[name]
         t = time.perf_counter()
         for a in actions[3 + r * block:3 + (r + 1) * block]:
-            outputs_of[name].append(outputs(env.step(a)))
+            outputs_of[name].append(env.step(a)[:4])  # fresh arrays: kept, compared after timing
         took[name] = time.perf_counter() - t
         seconds[name] += took[name]
     ratios.append(took["base"] / took["new"])
 steps = rounds * block * n
-same = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(outputs_of["base"], outputs_of["new"]))
+same = all(np.array_equal(x, y, equal_nan=x.dtype.kind == "f")
+           for a, b in zip(outputs_of["base"], outputs_of["new"]) for x, y in zip(a, b))
 print("RESULT " + json.dumps({"base": steps / seconds["base"], "new": steps / seconds["new"],
                               "ratios": ratios, "identical": bool(same)}))
 """
@@ -83,7 +80,7 @@ print("RESULT " + json.dumps({"base": steps / seconds["base"], "new": steps / se
 
 def run_task(new: Path, task: str, envs: int, rounds: int, block: int, alias_dir: str) -> dict:
     return run_child([sys.executable, "-c", CHILD, alias_dir, BASE_PACKAGE, task, str(envs), str(rounds), str(block),
-                      json.dumps(BIPED)], task, timeout=1800, cwd=new, env=dict(os.environ, PYTHONPATH=str(new)))
+                      json.dumps(BIPED.tolist())], task, timeout=1800, cwd=new, env=dict(os.environ, PYTHONPATH=str(new)))
 
 
 def main(argv=None) -> int:

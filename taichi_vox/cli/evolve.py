@@ -6,13 +6,11 @@ from pathlib import Path
 import click
 
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
-from ..learn.config import PRESETS, preset_summary
+from ..learn.config import PRESETS as PPO_PRESETS, preset_summary  # (learn.config imports no torch)
 from .options import (EVOLVE_CONTROLLER_HELP, algorithm_option, arch_option, checkpoint_every_option, controller_option, env_option, fail,
                       from_champions_option, generations_option, learnable_controller_option, out_option,
                       population_option, precision_option, seeds_option, steps_option)
 from .progress import echo_results, run_with_progress
-
-PPO_PRESETS = PRESETS  # (learn.config imports no torch)
 
 
 @click.command()

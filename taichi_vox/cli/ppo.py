@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import click
 
-from ..learn.config import preset_summary
+from ..learn.config import PRESETS, preset_summary
 from .options import fail, out_option
 from .progress import ProgressLine, graceful_interrupt
 
@@ -25,7 +25,7 @@ def _ppo_settings(preset, timesteps, envs_per_body, precision):
 @click.option("--timesteps", type=int, default=None,
               help="Timesteps per body (default: the preset's, 400000 for tvox, 1e6 for evogym).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the weights, noise and minibatches.")
-@click.option("--preset", type=click.Choice(["tvox", "evogym"]), default="tvox", show_default=True,
+@click.option("--preset", type=click.Choice(PRESETS), default="tvox", show_default=True,
               help=f"tvox: batched defaults ({preset_summary('tvox')}); evogym: EvoGym's examples "
                    f"({preset_summary('evogym')}).")
 @click.option("--envs-per-body", type=click.IntRange(1), default=None, help="Environments per body (preset's default).")
