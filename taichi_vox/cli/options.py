@@ -8,8 +8,8 @@ from __future__ import annotations
 import click
 
 from ..controllers.constants import CONTROLLER_NAMES, LEARNABLE_CONTROLLERS, MAX_MULTIPLIER, MIN_MULTIPLIER
+from ..kernels.devices import ARCHES
 
-ARCHES = ("auto", "cpu", "cuda")
 PRECISIONS = ("f64", "f32")
 
 
@@ -72,13 +72,39 @@ CONTROLLER_HELP = (f"fixed: open-loop {MIN_MULTIPLIER}/{MAX_MULTIPLIER} alternat
 EVOLVE_CONTROLLER_HELP = CONTROLLER_HELP + (" ppo: every new body's controller trained by PPO (an EvoGym task only; "
                                             "see --ppo-timesteps).")
 
-arch_option = _option("--arch", type=click.Choice(ARCHES), default="auto", show_default=True,
-                      help="Taichi backend (auto: CUDA when available).")
+def _check_backend(ctx: click.Context, arch: str | None, precision: str | None) -> None:
+    """Refuse an arch this machine lacks (or f64 where its backend has none) in one line, while
+    the options are parsed: before a command writes anything."""
+    if arch in (None, "auto"):
+        return
+    from ..kernels.devices import ArchUnavailable, resolve_arch
+
+    try:
+        resolve_arch(arch, precision or "f64")
+    except ArchUnavailable as exc:
+        raise click.BadParameter(str(exc), ctx=ctx, param_hint="'--arch'") from None
+
+
+def _arch_callback(ctx, param, value):
+    _check_backend(ctx, value, ctx.params.get("precision"))
+    return value
+
+
+def _precision_callback(ctx, param, value):
+    _check_backend(ctx, ctx.params.get("arch"), value)
+    return value
+
+
+ARCH_HELP = ("Taichi backend: cpu, cuda, vulkan, metal (macOS, f32 only), gpu (Taichi's pick of the GPU backends, "
+             "a software Vulkan device included) or auto (CUDA, else a Vulkan or Metal GPU that is not a software "
+             "device, else the CPU). Every backend computes the same results, so a run may resume on another.")
+arch_option = _option("--arch", type=click.Choice(ARCHES), default="auto", show_default=True, callback=_arch_callback,
+                      help=ARCH_HELP)
 steps_option = _option("--steps", type=click.IntRange(1), default=None,
                        help="Episode length in env steps (default: the task's EvoGym limit, e.g. 400 for "
                             "Climber-v0; 500 for walker and bridge).")
 precision_option = _option("--precision", type=click.Choice(PRECISIONS), default="f64", show_default=True,
-                           help="Float precision of the physics.")
+                           callback=_precision_callback, help="Float precision of the physics.")
 population_option = _option("--population", type=click.IntRange(1), default=16, show_default=True,
                             help="Parents kept each generation.")
 checkpoint_every_option = _option("--checkpoint-every", type=click.IntRange(1), default=50, show_default=True,

@@ -12,10 +12,10 @@ import numpy as np
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..envs import EPISODE_STEPS, WORLD_NAMES
 from ..envs.task_worlds import TASK_IDS, task_info, task_world
+from ..kernels.devices import ARCHES
 from .settings import ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, experiment_name, is_task, setting_name
 
 MODES = ("coopt", "retrain")
-ARCHES = ("auto", "cpu", "cuda")
 PRECISIONS = ("f64", "f32")
 PPO_PRESETS = ("tvox", "evogym")  # `learn.config.PRESETS` (evo does not import learn; a test checks they agree)
 # Strategies that cannot use a controller trained from scratch for every new body, and why.
@@ -26,8 +26,9 @@ PPO_REFUSED = {"innovation-protection": "it protects a new body while its evolve
 
 # Keys of a run's config.json that may change between a run and its resumption: they do not
 # alter the trajectory (a longer `generations` extends a run; `checkpoint_every` only changes
-# when state is saved) or they describe the software rather than the experiment.
-RESUMABLE_KEYS = ("generations", "checkpoint_every", "taichi_vox_version")
+# when state is saved; every `arch` computes the same bits, see kernels/ieee_math.py) or they
+# describe the software rather than the experiment.
+RESUMABLE_KEYS = ("generations", "checkpoint_every", "taichi_vox_version", "arch")
 # Keys added to config.json after runs were written without them, with the value such a run had.
 NEWER_KEY_DEFAULTS = {"algorithm": DEFAULT_ALGORITHM}
 

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import portable_math
+
 from .selection import pareto_levels
 
 
@@ -77,7 +79,7 @@ def cell_entropy(bodies) -> np.ndarray:
     materials = np.unique(b)
     p = np.stack([(b == m).sum(axis=0) for m in materials]) / P  # (n_materials present, H, W)
     with np.errstate(divide="ignore", invalid="ignore"):
-        terms = np.where(p > 0, p * np.log2(p), 0.0)
+        terms = np.where(p > 0, p * portable_math.log2(p), 0.0)
     return -terms.sum(axis=0) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 

@@ -20,10 +20,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import portable_math
+
 
 def rank_weight(rank) -> np.ndarray:
     """Sampling weight of a member of rank `rank` (0 = best) within a Pareto level."""
-    return 1.0 / np.log(np.asarray(rank, dtype=np.float64) + 2.0)
+    # the logarithm from IEEE basic operations: numpy's own follows the CPU's SIMD width
+    return 1.0 / portable_math.log(np.asarray(rank, dtype=np.float64) + 2.0)
 
 
 def _as_arrays(fitness, age, ids):

@@ -37,10 +37,10 @@ class VoxelVectorEnv(VectorEnv):
     Args: task_id (an EvoGym id such as "Walker-v0"); num_envs; body (one body for all) or
     bodies (one per environment); connections (None, one (2, k) array for all, or one per
     body); render_mode (None, "rgb_array" or "img": frames of environment 0, drawn headless);
-    arch ("auto", "cpu", "cuda"); precision ("f64" or "f32"); max_episode_steps (default the
-    task's EvoGym limit); physics (a PhysicsConfig); as_torch (return torch tensors: on CUDA
-    they are the kernel's own output rows on the device, copied there, never through the
-    host); autoreset_mode ("next_step", the default, or "same_step"); catcher_offsets
+    arch (`kernels.devices.ARCHES`: auto, cpu, cuda, vulkan, metal, gpu); precision ("f64" or
+    "f32"); max_episode_steps (default the task's EvoGym limit); physics (a PhysicsConfig);
+    as_torch (return torch tensors: on CUDA they are the kernel's own output rows on the device,
+    never through the host; on Vulkan and Metal they are CPU tensors, copied from the device); autoreset_mode ("next_step", the default, or "same_step"); catcher_offsets
     (Catcher-v0: one fixed (dx, dy) for every episode instead of EvoGym's draw per episode).
 
     A `step` is one kernel call, which steps every environment (or resets those whose episode
@@ -83,7 +83,7 @@ class VoxelVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.max_episode_steps = int(max_episode_steps or info.max_episode_steps)
         self.as_torch = as_torch
-        arch = ensure_runtime(arch)
+        arch = ensure_runtime(arch, precision)
         world = task_world_model(self.task, catcher_offsets)  # Catcher-v0 without offsets: every placement
         self.sim = BatchSimulation.from_bodies(bodies, world, connections=connections, precision=precision,
                                                arch=arch, physics=physics)  # a lazy deck: bit for bit the whole one

@@ -15,7 +15,7 @@ import taichi as ti
 from .layout import BOX, BOX_SLACK, CANDIDATES, CELL, DECK, INSTANCE, POINT, ROBOT_COUNT, ROBOT_LIST
 
 
-def build_contacts(real, ix, geo, cl, deck):
+def build_contacts(real, ix, geo, cl, deck, fm):
     @ti.func
     def resolve_point(point_state: ti.template(), robot_ints: ti.template(), world_ints: ti.template(),
                       instance_state: ti.template(), ph: ti.template(), d: ti.template(), b, m, k, p, r, weight):
@@ -78,7 +78,7 @@ def build_contacts(real, ix, geo, cl, deck):
                 tan = -tan
                 sigma = -sigma
             mu = ph.friction * geo.length(normal)
-            ff = ti.cast(-ph.friction_gain * mu * ti.tanh(sigma / mu) * tan, real)
+            ff = ti.cast(-ph.friction_gain * mu * fm.tanh(sigma / mu) * tan, real)
             fp += ff
             fa -= ff / real(2.0)
             fb -= ff / real(2.0)

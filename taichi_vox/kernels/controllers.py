@@ -18,7 +18,7 @@ def scratch_width(robot_cells: int, actuator_width: int, n_inputs: int) -> int:
     return 3 * robot_cells + N_HIDDEN + actuator_width + max(1, n_inputs)
 
 
-def build_controllers(real, ix):
+def build_controllers(real, ix, fm):
     @ti.func
     def hidden_offset(d: ti.template()):
         return 3 * d.robot_cells
@@ -33,7 +33,7 @@ def build_controllers(real, ix):
 
     @ti.func
     def sigmoid(x):
-        return real(1.0) / (real(1.0) + ti.exp(-x))
+        return real(1.0) / (real(1.0) + fm.exp(-x))
 
     @ti.func
     def cell_features(point_state: ti.template(), robot_ints: ti.template(), scratch: ti.template(), d: ti.template(),

@@ -24,6 +24,7 @@ from .contacts import build_contacts
 from .controllers import build_controllers
 from .deck import build_deck
 from .geometry import build_geometry
+from .ieee_math import build_ieee_math
 from .integrator import build_integrator
 from .layout import (CANDIDATES, CPU_SPREAD, DECK, EDGE, EDGE_PARAM, INSTANCE, KEPT_AT_RESET, KERNEL_ARGUMENTS, POINT,
                      REAL_PARAMS, REWARD, ROBOT_COUNT, ROBOT_LIST, STEP_OUT, WORLD_COUNT, build_indexing,
@@ -54,13 +55,14 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
 
     ix = build_indexing()
     geo = build_geometry(real)
+    fm = build_ieee_math(real)
     cl = build_cells(real, ix)
     deck = build_deck(real, ix, geo, cl)
-    contacts = build_contacts(real, ix, geo, cl, deck)
-    integrator = build_integrator(real, ix, geo, cl)
+    contacts = build_contacts(real, ix, geo, cl, deck, fm)
+    integrator = build_integrator(real, ix, geo, cl, fm)
     projection = build_projection(real, ix, geo, cl, deck)
-    controllers = build_controllers(real, ix)
-    readback_ = build_readback(real, ix, geo, cl)
+    controllers = build_controllers(real, ix, fm)
+    readback_ = build_readback(real, ix, geo, cl, fm)
     rewards = build_rewards(real, ix)
     observations = build_observations(real, ix, cl, VOXEL_SIZE)
     group_offsets = ti.func(group_table_offsets)

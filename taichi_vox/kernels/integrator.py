@@ -9,7 +9,7 @@ from .cells import PARTS
 from .layout import EDGE, EDGE_PARAM, POINT, ROBOT_EDGE
 
 
-def build_integrator(real, ix, geo, cl):
+def build_integrator(real, ix, geo, cl, fm):
     @ti.func
     def set_actuator_goals(robot_ints: ti.template(), robot_reals: ti.template(), scratch: ti.template(),
                            edge_state: ti.template(), d: ti.template(), b, n_edges, multipliers):
@@ -81,7 +81,7 @@ def build_integrator(real, ix, geo, cl):
                 if ps[1] < 0:
                     nf = -ph.ground_stiffness * ps[1]
                     f[1] += nf
-                    f[0] += -real(10.0) * ph.ground_friction * nf * ti.cast(ti.tanh(ph.ground_friction * nf * vs[0]),
+                    f[0] += -real(10.0) * ph.ground_friction * nf * ti.cast(fm.tanh(ph.ground_friction * nf * vs[0]),
                                                                          real)
                 kp = dt * vs
                 kv = dt * f

@@ -11,7 +11,7 @@ from ..envs.constants import EVOGYM_PI
 from .layout import POINT, READBACK, READBACK_TIME, REWARD
 
 
-def build_readback(real, ix, geo, cl):
+def build_readback(real, ix, geo, cl, fm):
     @ti.func
     def robot_com(point_state: ti.template(), d: ti.template(), b, n_robot):
         """The robot's COM: the plain mean of its points (unit masses, spec section 0)."""
@@ -93,7 +93,7 @@ def build_readback(real, ix, geo, cl):
             for i in range(lo, hi):
                 v = cl.position(point_state, d, b, i) - p
                 if v[0] * v[0] + v[1] * v[1] > 0:
-                    turn = ti.atan2(direction[0] * v[1] - direction[1] * v[0], direction[0] * v[0] + direction[1] * v[1])
+                    turn = fm.atan2(direction[0] * v[1] - direction[1] * v[0], direction[0] * v[0] + direction[1] * v[1])
                     if turn < 0:
                         turn += two_pi
                     best = ti.min(best, turn)
@@ -103,7 +103,7 @@ def build_readback(real, ix, geo, cl):
                 v = cl.position(point_state, d, b, i) - p
                 dist2 = v[0] * v[0] + v[1] * v[1]
                 if dist2 > 0:
-                    turn = ti.atan2(direction[0] * v[1] - direction[1] * v[0], direction[0] * v[0] + direction[1] * v[1])
+                    turn = fm.atan2(direction[0] * v[1] - direction[1] * v[0], direction[0] * v[0] + direction[1] * v[1])
                     if turn < 0:
                         turn += two_pi
                     if turn <= best + real(1e-12) and dist2 > far:
@@ -180,7 +180,7 @@ def build_readback(real, ix, geo, cl):
                 dot = real(0.99999)
             if dot < real(-1.0):
                 dot = real(-0.99999)
-            weighted += ti.acos(dot) * m0
+            weighted += fm.acos(dot) * m0
             total += m0
             cross_sum += u[0] * u0[1] - u[1] * u0[0]
         angle = weighted / total

@@ -15,6 +15,8 @@ import weakref
 import taichi as ti
 from taichi.lang import impl
 
+from .devices import ARCHES, BACKENDS, ArchUnavailable, resolve_arch, torch_device  # noqa: F401 (re-exported)
+
 BANNER_ENV = "TVOX_TAICHI_BANNER"
 
 
@@ -22,7 +24,6 @@ def banner_wanted() -> bool:
     return os.environ.get(BANNER_ENV, "").lower() in ("1", "true", "yes", "on")
 
 
-ARCHES = ("auto", "cpu", "cuda")
 PRECISIONS = ("f64", "f32")
 
 _lock = threading.Lock()
@@ -56,25 +57,6 @@ def vector_ndarray(real, shape) -> ti.Ndarray:
     return arr
 
 
-def _cuda_available() -> bool:
-    try:
-        import torch
-
-        if torch.cuda.is_available():
-            return True
-    except Exception:  # pragma: no cover - torch import problems are reported elsewhere
-        pass
-    return False
-
-
-def resolve_arch(arch: str) -> str:
-    if arch not in ARCHES:
-        raise ValueError(f"unknown arch {arch!r}: expected one of {', '.join(ARCHES)}")
-    if arch == "auto":
-        return "cuda" if _cuda_available() else "cpu"
-    return arch
-
-
 def real_type(precision: str):
     if precision == "f64":
         return ti.f64
@@ -83,27 +65,26 @@ def real_type(precision: str):
     raise ValueError(f"unknown precision {precision!r}: expected 'f64' or 'f32'")
 
 
-def ensure_runtime(arch: str = "auto") -> str:
-    """Initialise Taichi for `arch` once per process and return the arch in use.
+def ensure_runtime(arch: str = "auto", precision: str = "f64") -> str:
+    """Initialise Taichi for `arch` once per process and return the backend in use
+    ('cpu', 'cuda', 'vulkan' or 'metal'; see `devices.resolve_arch`, which refuses in one line
+    what this machine lacks).
 
-    Asking for a different arch later re-initialises Taichi (compiled kernels are rebuilt).
+    Asking for a different backend later re-initialises Taichi (compiled kernels are rebuilt).
     """
-    resolved = resolve_arch(arch)
+    resolved = resolve_arch(arch, precision)
     with _lock:
         if _active.get("arch") == resolved:
             return resolved
-        if resolved == "cuda" and not _cuda_available():
-            raise RuntimeError("arch='cuda' requested but no CUDA device is available")
         if _active:
             ti.reset()
             for cache in _compiled_caches:
                 cache.cache_clear()
-        ti_arch = ti.cuda if resolved == "cuda" else ti.cpu
         threads = os.environ.get("TVOX_CPU_THREADS")
-        kwargs = {"cpu_max_num_threads": int(threads)} if threads else {}
+        kwargs = {"cpu_max_num_threads": int(threads)} if threads and resolved == "cpu" else {}
         quiet = contextlib.nullcontext() if banner_wanted() else contextlib.redirect_stdout(io.StringIO())
         with quiet:
-            _init(ti_arch, kwargs)
+            _init(getattr(ti, resolved), kwargs)
         _active["arch"] = resolved
         return resolved
 
@@ -153,6 +134,9 @@ def _init(ti_arch, kwargs: dict) -> None:
         # episode kernel's size -- 23 s of a 26 s cold compile -- and LLVM does the same job
         # afterwards: without them the kernel compiles in ~3 s and runs as fast.
         cfg_optimization=False,
+        # IEEE arithmetic as written: fast math lets LLVM reassociate and fuse by the host's
+        # vector width and FMA units, so a Zen 5 and a Zen 3 gave other last bits
+        fast_math=False,
         log_level=ti.WARN,
         **kwargs,
     )

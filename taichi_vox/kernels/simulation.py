@@ -32,6 +32,12 @@ from .rewards import TaskRules
 KERNEL_ARGUMENT_NAMES = tuple(name for name, _ in KERNEL_ARGUMENTS)
 from .runtime import compiled_cache, ensure_runtime, vector_ndarray
 
+# Backends whose kernel may run several env steps in one launch. Taichi 1.7.4's SPIR-V code
+# (Vulkan, Metal) goes wrong from the second env step of a launch on (the robot's points are
+# garbage by then; one step per launch is bit-identical to the CPU: tests/kernels/test_gpu_backends.py),
+# so there every launch runs one env step.
+MULTI_STEP_BACKENDS = ("cpu", "cuda")
+
 
 @dataclass
 class ControllerPlan:
@@ -111,7 +117,7 @@ def shared_deck(world: World, precision: str, arch: str, steps: int,
     cells' boxes meet at some env step, then, if a contact still couples two, those whose boxes
     grown by the static cells touching their points meet.
     """
-    arch = ensure_runtime(arch)
+    arch = ensure_runtime(arch, precision)
     if not world.soft_terrain or getattr(world, "placements", None) is not None:
         return None
     probe = BatchSimulation(_probe_robot(world), world, precision, arch, lazy_deck=False, physics=physics)
@@ -232,7 +238,7 @@ class BatchSimulation:
                              f"{type(connections).__name__ if given is None else given} for {len(bodies)} bodies")
         robots = [build_voxel_object(b, origin) if c is None else build_voxel_object(b, origin, connections=c)
                   for b, c in zip(bodies, connections)]
-        return cls(pack_robots(robots), world, precision, ensure_runtime(arch), lazy_deck, physics)
+        return cls(pack_robots(robots), world, precision, ensure_runtime(arch, precision), lazy_deck, physics)
 
     # --- named readers -------------------------------------------------------------------
     def time(self) -> np.ndarray:
@@ -331,7 +337,7 @@ class BatchSimulation:
                     self.use_coupled_groups(self.deck.coupled)
         self._readback = readback
         self._allocate(steps, plan, deck_mode, trace, goal_x, readback, task)
-        chunk = chunk or steps
+        chunk = chunk or (steps if self.arch in MULTI_STEP_BACKENDS else 1)
         done_steps = 0
         first = True  # the first call also resets every instance (even for 0 steps)
         while first or done_steps < steps:

@@ -63,3 +63,24 @@ def test_same_command_same_history_and_champion(reference_runs, name):
             assert np.array_equal(getattr(state, key), z[key]), key
     assert rec.weights_sha256(state.weights) == want_ch["population_weights_sha256"]
     assert rd.read_config().get("algorithm", "afpo") == "afpo"
+
+
+# The same run's numbers written here as literals, so that no re-recording of the files above can
+# hide a machine-dependent change: `tvox evolve --env walker --size 5 --controller modular --seeds 1-2
+# --generations 4 --steps 40 --arch cpu`, seed 1, generations 0..4, recorded on an AMD Zen 5 (AVX-512)
+# with the deterministic build; a Zen 3 without it had given 4.626870768427579 at generation 4.
+MODULAR_SEED1 = {
+    "best_fitness": ["0x1.283820e697b2bp+2", "0x1.283820e697b2bp+2", "0x1.283820e697b2bp+2", "0x1.2899c905f76dbp+2",
+                     "0x1.290ae36350a16p+2"],
+    "median_fitness": ["0x1.26804a828267cp+2", "0x1.26b66fbfd6012p+2", "0x1.26ce66e854af8p+2", "0x1.27f816f7b4ceap+2",
+                       "0x1.281ea6924dc00p+2"],
+    "material_entropy": ["0x1.c2c966948fc57p-1", "0x1.8d4daaa2fc1cfp-1", "0x1.797cb88b70138p-1",
+                         "0x1.65e471445ad3fp-1", "0x1.683853fa2c74dp-1"],
+}
+
+
+def test_modular_history_equals_the_literals_on_any_cpu(reference_runs):
+    out, _ = reference_runs
+    got = RunDir(out / "walker5-modular" / "seed1").read_history()
+    for column, want in MODULAR_SEED1.items():
+        assert [float(v).hex() for v in got[column]] == want, column

@@ -1,6 +1,8 @@
 """Re-record the AFPO reference runs (tests/evo/test_strategies_afpo_reference.py compares against them).
 
-Recorded at commit 339f878, before the strategy interface existed, by running (from the repository root)::
+First recorded at commit 339f878, before the strategy interface existed; recorded anew once the kernel's
+and the host's floats stopped depending on the CPU (kernels/ieee_math.py, portable_math.py, fast math off),
+on an AMD Zen 5 (EPYC, AVX-512), by running (from the repository root)::
 
     python tests/data/afpo_v0_reference/record.py
 
