@@ -21,7 +21,6 @@ import datetime as _dt
 import html
 import json
 import math
-import os
 import threading
 import warnings
 import zlib
@@ -32,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..durable import atomic_write, make_dirs
 from ..evo.storage import RunDir, RunDirError
 from .render import MATERIAL_COLORS, MATERIAL_NAMES
 from .runs import RunData, discover_runs, load_runs, order_groups, order_settings
@@ -415,11 +415,9 @@ def render_page(data: dict) -> str:
         DATA_MARK, _json_for_script(data))
 
 
-def _write_atomic(out: Path, text: str) -> Path:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, out)
+def _write_page(out: Path, text: str) -> Path:
+    make_dirs(out.parent)
+    atomic_write(out, text.encode("utf-8"))
     return out
 
 
@@ -428,7 +426,7 @@ def write_view(paths, out, **kwargs) -> Path:
     ViewError is raised). Keyword arguments go to `view_data`."""
     out = Path(out)
     page = render_page(view_data(paths, **kwargs))
-    return _write_atomic(out, page)
+    return _write_page(out, page)
 
 
 def _empty_data(title: str, notes: list[str]) -> dict:
@@ -455,7 +453,7 @@ class ReplayHTML:
                 f'border:0" sandbox="allow-scripts"></iframe>')
 
     def save(self, path) -> Path:
-        return _write_atomic(Path(path), self.page)
+        return _write_page(Path(path), self.page)
 
 
 def replay_html(bodies, trajectories, env: str = "walker", *, labels=None, fitness=None, world_trajectories=None,

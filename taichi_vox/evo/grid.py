@@ -37,9 +37,10 @@ from pathlib import Path
 from typing import Callable
 
 from ..controllers.constants import CONTROLLER_NAMES
+from ..durable import atomic_write
 from .config import EvolutionConfig, check_env, check_size_fits, default_run_dirs, default_steps
 from .settings import ALGORITHM_NAMES, DEFAULT_ALGORITHM, normalise_setting, parse_setting
-from .storage import RunDir, lock_dir, lock_run_dirs, write_file_atomically, write_table
+from .storage import RunDir, lock_dir, lock_run_dirs, write_table
 
 GRID_FORMAT = 1
 STOP_FILE = "stop-requested"
@@ -176,7 +177,7 @@ class GridState:
         self.out.mkdir(parents=True, exist_ok=True)
         data = {"format": GRID_FORMAT, "plan": asdict(self.plan), "plan_compare": self.plan.comparable(),
                 "tasks": {k: asdict(t) for k, t in self.tasks.items()}}
-        write_file_atomically(self.path, json.dumps(data, indent=1).encode())
+        atomic_write(self.path, json.dumps(data, indent=1).encode(), lock_file=self.out / RunDir.LOCK)
 
     def counts(self) -> dict[str, tuple[int, int]]:
         out: dict[str, list[int]] = {}

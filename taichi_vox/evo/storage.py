@@ -19,9 +19,10 @@ Layout of one run directory (format 1)::
         strategy.npz    only for strategies that keep more than a population (map-elites: the
                         archive's cells; ga: the bodies seen so far), with state.json's "strategy"
                         (`evo.strategies`); AFPO's checkpoints hold neither, as before
-    writer.lock         only while a process writes the run: its host and PID (`run_lock`)
+    writer.lock         only while a process writes the run: its host and PID (`taichi_vox.durable`)
 
-Every file is written to a temporary name and renamed into place. The checkpoint directory is
+Every file is written to a temporary name and renamed into place (`taichi_vox.durable`, which
+also refuses the write of a process whose writer lock was taken over). The checkpoint directory is
 written whole as checkpoint.tmp/, then swapped in (checkpoint -> checkpoint.old,
 checkpoint.tmp -> checkpoint, checkpoint.old deleted), so a complete checkpoint always exists
 under checkpoint/ or checkpoint.old/. A write that fails (a full disk, a read-only or forbidden
@@ -42,7 +43,6 @@ message names the file; nothing is read as None in its place.
 """
 from __future__ import annotations
 
-import errno
 import hashlib
 import io
 import json
@@ -56,8 +56,9 @@ import numpy as np
 import pandas as pd
 import torch
 
+from ..durable import (LockTakenOverError, RunDirWriteError, RunLock, RunLockedError, atomic_write, check_writer,
+                       fsync_dir, make_dirs, writing)
 from .config import NEWER_KEY_DEFAULTS, RESUMABLE_KEYS
-from .run_lock import RunLock, RunLockedError
 
 FORMAT_VERSION = 1
 HISTORY_COLUMNS = {
@@ -83,22 +84,6 @@ STRATEGY_FILE = "strategy.npz"  # only in checkpoints of strategies that keep mo
 
 class RunDirError(ValueError):
     """A run-directory file is missing, unreadable or inconsistent (the message names it)."""
-
-
-class RunDirWriteError(OSError):
-    """A file could not be written (full disk, read-only or forbidden directory): one line naming
-    the file and the cause; what was there before is intact."""
-
-    def __init__(self, path, exc: OSError):
-        super().__init__(exc.errno, exc.strerror or str(exc))
-        self.filename = str(path)
-        code = errno.errorcode.get(exc.errno, "") if exc.errno else ""
-        self.message = (f"cannot write {path}: {exc.strerror or exc}" + (f" ({code})" if code else "")
-                        + "; nothing earlier was lost: make room or fix the permissions, then rerun the "
-                          "same command to resume")
-
-    def __str__(self) -> str:
-        return self.message
 
 
 @dataclass
@@ -164,59 +149,18 @@ def config_differences(stored: dict, wanted: dict) -> list[str]:
 
 # ---------------------------------------------------------------- bytes in and out
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-@contextmanager
-def _writing(path: Path, *cleanup: Path):
-    """OSError inside -> RunDirWriteError naming `path`; the `cleanup` paths are removed first."""
-    try:
-        yield
-    except OSError as exc:
-        for p in cleanup:
-            try:
-                shutil.rmtree(p) if p.is_dir() else p.unlink(missing_ok=True)
-            except OSError:
-                pass
-        if isinstance(exc, RunDirWriteError):  # an inner write already named its file
-            raise
-        raise RunDirWriteError(path, exc) from exc
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write `data` to `path` via a temporary file in the same directory and a rename."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with _writing(path, tmp):
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
-def write_file_atomically(path, data: bytes) -> None:
-    """`data` to `path` through a temporary file and a rename (RunDirWriteError on failure), for
-    the files beside run directories that other modules own (grid.json)."""
-    _atomic_write(Path(path), data)
+def table_lock_file(path) -> Path:
+    """The writer lock file of one results table, beside it: TABLE.lock."""
+    path = Path(path)
+    return path.with_name(path.name + ".lock")
 
 
 def write_table(path, table: pd.DataFrame) -> None:
-    """A results table (evaluate-*.csv) as CSV, atomically; its directory is created."""
+    """A results table (evaluate-*.csv) as CSV, atomically; its directory is created. Refused
+    (LockTakenOverError) when another process holds the table's lock (`lock_table`)."""
     path = Path(path)
-    with _writing(path):
-        path.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write(path, table.to_csv(index=False).encode())
+    make_dirs(path.parent)
+    atomic_write(path, table.to_csv(index=False).encode(), lock_file=table_lock_file(path))
 
 
 EVALUATE_TABLE_PATTERN = "evaluate-*-on-*.csv"  # tables of champions scored in another task
@@ -367,14 +311,18 @@ class RunDir:
         return _read_json(self.file(self.CONFIG))
 
     def lock(self, wait_s: float = 0.0) -> RunLock:
-        """This run's writer lock (a context manager; see `run_lock` for who may take it over)."""
+        """This run's writer lock (a context manager; see `taichi_vox.durable` for who may take it over)."""
         return RunLock(self.file(self.LOCK), what="run", wait_s=wait_s)
+
+    def _write(self, path: Path, data: bytes) -> None:
+        """One file of this run, atomically; refused (LockTakenOverError) once another process
+        has taken this run's writer lock over."""
+        atomic_write(path, data, lock_file=self.file(self.LOCK))
 
     def write_config(self, config: dict) -> None:
         """Create the directory if needed and write config.json as given."""
-        with _writing(self.path):
-            self.path.mkdir(parents=True, exist_ok=True)
-        _atomic_write(self.file(self.CONFIG), _json_bytes(config))
+        make_dirs(self.path)
+        self._write(self.file(self.CONFIG), _json_bytes(config))
 
     def open_run(self, run_config: dict) -> RunState | None:
         """Check (read-only) that this directory may hold this run; return its checkpoint or None.
@@ -428,7 +376,7 @@ class RunDir:
         return df[list(ALL_HISTORY_COLUMNS) + extra].astype(ALL_HISTORY_COLUMNS).reset_index(drop=True)
 
     def write_history(self, rows) -> None:
-        _atomic_write(self.file(self.HISTORY), _parquet_bytes(history_frame(rows)))
+        self._write(self.file(self.HISTORY), _parquet_bytes(history_frame(rows)))
 
     # ------------------------------------------------------------ champion.json + champion.pt
 
@@ -445,8 +393,8 @@ class RunDir:
     def write_champion(self, champion: Champion, extra: dict | None = None) -> None:
         record = _champion_record(champion)
         record.update(extra or {})
-        _atomic_write(self.file(self.CHAMPION_WEIGHTS), _torch_bytes(champion.weights.detach().cpu().contiguous()))
-        _atomic_write(self.file(self.CHAMPION), _json_bytes(record))
+        self._write(self.file(self.CHAMPION_WEIGHTS), _torch_bytes(champion.weights.detach().cpu().contiguous()))
+        self._write(self.file(self.CHAMPION), _json_bytes(record))
 
     # ------------------------------------------------------------ checkpoint/
 
@@ -454,7 +402,8 @@ class RunDir:
         """Write `state` as checkpoint/ atomically (temporary directory, then swap)."""
         tmp, final, old = (self.path / f"{self.CHECKPOINT}.tmp", self.path / self.CHECKPOINT,
                            self.path / f"{self.CHECKPOINT}.old")
-        with _writing(final, tmp):
+        check_writer(self.file(self.LOCK), final)  # before checkpoint.tmp/ is touched
+        with writing(final, tmp):
             self._write_checkpoint(state, tmp, final, old)
 
     def _write_checkpoint(self, state: RunState, tmp: Path, final: Path, old: Path) -> None:
@@ -475,7 +424,7 @@ class RunDir:
         if state.strategy_arrays:
             blobs[STRATEGY_FILE] = _npz_bytes(**{k: np.asarray(v) for k, v in state.strategy_arrays.items()})
         for name, data in blobs.items():
-            _atomic_write(tmp / name, data)
+            self._write(tmp / name, data)
         meta = {
             "format": FORMAT_VERSION,
             "generation": int(state.generation),
@@ -488,13 +437,14 @@ class RunDir:
         }
         if state.strategy_meta:
             meta["strategy"] = state.strategy_meta
-        _atomic_write(tmp / "state.json", _json_bytes(meta))
+        self._write(tmp / "state.json", _json_bytes(meta))
+        check_writer(self.file(self.LOCK), final)  # the swap is a write too
         if final.exists():
             if old.exists():
                 shutil.rmtree(old)
             os.replace(final, old)
         os.replace(tmp, final)
-        _fsync_dir(self.path)
+        fsync_dir(self.path)
         if old.exists():
             shutil.rmtree(old)
 
@@ -575,8 +525,7 @@ def lock_dir(path, what: str) -> RunLock:
 
 def lock_table(path) -> RunLock:
     """The writer lock of one results table, a file beside it: TABLE.lock."""
-    path = Path(path)
-    return RunLock(path.with_name(path.name + ".lock"), what="table")
+    return RunLock(table_lock_file(path), what="table")
 
 
 # ---------------------------------------------------------------- landscape directories
@@ -608,6 +557,10 @@ class LandscapeDir:
 
     def work_dir(self, chunk: int) -> Path:
         return self.path / "work" / f"chunk-{int(chunk):05d}"
+
+    def chunk_lock_file(self, chunk: int) -> Path:
+        """The lock of one chunk's writer (`evo.landscape` holds it while it runs the chunk)."""
+        return self.work_dir(chunk) / RunDir.LOCK
 
     def has_chunk(self, chunk: int) -> bool:
         return self.chunk_path(chunk).is_file()
@@ -641,14 +594,16 @@ class LandscapeDir:
                              + "; ".join(diffs) + "). Use another output directory.")
 
     def write_plan(self, plan: dict) -> None:
-        (self.path / "chunks").mkdir(parents=True, exist_ok=True)
-        _atomic_write(self.path / self.PLAN, _json_bytes(plan))
+        make_dirs(self.path / "chunks")
+        atomic_write(self.path / self.PLAN, _json_bytes(plan))
 
     def write_chunk(self, chunk: int, frame: pd.DataFrame) -> None:
-        """One finished chunk's rows, atomically (a reader sees the whole file or none)."""
+        """One finished chunk's rows, atomically (a reader sees the whole file or none); refused
+        (LockTakenOverError) when another process holds the chunk's lock (`chunk_lock_file`)."""
         path = self.chunk_path(chunk)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        _atomic_write(path, _parquet_bytes(frame[list(LANDSCAPE_COLUMNS)].astype(LANDSCAPE_COLUMNS)))
+        make_dirs(path.parent)
+        atomic_write(path, _parquet_bytes(frame[list(LANDSCAPE_COLUMNS)].astype(LANDSCAPE_COLUMNS)),
+                     lock_file=self.chunk_lock_file(chunk))
 
     def read_chunk(self, chunk: int) -> pd.DataFrame:
         return _read_landscape_table(self.chunk_path(chunk))
@@ -656,7 +611,7 @@ class LandscapeDir:
     def write_merged(self, chunks) -> None:
         frame = pd.concat([self.read_chunk(c) for c in chunks], ignore_index=True)
         frame = frame.sort_values(["body_id", "generation"], kind="stable").reset_index(drop=True)
-        _atomic_write(self.path / self.MERGED, _parquet_bytes(frame))
+        atomic_write(self.path / self.MERGED, _parquet_bytes(frame))
 
     def read(self) -> pd.DataFrame:
         """Every finished body: landscape.parquet when written, else the finished chunks."""
@@ -687,8 +642,8 @@ def _read_landscape_table(path: Path) -> pd.DataFrame:
     return df[list(LANDSCAPE_COLUMNS)].astype(LANDSCAPE_COLUMNS)
 
 
-__all__ = ["RunDir", "RunDirError", "RunDirWriteError", "RunLockedError", "lock_run_dirs", "lock_dir",
-           "lock_table", "write_table", "read_table", "evaluate_table_path", "EVALUATE_TABLE_PATTERN",
-           "TableReadError", "write_file_atomically", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
+__all__ = ["RunDir", "RunDirError", "RunDirWriteError", "RunLockedError", "LockTakenOverError", "RunLock",
+           "lock_run_dirs", "lock_dir", "lock_table", "table_lock_file", "write_table", "read_table", "evaluate_table_path", "EVALUATE_TABLE_PATTERN",
+           "TableReadError", "Champion", "RunState", "FORMAT_VERSION", "HISTORY_COLUMNS",
            "DIVERSITY_COLUMNS", "ALL_HISTORY_COLUMNS", "history_frame", "config_differences"]
 __all__ += ["LandscapeDir", "LANDSCAPE_COLUMNS"]

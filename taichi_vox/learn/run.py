@@ -47,13 +47,22 @@ def train_ppo(task_id: str, bodies: list[BodyFile], out, config: PPOConfig, seed
 
     `progress(trainer.progress())` is called at most every PROGRESS_EVERY_S seconds;
     `should_stop()` true ends the job after a checkpoint (summary["stopped"] True); otherwise a
-    checkpoint is written every CHECKPOINT_EVERY_S seconds of training."""
-    from .ppo import PPOTrainer, resolve_device
+    checkpoint is written every CHECKPOINT_EVERY_S seconds of training. The directory's writer
+    lock is held throughout: a second job on the same `out` is refused (RunLockedError)."""
+    from .ppo import resolve_device
 
     check_task_and_bodies(task_id, bodies)
     resolve_device(device)
     t0 = time.perf_counter()
     run_dir = PPODir(out)
+    with run_dir.lock():  # a second writer is refused here, naming this one
+        return _train_in(run_dir, task_id, bodies, config, seed, device, progress, should_stop, t0)
+
+
+def _train_in(run_dir: PPODir, task_id, bodies, config, seed, device, progress, should_stop, t0) -> dict:
+    """`train_ppo`'s job, inside the directory's writer lock."""
+    from .ppo import PPOTrainer
+
     resume = run_dir.prepare(run_config(task_id, bodies, config, seed))
     trainer = PPOTrainer(task_id, [b.structure for b in bodies], config, seed=seed,
                          connections=[b.connections for b in bodies], device=device)

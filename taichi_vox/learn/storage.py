@@ -9,19 +9,25 @@ Layout::
     policy.pt          {"final": state_dict, "best": state_dict (each body's best-evaluated
                        weights), "config", "obs_mask", "act_mask"}
     checkpoint.pt      everything `PPOTrainer.load_state_dict` needs to go on bit for bit
+    writer.lock        only while a process trains the run: its host and PID
 
-Every file is written to a temporary name and renamed into place, so a crash leaves the last
-complete checkpoint. A directory holding a run with a different configuration is refused.
+Files are written as evolve's run directories are (`taichi_vox.durable`): to a temporary name,
+fsync'ed and renamed into place, so a crash leaves the last complete checkpoint, and a failed
+write (full disk, read-only directory) is one line, `RunDirWriteError`, after which the same
+command resumes. One writer at a time: `lock` refuses a second one naming the holder, and a
+writer whose lock was taken over is refused its next write (`LockTakenOverError`). A directory
+holding a run with a different configuration is refused.
 """
 from __future__ import annotations
 
 import io
 import json
-import os
 from pathlib import Path
 
 import pandas as pd
 import torch
+
+from ..durable import RunLock, atomic_write, make_dirs
 
 HISTORY_COLUMNS = {
     "body": "int64", "update": "int64", "timesteps": "int64", "wall_time": "float64",
@@ -35,15 +41,6 @@ class PPODirError(ValueError):
     """A PPO output directory that cannot be used (named in the message)."""
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _torch_bytes(obj) -> bytes:
     buf = io.BytesIO()
     torch.save(obj, buf)
@@ -51,8 +48,17 @@ def _torch_bytes(obj) -> bytes:
 
 
 class PPODir:
+    LOCK = "writer.lock"
+
     def __init__(self, path):
         self.path = Path(path)
+
+    def lock(self) -> RunLock:
+        """This directory's writer lock (a context manager; RunLockedError naming the holder)."""
+        return RunLock(self.path / self.LOCK, what="PPO run")
+
+    def _write(self, name: str, data: bytes) -> None:
+        atomic_write(self.path / name, data, lock_file=self.path / self.LOCK)
 
     @property
     def checkpoint_path(self) -> Path:
@@ -73,12 +79,12 @@ class PPODir:
                 raise PPODirError(f"{self.path} holds another PPO run (differs in {', '.join(changed)}); "
                                   "choose another --out")
             return self.checkpoint_path.exists()
-        self.path.mkdir(parents=True, exist_ok=True)
-        _atomic_write(existing, (json.dumps(config, indent=2, sort_keys=True) + "\n").encode())
+        make_dirs(self.path)
+        self._write("config.json", (json.dumps(config, indent=2, sort_keys=True) + "\n").encode())
         return False
 
     def save_checkpoint(self, state: dict) -> None:
-        _atomic_write(self.checkpoint_path, _torch_bytes(state))
+        self._write(self.checkpoint_path.name, _torch_bytes(state))
 
     def load_checkpoint(self) -> dict:
         try:
@@ -90,9 +96,9 @@ class PPODir:
         history = history.reindex(columns=list(HISTORY_COLUMNS)).astype(HISTORY_COLUMNS)
         buf = io.BytesIO()
         history.to_parquet(buf, index=False)
-        _atomic_write(self.path / "history.parquet", buf.getvalue())
-        _atomic_write(self.path / "policy.pt", _torch_bytes(policy))
-        _atomic_write(self.path / "summary.json", (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode())
+        self._write("history.parquet", buf.getvalue())
+        self._write("policy.pt", _torch_bytes(policy))
+        self._write("summary.json", (json.dumps(summary, indent=2, sort_keys=True) + "\n").encode())
 
     def read_summary(self) -> dict:
         return json.loads((self.path / "summary.json").read_text())

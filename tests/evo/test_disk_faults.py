@@ -3,7 +3,7 @@ history, champion or checkpoint: a one-line RunDirWriteError naming the file and
 previous checkpoint intact, and a rerun (space freed) that ends exactly where an uninterrupted run
 ends.
 
-Faults are injected at the write functions storage uses (os.replace, os.fsync, open): the tests
+Faults are injected at the write functions `taichi_vox.durable` uses (os.replace, os.fsync, open): the tests
 run as root, where a chmod'ed directory does not stop writes, so read-only is EROFS/EACCES raised
 there rather than a real chmod.
 """
@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 import torch
 
+from taichi_vox import durable
 from taichi_vox.evo import EvolutionConfig, RunDir, run_evolution
 from taichi_vox.evo import storage
 from taichi_vox.evo.storage import RunDirWriteError
@@ -76,7 +77,7 @@ def inject(monkeypatch, fault: Fault, where: str):
             if fault.hit(path):
                 raise fault.error(path)
             return open(path, *a, **k)
-        monkeypatch.setattr(storage, "open", opener, raising=False)
+        monkeypatch.setattr(durable, "open", opener, raising=False)
     else:  # pragma: no cover
         raise ValueError(where)
 

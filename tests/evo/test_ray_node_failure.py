@@ -16,7 +16,7 @@ import torch
 
 from taichi_vox.evo import RunDir
 from taichi_vox.evo.grid import GridPlan, run_grid
-from taichi_vox.evo.run_lock import RunLock
+from taichi_vox.durable import RunLock
 
 ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'taichi_vox[cluster]')")
 from ray.cluster_utils import Cluster  # noqa: E402

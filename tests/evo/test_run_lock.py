@@ -13,7 +13,7 @@ import pytest
 
 from taichi_vox.evo import EvolutionConfig, run_evolution
 from taichi_vox.evo.grid import GridPlan, run_grid
-from taichi_vox.evo.run_lock import RunLock, RunLockedError, _process_start
+from taichi_vox.durable import RunLock, RunLockedError, _process_start
 from taichi_vox.evo.storage import RunDir, lock_dir, lock_run_dirs
 
 HOST = socket.gethostname()
@@ -168,3 +168,52 @@ def test_grid_refuses_a_second_writer(tmp_path):
     with lock_dir(tmp_path / "g", "grid"):
         with pytest.raises(RunLockedError, match=f"PID {os.getpid()}"):
             run_grid(plan, tmp_path / "g")
+
+
+def test_a_writer_whose_lock_was_taken_over_stops_at_its_next_write(tmp_path, fake_evaluate, fixed_spec):
+    """After generation 1 another host takes the lock over (this process seemed gone): the next
+    write (generation 2's history) is refused in one line naming the new holder, and nothing in
+    the directory changes from then on; the new holder's lock file stays."""
+    from taichi_vox.durable import LockTakenOverError
+
+    c = EvolutionConfig(env="walker", size=4, controller="fixed", generations=4, seeds=(1,), arch="cpu",
+                        checkpoint_every=1)
+    d = tmp_path / "s1"
+    lock = d / RunDir.LOCK
+    at_takeover = {}
+
+    def take_over(p):
+        if p.generation == 1:
+            write_holder(lock, host="node-elsewhere", pid=4242, token="theirs")
+            at_takeover.update({q.name: q.read_bytes() for q in d.rglob("*") if q.is_file()})
+
+    with pytest.raises(LockTakenOverError) as err:
+        with lock_run_dirs([d]):
+            run_evolution(c, [d], evaluate=fake_evaluate, controller_spec=fixed_spec, progress=take_over)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(f"cannot write {d / 'history.parquet'}")
+    assert f"writer lock {lock} was taken over" in msg and "host node-elsewhere, PID 4242" in msg
+    assert isinstance(err.value, OSError)  # the CLI's one-line write errors catch it
+    assert {q.name: q.read_bytes() for q in d.rglob("*") if q.is_file()} == at_takeover
+    assert json.loads(lock.read_text())["token"] == "theirs"
+
+
+def test_a_results_table_and_a_landscape_chunk_are_refused_to_a_displaced_writer(tmp_path):
+    import pandas as pd
+
+    from taichi_vox.durable import LockTakenOverError
+    from taichi_vox.evo.storage import LandscapeDir, lock_table, write_table
+
+    table = tmp_path / "evaluate-fixed.csv"
+    with lock_table(table) as held:
+        write_table(table, pd.DataFrame({"a": [1.0]}))
+        write_holder(held.path, host="node-elsewhere", pid=4242, token="theirs", what="table")
+        with pytest.raises(LockTakenOverError, match="evaluate-fixed.csv.lock was taken over"):
+            write_table(table, pd.DataFrame({"a": [2.0]}))
+    assert pd.read_csv(table)["a"].tolist() == [1.0]
+    store = LandscapeDir(tmp_path / "land")
+    write_holder(store.chunk_lock_file(3), host="node-elsewhere", pid=4242, token="theirs")
+    frame = pd.DataFrame({"body_id": [7], "generation": [0], "best_fitness": [1.0]})
+    with pytest.raises(LockTakenOverError, match="chunk-00003"):
+        store.write_chunk(3, frame)
+    assert not store.has_chunk(3)

@@ -1,6 +1,16 @@
-"""One writer at a time: a lock file per run directory, grid directory or results table.
+"""Durable files: the one owner of how results reach the disk, and of who may write them.
 
-A lock is a small JSON file created with ``O_CREAT | O_EXCL`` (atomic on local filesystems and
+Every file of results (evolve's run directories, PPO directories, the landscape's chunks, the
+evaluate tables, grid.json, `tvox view`'s page) is written by `atomic_write`: a temporary file
+beside it, flushed and fsync'ed, renamed into place, the directory fsync'ed. A reader sees the
+old file or the new one, never part of one, and a crash leaves the last complete version.
+
+A write that fails (a full disk, a read-only or forbidden directory: ENOSPC, EROFS, EACCES) raises
+`RunDirWriteError`, one line naming the file and the cause; the temporary file is removed and
+what was there before is intact, so rerunning the same command once the disk has room resumes.
+
+One writer at a time: `RunLock` is a lock file per run directory, grid directory or results
+table. It is a small JSON file created with ``O_CREAT | O_EXCL`` (atomic on local filesystems and
 on NFSv3+, the shared filesystems Ray workers use) that names its holder: host, PID, the PID's
 start time (so a recycled PID is not mistaken for the holder) and what it is writing. While held,
 a daemon thread refreshes the file's modification time every `HEARTBEAT_S` seconds.
@@ -23,16 +33,29 @@ When is a lock stale (taken over with a warning)?
 Taking over is itself serialised by a second O_EXCL file (``NAME.break``), so two processes that
 both find a stale lock do not both win. A break file older than `BREAK_STALE_S` (its holder died
 while breaking) is removed.
+
+A writer whose lock was taken over (it was paused, or its node was cut off, for longer than
+`stale_s`) must not go on: `atomic_write(..., lock_file=L)` first reads L, and when L names
+another process it raises `LockTakenOverError` (one line naming the new holder) before anything
+is written. The lock file is the record, not this process's memory, so the check needs no state
+of its own; it stops the displaced writer while the new holder holds the lock (a lock already
+released again by the new holder no longer says who owns the directory). The heartbeat also
+logs the takeover when it sees it.
+
+This module imports nothing else of the package, so every layer may use it.
 """
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import os
+import shutil
 import socket
 import threading
 import time
 import uuid
+from contextlib import contextmanager
 from pathlib import Path
 
 HEARTBEAT_S = 15.0
@@ -45,6 +68,34 @@ log = logging.getLogger("taichi_vox")
 
 class RunLockedError(ValueError):
     """Another live writer holds the lock (the message names host, PID and the lock file)."""
+
+
+class RunDirWriteError(OSError):
+    """A file could not be written (full disk, read-only or forbidden directory): one line naming
+    the file and the cause; what was there before is intact."""
+
+    def __init__(self, path, exc: OSError):
+        super().__init__(exc.errno, exc.strerror or str(exc))
+        self.filename = str(path)
+        code = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+        self.message = (f"cannot write {path}: {exc.strerror or exc}" + (f" ({code})" if code else "")
+                        + "; nothing earlier was lost: make room or fix the permissions, then rerun the "
+                          "same command to resume")
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class LockTakenOverError(RunDirWriteError):
+    """This process's writer lock was taken over by another process: it must write nothing more
+    there (one line naming the file, the lock and its new holder)."""
+
+    def __init__(self, path, lock_file, holder: dict):
+        OSError.__init__(self, errno.EBUSY, "writer lock taken over")
+        self.filename = str(path)
+        self.holder = holder
+        self.message = (f"cannot write {path}: its writer lock {lock_file} was taken over by another process "
+                        f"({_describe(holder)}), which owns it now; this process stops writing there")
 
 
 def _process_start(pid: int) -> str | None:
@@ -64,6 +115,10 @@ def _pid_alive(pid: int) -> bool:
     except PermissionError:  # alive, owned by someone else
         return True
     return True
+
+
+def _describe(rec: dict) -> str:
+    return f"host {rec.get('host', '?')}, PID {rec.get('pid', '?')}"
 
 
 def _stale_s() -> float:
@@ -122,9 +177,6 @@ class RunLock:
         except ValueError:
             return {}
         return rec if isinstance(rec, dict) else {}
-
-    def _describe(self, rec: dict) -> str:
-        return f"host {rec.get('host', '?')}, PID {rec.get('pid', '?')}"
 
     def _why_stale(self, rec: dict) -> str | None:
         """Why the holder `rec` is gone (the lock may be taken over), or None while it may be alive."""
@@ -205,7 +257,7 @@ class RunLock:
             self.path.unlink(missing_ok=True)
         finally:
             brk.unlink(missing_ok=True)
-        log.warning("taking over the %s lock %s from %s: %s", self.what, self.path, self._describe(rec), why)
+        log.warning("taking over the %s lock %s from %s: %s", self.what, self.path, _describe(rec), why)
         return True
 
     def acquire(self) -> "RunLock":
@@ -228,7 +280,7 @@ class RunLock:
                     continue
                 if time.monotonic() >= deadline:
                     raise RunLockedError(
-                        f"{self.path.parent} is being written by another process ({self._describe(rec)}, "
+                        f"{self.path.parent} is being written by another process ({_describe(rec)}, "
                         f"lock file {self.path}); wait for it to finish or stop it"
                         + ("" if rec.get("host") == socket.gethostname() else
                            f" (a lock from another host is taken over after {self.stale_s:.0f} s without heartbeat)")
@@ -247,8 +299,8 @@ class RunLock:
             rec = self.read_holder(self.path)
             if rec is None or rec.get("token") != self.token:
                 self.lost = True
-                log.warning("the %s lock %s was taken over by %s", self.what, self.path,
-                            self._describe(rec or {}))
+                log.warning("the %s lock %s was taken over by %s; this process writes nothing more there",
+                            self.what, self.path, _describe(rec or {}))
                 return
             try:
                 os.utime(self.path)
@@ -282,4 +334,77 @@ class RunLock:
         self.release()
 
 
-__all__ = ["RunLock", "RunLockedError", "HEARTBEAT_S", "STALE_S"]
+# ---------------------------------------------------------------- writing files
+
+def is_this_process(rec: dict) -> bool:
+    """Whether the holder record `rec` names this process (host, PID and the PID's start time)."""
+    pid = os.getpid()
+    start = rec.get("pid_start")
+    return (rec.get("host") == socket.gethostname() and rec.get("pid") == pid
+            and (start is None or start == _process_start(pid)))
+
+
+def check_writer(lock_file, path) -> None:
+    """LockTakenOverError (about writing `path`) when the lock file `lock_file` names another
+    process; nothing when it names this one or does not exist (a writer that takes no lock)."""
+    rec = RunLock.read_holder(lock_file)
+    if rec is not None and not is_this_process(rec):
+        raise LockTakenOverError(path, lock_file, rec)
+
+
+def fsync_dir(path) -> None:
+    """Make a rename inside directory `path` durable (where directories can be opened)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextmanager
+def writing(path, *cleanup):
+    """OSError inside -> RunDirWriteError naming `path`; the `cleanup` paths are removed first."""
+    try:
+        yield
+    except OSError as exc:
+        for p in map(Path, cleanup):
+            try:
+                shutil.rmtree(p) if p.is_dir() else p.unlink(missing_ok=True)
+            except OSError:
+                pass
+        if isinstance(exc, RunDirWriteError):  # an inner write already named its file
+            raise
+        raise RunDirWriteError(path, exc) from exc
+
+
+def atomic_write(path, data: bytes, lock_file=None) -> None:
+    """Write `data` to `path` via a temporary file in the same directory, fsync and a rename.
+
+    With `lock_file`, the writer lock that guards `path`: LockTakenOverError, before anything
+    is written, when another process holds it now."""
+    path = Path(path)
+    if lock_file is not None:
+        check_writer(lock_file, path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with writing(path, tmp):
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    fsync_dir(path.parent)
+
+
+def make_dirs(path) -> None:
+    """mkdir -p `path`, a failure being RunDirWriteError naming it."""
+    with writing(path):
+        Path(path).mkdir(parents=True, exist_ok=True)
+
+
+__all__ = ["atomic_write", "writing", "fsync_dir", "make_dirs", "check_writer", "is_this_process",
+           "RunDirWriteError", "LockTakenOverError", "RunLock", "RunLockedError", "HEARTBEAT_S", "STALE_S"]
