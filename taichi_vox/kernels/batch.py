@@ -1,4 +1,5 @@
-"""Packing of per-body topologies into padded, robot-index-outermost arrays for the kernels."""
+"""Packing of per-body topologies into padded, robot-index-outermost arrays for the kernels,
+and of those tables into the kernel's pooled arrays (`pool_tables`, `static_keys`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -213,3 +214,30 @@ def pack_terrain(world: World, point_offset: int, coupled: tuple[tuple[int, int]
         static_width=static_width,
         objects=np.array([len(world.objects)] + [i for r in world.point_ranges for i in r], dtype=np.int32),
     )
+
+
+def static_keys(t: TerrainArrays, point_offset: int) -> np.ndarray:
+    """The key of the static cells' binary search (`contacts.first_static`): each static surface
+    cell's box left edge at the world's default placement, in the static list's order."""
+    _, _, _, cl = group_table_offsets(t.n_groups)
+    start = cl + int(t.groups[cl - 1])
+    cells = t.groups[start:start + int(t.groups[1])]
+    corners = t.cell[cells][:, CELL.tl:CELL.tl + 4] - point_offset
+    return t.pos0[corners][..., 0].min(axis=1)
+
+
+def pool_tables(tables: dict[str, np.ndarray], order: tuple[str, ...], per_instance: bool, dtype):
+    """Concatenate tables (in the declared order) into one array; their offsets by name.
+
+    Per instance: each table is (N, ...) and the pool (N, stride), instance-major."""
+    if per_instance:
+        n = len(next(iter(tables.values())))
+        parts = [np.asarray(tables[k], dtype=dtype).reshape(n, -1) for k in order]
+        sizes = [p.shape[1] for p in parts]
+        pooled = np.ascontiguousarray(np.concatenate(parts, axis=1)).reshape(-1)
+    else:
+        parts = [np.asarray(tables[k], dtype=dtype).reshape(-1) for k in order]
+        sizes = [len(p) for p in parts]
+        pooled = np.ascontiguousarray(np.concatenate(parts))
+    offsets = dict(zip(order, np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(int)))
+    return pooled, offsets, int(sum(sizes))
