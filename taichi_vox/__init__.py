@@ -6,7 +6,9 @@ importing a light part of the package (the `tvox` CLI's option parsing) does not
 EvoGym's top-level utility names (``from evogym import sample_robot``) are here under the same
 names, loaded on first use too: `sample_robot`, `get_full_connectivity`, `is_connected`,
 `has_actuator`, `draw`, `get_uniform`, `VOXEL_TYPES`, `BASELINE_ENV_NAMES` (see
-`envs.body_utils`), plus `load_robot` for bodies saved as EvoGym's examples save them.
+`envs.body_utils`), plus `load_robot` for bodies saved as EvoGym's examples save them; and
+EvoGym's simulator API (``from evogym import EvoWorld, EvoSim, EvoViewer``): `EvoWorld`,
+`WorldObject`, `EvoSim`, `EvoViewer` (see `evogym_api`).
 """
 from .gym import register_envs as _register_envs
 
@@ -18,6 +20,10 @@ _LAZY = {
     **{name: (".envs.body_utils", name) for name in (
         "VOXEL_TYPES", "get_uniform", "draw", "sample_robot", "is_connected", "has_actuator",
         "get_full_connectivity", "load_robot", "BASELINE_ENV_NAMES")},
+    "EvoWorld": (".envs.evo_world", "EvoWorld"),
+    "WorldObject": (".envs.evo_world", "WorldObject"),
+    "EvoSim": (".evogym_api.sim", "EvoSim"),
+    "EvoViewer": (".evogym_api.viewer", "EvoViewer"),
 }
 __all__ = [*_LAZY, "__version__"]
 

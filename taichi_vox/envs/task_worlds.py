@@ -16,6 +16,7 @@ from types import MappingProxyType
 import numpy as np
 
 from .constants import ROBOT_NAME
+from .placement import check_box_free
 from .tasks.base import PlacedObject, Task, TaskWorld
 from .tasks.manipulation import (CATCHER_DEFAULT_OFFSETS, CATCHER_DX_RANGE, CATCHER_DY_RANGE, catcher_objects,
                                  draw_catcher_offsets)
@@ -69,6 +70,9 @@ def task_world(
     world = packaged_world(task.world_file)
     world.name = task.task_id
     if body is not None:
+        occupied = {cell for spec in world.objects for cell in spec.cells()}
+        height, width = np.shape(body)
+        check_box_free(occupied, ROBOT_NAME, *task.robot_origin, width, height, world.name)
         world.add_from_array(ROBOT_NAME, body, *task.robot_origin, connections=connections)
     extras = task.objects_at(catcher_offsets) if task.objects_at is not None else task.extra_objects
     for obj in extras:

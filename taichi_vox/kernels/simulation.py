@@ -15,6 +15,7 @@ import taichi as ti
 import torch
 
 from ..envs.constants import ROBOT_NAME
+from ..envs.placement import check_bodies_fit
 from ..envs.tasks.manipulation import BIWALK_MAX_GOALS
 from ..envs.voxel_object import VOXEL, build_voxel_object
 from ..envs.worlds import EPISODE_STEPS, World
@@ -220,10 +221,12 @@ class BatchSimulation:
         """A batch of `bodies` (validated material matrices) in `world`, each built at the world's
         robot cell (or `robot_origin`) with its `connections` (None: fully 4-connected; one (2, k)
         array for all; or one entry per body, None or EvoGym's (2, k) array). The one constructor
-        that evaluation, the gymnasium environments and rendering use."""
+        that evaluation, the gymnasium environments and rendering use, so the one place that
+        refuses a body overlapping the world (`envs.placement`)."""
         if not isinstance(physics, PhysicsConfig):
             raise TypeError(f"physics must be a PhysicsConfig, got {type(physics).__name__}")
         origin = world.robot_origin if robot_origin is None else tuple(robot_origin)
+        check_bodies_fit(world, bodies, origin)  # EvoGym's refusal of a robot overlapping the world
         if connections is None or (isinstance(connections, np.ndarray) and connections.ndim == 2):
             connections = [connections] * len(bodies)
         given = len(connections) if hasattr(connections, "__len__") and not isinstance(connections, str) else None
