@@ -12,7 +12,9 @@ files, and EvoGym's own tutorial code, which the child imports from `--tutorials
   earlier times (EvoGym's history);
 * envs/simple_env.py's SimpleWalkerEnvClass with the walker body below and seeded uniform
   actions, one episode (500 steps, the tutorial's registration, or until done): observations,
-  rewards, and EvoGymBase's other helpers (COM, orientation, floor and ceiling sight).
+  rewards, and EvoGymBase's other helpers (COM, orientation, floor and ceiling sight);
+* a column body driven by a 0.6 / 1.6 wave until it goes unstable: the flags, the time and
+  the robot's points the readers see after the unstable step.
 
 The arrays are written to `--out` (plain arrays, no pickles).
 """
@@ -34,6 +36,12 @@ WALKER_SEED = 11
 EPISODE_STEPS = 500
 WALKER_BODY = [[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]]
 SIGHT = 2  # get_floor_obs / get_ceil_obs sight_dist
+COLUMN_BODY = [[2, 4]] * 7  # goes unstable under a 0.6 / 1.6 wave of period 10 (step 44)
+COLUMN_STEPS = 200
+
+
+def column_wave(t: int) -> float:
+    return 0.6 if (t // 10) % 2 == 0 else 1.6
 
 
 def child(out: str, tutorials: str) -> None:
@@ -118,6 +126,19 @@ def child(out: str, tutorials: str) -> None:
     rec["walker_actions"] = np.asarray(walker_actions)
     rec["walker_rewards"] = np.asarray(rewards)
     rec["walker_dones"] = np.asarray(dones)
+    # --- an unstable step: the flag, the time, and what the readers see after it -------------------
+    world = EvoWorld.from_json(os.path.join("world_data", "simple_walker_env.json"))
+    world.add_from_array("robot", np.array(COLUMN_BODY), 1, 1)
+    sim = EvoSim(world)
+    flags = []
+    for t in range(COLUMN_STEPS):
+        sim.set_action("robot", np.full(sim.get_dim_action_space("robot"), column_wave(t)))
+        flags.append(sim.step())
+        if flags[-1]:
+            break
+    rec["column_unstable"] = np.asarray(flags)
+    rec["column_time"] = np.asarray(sim.get_time())
+    rec["column_pos"] = sim.object_pos_at_time(sim.get_time(), "robot")
     np.savez_compressed(out, **rec)
 
 

@@ -192,8 +192,13 @@ class EvoWorld:
             raise ValueError(f"cannot add object {obj.name} at cell ({obj.pos.x}, {obj.pos.y}): cells start at 0")
         x0, y0, W, H = obj.pos.x, obj.pos.y, obj.grid_size.x, obj.grid_size.y
         self._grow(x0 + W, y0 + H)
-        occupied = {(int(x), int(y)) for y, x in np.argwhere(self.grid != EMPTY)}
-        check_box_free(occupied, obj.name, x0, y0, W, H)
+        region = self.grid[y0:y0 + H, x0:x0 + W]
+        if region.any():  # EvoGym's test; then name what is there
+            occupied = {}
+            for other in self.objects.values():
+                for v in other.voxels:
+                    occupied[(other.pos.x + v.x, other.pos.y + v.y)] = other.name
+            check_box_free(occupied, obj.name, x0, y0, W, H)
         self.grid[y0:y0 + H, x0:x0 + W] = obj.grid
         self.objects[obj.name] = obj
 

@@ -9,8 +9,9 @@ so an impossible set-up is refused with the same line everywhere instead of simu
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 
@@ -25,28 +26,40 @@ def overlap_error(name: str, detail: str = "") -> ValueError:
     return ValueError(OVERLAP.format(name=name) + (f" ({detail})" if detail else ""))
 
 
-def box_cells_taken(occupied: set[tuple[int, int]], x: int, y: int, width: int, height: int) -> list[tuple[int, int]]:
+Occupied = Mapping[tuple[int, int], str]  # world cell (x, y) -> the name of the object holding it
+
+
+def box_cells_taken(occupied: Occupied, x: int, y: int, width: int, height: int) -> list[tuple[int, int]]:
     """The occupied cells inside the box whose bottom-left cell is (x, y), sorted."""
     return sorted((cx, cy) for cx, cy in occupied if x <= cx < x + width and y <= cy < y + height)
 
 
-def check_box_free(occupied: set[tuple[int, int]], name: str, x: int, y: int, width: int, height: int,
+def _taken_detail(occupied: Occupied, taken: list[tuple[int, int]]) -> str:
+    owners = sorted({occupied[c] for c in taken})
+    return (f"{len(taken)} cell(s) of object(s) {', '.join(map(repr, owners))}, first ({taken[0][0]}, {taken[0][1]})")
+
+
+def check_box_free(occupied: Occupied, name: str, x: int, y: int, width: int, height: int,
                    world_name: str | None = None) -> None:
     """Refuse (EvoGym's message) an object `name` whose width x height box at (x, y) holds an occupied cell."""
     taken = box_cells_taken(occupied, x, y, width, height)
     if taken:
         where = f"world {world_name!r} " if world_name else "the world "
-        raise overlap_error(name, f"{where}has {len(taken)} cell(s) inside its {width}x{height} bounding box at "
-                                  f"cell ({x}, {y}), first ({taken[0][0]}, {taken[0][1]})")
+        raise overlap_error(name, f"{where}has {_taken_detail(occupied, taken)} inside its {width}x{height} "
+                                  f"bounding box at cell ({x}, {y})")
 
 
 @lru_cache(maxsize=64)
-def world_cells(world) -> frozenset[tuple[int, int]]:
+def world_cells(world) -> Occupied:
     """Every world cell (x, y) some object of `world` (an `envs.worlds.World`) occupies, in any of
-    its placements (Catcher-v0's package and pegs move per episode), from the cells' corners."""
+    its placements (Catcher-v0's package and pegs move per episode), from the cells' corners,
+    with the name of the object holding it."""
     terrain = world.terrain
     if terrain.n_cells == 0:
-        return frozenset()
+        return MappingProxyType({})
+    owner = np.empty(terrain.n_points, dtype=object)
+    for obj, (lo, hi) in zip(world.objects, world.point_ranges):
+        owner[lo:hi] = obj.name
     layouts = [terrain.positions]
     if world.placements is not None:
         lo, hi = world.placed_points
@@ -54,12 +67,13 @@ def world_cells(world) -> frozenset[tuple[int, int]]:
             pos = terrain.positions.copy()
             pos[lo:hi] = block
             layouts.append(pos)
-    cells: set[tuple[int, int]] = set()
+    names = owner[terrain.cell_corners[:, 0]]
+    cells: dict[tuple[int, int], str] = {}
     for pos in layouts:
         corners = pos[terrain.cell_corners]  # (cells, 4, 2)
         lower_left = np.rint(corners.min(axis=1) / VOXEL).astype(np.int64)
-        cells.update(map(tuple, lower_left.tolist()))
-    return frozenset(cells)
+        cells.update(zip(map(tuple, lower_left.tolist()), names))
+    return MappingProxyType(cells)
 
 
 def check_bodies_fit(world, bodies: Sequence[np.ndarray], origin: tuple[int, int]) -> None:
@@ -79,6 +93,5 @@ def check_bodies_fit(world, bodies: Sequence[np.ndarray], origin: tuple[int, int
         taken = box_cells_taken(occupied, x, y, width, height)
         if taken:
             which = f"body {i}: " if len(bodies) > 1 else ""
-            raise overlap_error(ROBOT_NAME, f"{which}world {world.name!r} has {len(taken)} cell(s) inside the "
-                                            f"{height}x{width} body's bounding box at cell ({x}, {y}), first "
-                                            f"({taken[0][0]}, {taken[0][1]})")
+            raise overlap_error(ROBOT_NAME, f"{which}world {world.name!r} has {_taken_detail(occupied, taken)} "
+                                            f"inside the {height}x{width} body's bounding box at cell ({x}, {y})")

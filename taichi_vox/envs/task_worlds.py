@@ -70,7 +70,7 @@ def task_world(
     world = packaged_world(task.world_file)
     world.name = task.task_id
     if body is not None:
-        occupied = {cell for spec in world.objects for cell in spec.cells()}
+        occupied = {cell: spec.name for spec in world.objects for cell in spec.cells()}
         height, width = np.shape(body)
         check_box_free(occupied, ROBOT_NAME, *task.robot_origin, width, height, world.name)
         world.add_from_array(ROBOT_NAME, body, *task.robot_origin, connections=connections)

@@ -33,7 +33,7 @@ RENDER_OPTIONS = ("verbose", "hide_background", "hide_grid", "hide_edges", "hide
 class EvoGymBase(gym.Env):
     """Base class of EvoGym-style environments over taichi_vox's kernel."""
 
-    metadata = {"render_modes": list(IMAGE_MODES)}
+    metadata = {"render_modes": list(IMAGE_MODES), "render_fps": 50}
 
     def __init__(self, world: EvoWorld, render_mode: str | None = None,
                  render_options: dict[str, Any] | None = None, num_envs: int | None = None,

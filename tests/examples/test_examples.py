@@ -15,6 +15,7 @@ TINY = {
     "paper_workflow.py": ["--out", "{tmp}/runs", "--size", "4", "--seeds", "2", "--generations", "2",
                           "--retrain-generations", "1", "--steps", "20"],
     "custom_world_box.py": ["--robots", "6", "--steps", "60", "--top", "2", "--plot", "{tmp}/box.png"],
+    "evogym_custom_env.py": ["--steps", "60", "--envs", "4", "--frame", "{tmp}/frame.png"],
 }
 
 
@@ -72,3 +73,10 @@ def test_custom_world_with_a_movable_box(ran):
     tmp, stdout = result(ran, "custom_world_box.py")
     assert "scored 6 robots in one batch" in stdout and stdout.count("box moved") == 2
     assert (tmp / "box.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_evogym_tutorials_ported(ran):
+    tmp, stdout = result(ran, "evogym_custom_env.py")
+    assert "basic_api: 60 steps" in stdout and "SimpleWalkingEnv-v0: 60 steps" in stdout
+    assert "SimpleWalkingBatched-v0: 4 envs x 60 steps" in stdout and (tmp / "frame.png").stat().st_size > 0

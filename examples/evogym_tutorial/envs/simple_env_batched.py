@@ -26,11 +26,11 @@ class SimpleWalkerBatched(EvoGymBase):
 
     def __init__(self, body: np.ndarray, connections: Optional[np.ndarray] = None,
                  render_mode: Optional[str] = None, render_options: Optional[Dict[str, Any]] = None,
-                 num_envs: Optional[int] = None):
+                 num_envs: Optional[int] = None, **sim_options):
         self.world = EvoWorld.from_json(WORLD_FILE)
         self.world.add_from_array("robot", body, 1, 1, connections=connections)
         EvoGymBase.__init__(self, world=self.world, render_mode=render_mode, render_options=render_options,
-                            num_envs=num_envs)
+                            num_envs=num_envs, **sim_options)  # (arch, precision, ... : see EvoSim)
         num_actuators = self.get_actuator_indices("robot").size
         obs_size = self.reset()[0].shape[-1]
         self.action_space = spaces.Box(low=0.6, high=1.6, shape=(num_actuators,), dtype=float)
