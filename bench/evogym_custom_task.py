@@ -7,8 +7,10 @@ Rows (env steps per second, random actions in [0.6, 1.6], the tutorial's 5x5 wal
 * taichi_vox, batched Python task: examples/evogym_tutorial/envs/simple_env_batched.py through
   `EvoTaskVectorEnv` with `--envs` envs (one kernel call per step, reward and observation in
   NumPy over all envs);
-* taichi_vox, built-in Walker-v0 (`VoxelVectorEnv`, reward and observation in the kernel) with
-  `--envs` envs: the kernel-speed reference a kernel-registered task would reach;
+* taichi_vox, the same task registered from the kernel's catalogue
+  (examples/evogym_tutorial/envs/simple_env_kernel.py, `register_task`) through `VoxelVectorEnv`
+  with `--envs` envs: reward and observation computed in the kernel;
+* taichi_vox, built-in Walker-v0 (`VoxelVectorEnv`) with `--envs` envs, for reference;
 * EvoGym, the tutorial env through ``gymnasium.vector.AsyncVectorEnv`` with `--workers`
   workers (one env per process), in the EvoGym venv, in a child process with a timeout;
 * taichi_vox, the single-env port (envs/simple_env.py with its imports changed);
@@ -79,6 +81,7 @@ def taichi_rows(args) -> dict:
     sys.path.insert(0, str(TUTORIAL))
     from envs.simple_env import SimpleWalkerEnvClass
     from envs.simple_env_batched import SimpleWalkerBatched
+    from envs.simple_env_kernel import SIMPLE_WALKER_KERNEL
 
     from taichi_vox.evogym_api import EvoTaskVectorEnv
     from taichi_vox.gym.vector import VoxelVectorEnv
@@ -91,6 +94,10 @@ def taichi_rows(args) -> dict:
     A = vec.single_action_space.shape[0]
     out["batched"] = args.envs * timed_steps(vec.step, lambda: rng.uniform(0.6, 1.6, size=(args.envs, A)),
                                              args.steps, args.warmup)
+    kernel = VoxelVectorEnv(SIMPLE_WALKER_KERNEL, args.envs, body=body, arch=args.arch)
+    kernel.reset(seed=0)
+    out["kernel"] = args.envs * timed_steps(kernel.step, lambda: rng.uniform(0.6, 1.6, size=(args.envs, A)),
+                                            args.steps, args.warmup)
     builtin = VoxelVectorEnv("Walker-v0", args.envs, body=body, arch=args.arch)
     builtin.reset(seed=0)
     out["builtin"] = args.envs * timed_steps(builtin.step, lambda: rng.uniform(0.6, 1.6, size=(args.envs, A)),
@@ -134,6 +141,8 @@ def main(argv=None) -> int:
     ours = taichi_rows(args)
     rows = [
         (f"taichi_vox batched Python task ({args.envs} envs, EvoTaskVectorEnv)", ours["batched"], evogym["async"],
+         f"EvoGym AsyncVectorEnv, {args.workers} workers"),
+        (f"taichi_vox kernel-registered task ({args.envs} envs, register_task)", ours["kernel"], evogym["async"],
          f"EvoGym AsyncVectorEnv, {args.workers} workers"),
         (f"taichi_vox built-in Walker-v0 ({args.envs} envs, VoxelVectorEnv)", ours["builtin"], evogym["async"],
          f"EvoGym AsyncVectorEnv, {args.workers} workers"),

@@ -9,7 +9,9 @@ From examples/evogym_tutorial (EvoGym's tutorial folder with `evogym` replaced b
 2. envs/simple_env.py, the tutorial's custom env, through ``gymnasium.make`` with random
    actions, as visualize_simple_env.py does (headless frames instead of a window);
 3. the same task written once for N envs (envs/simple_env_batched.py) through
-   ``gymnasium.make_vec``: `--envs` environments stepped by one kernel call per step.
+   ``gymnasium.make_vec``: `--envs` environments stepped by one kernel call per step;
+4. the same task registered from the kernel's catalogue (envs/simple_env_kernel.py), through
+   ``gymnasium.make_vec``: reward and observation computed in the kernel too.
 """
 from __future__ import annotations
 
@@ -61,13 +63,13 @@ def run_custom_env(steps: int, frame: Path | None) -> None:
           f"frame {image.shape}")
 
 
-def run_batched(steps: int, num_envs: int) -> None:
+def run_batched(steps: int, num_envs: int, env_id: str) -> None:
     import gymnasium as gym
 
-    import envs  # noqa: F401  (registers SimpleWalkingBatched-v0 with its vector entry point)
+    import envs  # noqa: F401  (registers SimpleWalkingBatched-v0 and taichi_vox/SimpleWalkerKernel-v0)
 
     body = np.array([[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]])
-    vec = gym.make_vec("SimpleWalkingBatched-v0", num_envs=num_envs, vectorization_mode="vector_entry_point",
+    vec = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
                        body=body)
     vec.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -78,7 +80,7 @@ def run_batched(steps: int, num_envs: int) -> None:
         returns += reward
     elapsed = time.perf_counter() - start
     vec.close()
-    print(f"SimpleWalkingBatched-v0: {num_envs} envs x {steps} steps in {elapsed:.2f} s "
+    print(f"{env_id}: {num_envs} envs x {steps} steps in {elapsed:.2f} s "
           f"({num_envs * steps / elapsed:,.0f} env steps/s), mean reward {returns.mean():.3f}")
 
 
@@ -93,7 +95,8 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(TUTORIAL))
     run_basic_api(args.steps)
     run_custom_env(args.steps, frame)
-    run_batched(args.steps, args.envs)
+    run_batched(args.steps, args.envs, "SimpleWalkingBatched-v0")
+    run_batched(args.steps, args.envs, "taichi_vox/SimpleWalkerKernel-v0")
     return 0
 
 

@@ -8,7 +8,8 @@ names, loaded on first use too: `sample_robot`, `get_full_connectivity`, `is_con
 `has_actuator`, `draw`, `get_uniform`, `VOXEL_TYPES`, `BASELINE_ENV_NAMES` (see
 `envs.body_utils`), plus `load_robot` for bodies saved as EvoGym's examples save them; and
 EvoGym's simulator API (``from evogym import EvoWorld, EvoSim, EvoViewer``): `EvoWorld`,
-`WorldObject`, `EvoSim`, `EvoViewer` (see `evogym_api`).
+`WorldObject`, `EvoSim`, `EvoViewer` (see `evogym_api`), and `register_task` (a custom task
+from the kernel's catalogue, `evogym_api.tasks`).
 """
 from .gym import register_envs as _register_envs
 
@@ -24,6 +25,7 @@ _LAZY = {
     "WorldObject": (".envs.evo_world", "WorldObject"),
     "EvoSim": (".evogym_api.sim", "EvoSim"),
     "EvoViewer": (".evogym_api.viewer", "EvoViewer"),
+    "register_task": (".evogym_api.tasks", "register_task"),
 }
 __all__ = [*_LAZY, "__version__"]
 

@@ -20,11 +20,12 @@ from .controllers import get_controller
 from .controllers.constants import CONTROLLER_NAMES, DECISION_PERIOD, MAX_MULTIPLIER, MIN_MULTIPLIER
 from .envs.bodies import validate_bodies
 from .envs.task_worlds import task_info
+from .envs.tasks.base import Task
 from .envs.tasks.registry import PAPER_WORLDS, TASK_IDS
 from .envs.constants import GOAL_BONUS, ROBOT_NAME, UNSTABLE_PENALTY
 from .envs.worlds import EPISODE_STEPS, World, task_world_model
 from .kernels.batch import RobotBatch
-from .kernels.rewards import TaskRules, task_rules
+from .kernels.rewards import NOT_FUSED_REASON, TaskRules, compile_rule, task_rules
 from .kernels.runtime import PRECISIONS
 from .kernels.simulation import (READBACK_FIELDS, BatchSimulation, ControllerPlan,
                                  shared_deck)  # noqa: F401 (shared_deck re-exported)
@@ -63,6 +64,8 @@ def resolve_world(env, catcher_offsets=None) -> World:
     EvoGym task id (Catcher-v0's package and pegs at `catcher_offsets`)."""
     if isinstance(env, World):
         return env
+    if isinstance(env, Task):  # a task given as data (`register_task`)
+        return task_world_model(env, catcher_offsets)
     if not isinstance(env, str):
         raise ValueError(f"env must be a world name or a World (one world per batch: instances share its "
                          f"static terrain), got {type(env).__name__}")
@@ -75,12 +78,16 @@ def scoring_task(env) -> TaskRules | None:
     scored in the kernel raises ValueError naming it and why."""
     if isinstance(env, str) and env in TASK_IDS and env not in PAPER_TASKS:
         return task_rules(env)
+    if isinstance(env, Task):
+        if env.init_state is not None:
+            raise ValueError(f"{env.task_id} cannot be scored by evaluate: {NOT_FUSED_REASON}")
+        return compile_rule(env.task_id, env.rule, env.observation)
     return None
 
 
 def default_steps(env) -> int:
     """The episode limit of `env`: an EvoGym task's own (e.g. 400 for Climber-v0), else 500."""
-    if isinstance(env, str) and env in TASK_IDS:
+    if (isinstance(env, str) and env in TASK_IDS) or (isinstance(env, Task) and env.world is not None):
         return task_info(env).max_episode_steps
     return EPISODE_STEPS
 
@@ -111,8 +118,8 @@ def evaluate(
 ) -> EvaluationResult:
     """Simulate every body for one episode (at most `steps` env steps) and score it.
 
-    `env`: 'walker', 'bridge', an EvoGym task id or a `World` (one world per call: the batch
-    shares it). `steps`: the episode limit, by default the task's EvoGym limit (500 for the
+    `env`: 'walker', 'bridge', an EvoGym task id, a `Task` (`taichi_vox.register_task`) or a
+    `World` (one world per call: the batch shares it). `steps`: the episode limit, by default the task's EvoGym limit (500 for the
     paper worlds and for a `World`). Fitness is the paper's R on the paper worlds (Walker-v0,
     BridgeWalker-v0 included) and on a `World`, and the task's episode return elsewhere (see
     the module docstring; Catcher-v0, BidirectionalWalker-v0 and the area tasks are refused). `controller`: "fixed" (0.6 / 1.6 alternating every 5 env steps, starting

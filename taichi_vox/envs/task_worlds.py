@@ -67,7 +67,11 @@ def task_world(
     `TaskWorld.objects_at`); `draw_catcher_offsets` draws one.
     """
     task = task_info(task_id)
-    world = packaged_world(task.world_file)
+    if task.world_spec is not None:
+        given = task.world_spec
+        world = WorldSpec(given.name, given.objects, given.grid_size)  # a copy: the robot is added to it
+    else:
+        world = packaged_world(task.world_file)
     world.name = task.task_id
     if body is not None:
         occupied = {cell: spec.name for spec in world.objects for cell in spec.cells()}

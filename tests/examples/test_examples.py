@@ -80,3 +80,4 @@ def test_evogym_tutorials_ported(ran):
     tmp, stdout = result(ran, "evogym_custom_env.py")
     assert "basic_api: 60 steps" in stdout and "SimpleWalkingEnv-v0: 60 steps" in stdout
     assert "SimpleWalkingBatched-v0: 4 envs x 60 steps" in stdout and (tmp / "frame.png").stat().st_size > 0
+    assert "taichi_vox/SimpleWalkerKernel-v0: 4 envs x 60 steps" in stdout

@@ -1,9 +1,11 @@
 # EvoGym 2.0.0 tutorial tutorials/envs/__init__.py (MIT licence, see ../LICENSE.evogym-tutorials), unchanged,
-# plus the batched form of the same task for gymnasium.make_vec (taichi_vox only).
+# plus the batched form of the same task for gymnasium.make_vec, and the task registered from the
+# kernel's catalogue (taichi_vox only).
 import functools
 
 from envs.simple_env import SimpleWalkerEnvClass
 from envs.simple_env_batched import SimpleWalkerBatched
+from envs.simple_env_kernel import SIMPLE_WALKER_KERNEL  # registers taichi_vox/SimpleWalkerKernel-v0
 from gymnasium.envs.registration import register
 
 from taichi_vox.evogym_api import EvoTaskVectorEnv

@@ -41,6 +41,9 @@ class TaskWorld:
     max_episode_steps: int
     extra_objects: tuple[PlacedObject, ...] = ()  # added after the robot, in this order
     objects_at: Callable[[tuple[int, int]], tuple[PlacedObject, ...]] | None = None
+    # a world given as data instead of a packaged file (a task made by `register_task`): a
+    # `world_file.WorldSpec`, copied for every build; not compared (a task is its id and rules)
+    world_spec: object | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,138 @@
+"""`register_task`: a custom task built from the kernel's catalogue, run at kernel speed.
+
+A task is data (`envs.tasks.base.Task`): its world (a world file or an `EvoWorld` without a
+robot), the robot's cell, its episode limit, its observation parts (`OBSERVATION_PARTS`: an
+object's COM velocity, orientation, COM offset from the robot; the robot's points relative to
+its COM; floor and ceiling sight), one reward term (`REWARD_TERMS`: the kernel's reward kinds,
+e.g. "dx" for the COM x gained per step) and its termination and bonus thresholds
+(`TERMINATION_TERMS`, e.g. goal_x and goal_bonus). The kernel computes all of it per step, as
+for the 32 built-in tasks; `register_task` checks every name (one line naming the unknown one
+and the catalogue) and registers gymnasium ids ``taichi_vox/<id>`` (make and make_vec, the
+built-in tasks' entry points), and the returned `Task` is what `evaluate(bodies, env=task)`
+and `VoxelVectorEnv(task, ...)` take.
+
+Units are the built-in tasks' (EvoGym's BenchmarkBase: simulation units, 0.1 per voxel), so a
+task written for `EvoGymBase` in voxels (EvoGym's tutorial) has its observation and Δx reward
+scaled by 0.1 here; the unstable penalty (-3, terminate) is the kernel's for every task.
+
+Not done yet (refused in one line): weighted sums of several reward terms, and new terms
+written as Taichi functions; the CLI (evolve, ppo, view) takes registered ids only through
+Python.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..envs.constants import ROBOT_NAME
+from ..envs.evo_world import EvoWorld
+from ..envs.tasks.base import ObsPart, RewardRule, Task, TaskWorld
+from ..envs.tasks.registry import TASK_IDS
+from ..envs.world_file import WorldSpec, load_world_file
+from ..gym import NAMESPACE
+from ..kernels.layout import OBS, REWARD, TASK_PARAMS
+from ..kernels.rewards import compile_rule
+
+OBSERVATION_PARTS = tuple(k for k in OBS.names if k not in ("goal_index", "goal_x"))  # (BidirectionalWalker's own)
+REWARD_TERMS = tuple(k for k in REWARD.names if k not in ("paper", "biwalk", "catcher"))
+TERMINATION_TERMS = tuple(p[len("task_"):] for p in TASK_PARAMS)
+SENSOR_PARTS = ("floor", "ceil")
+
+
+def _world_spec(task_id: str, world) -> WorldSpec:
+    if isinstance(world, EvoWorld):
+        spec = WorldSpec(task_id, world.to_specs(), (world.grid_size.x, world.grid_size.y))
+    elif isinstance(world, (str, Path)):
+        spec = load_world_file(world)
+        spec.name = task_id
+    else:
+        raise TypeError(f"{task_id}: world must be an EvoWorld or a world file path, got {type(world).__name__}")
+    robots = [o.name for o in spec.objects if o.is_robot]
+    if robots:
+        raise ValueError(f"{task_id}: the world holds robot(s) {robots}; the body is given per env (make(..., body=))")
+    return spec
+
+
+def _observation(task_id: str, observation, names: tuple[str, ...]) -> tuple[ObsPart, ...]:
+    parts = []
+    for k, part in enumerate(observation):
+        if isinstance(part, str):
+            part = ObsPart(part)
+        if not isinstance(part, ObsPart):
+            raise TypeError(f"{task_id}: observation[{k}] must be a part name or an ObsPart, got {part!r}")
+        if part.kind not in OBSERVATION_PARTS:
+            raise ValueError(f"{task_id}: unknown observation part {part.kind!r}; the catalogue: "
+                             f"{', '.join(OBSERVATION_PARTS)}")
+        if part.kind in SENSOR_PARTS and (not part.terrain or part.sight_dist < 1):
+            raise ValueError(f"{task_id}: observation part {part.kind!r} needs terrain objects and sight_dist >= 1: "
+                             f"ObsPart({part.kind!r}, terrain=('ground',), sight_dist=5)")
+        for name in (part.object, *part.terrain):
+            if name != ROBOT_NAME and name not in names:
+                raise ValueError(f"{task_id}: observation part {part.kind!r} reads object {name!r}, which the world "
+                                 f"does not have (objects: {', '.join(names)})")
+        parts.append(part)
+    if not parts:
+        raise ValueError(f"{task_id}: the observation needs at least one part ({', '.join(OBSERVATION_PARTS)})")
+    return tuple(parts)
+
+
+def _reward(task_id: str, reward) -> str:
+    if isinstance(reward, Mapping):
+        terms = dict(reward)
+        for name in terms:
+            _reward(task_id, name)
+        if len(terms) != 1 or float(next(iter(terms.values()))) != 1.0:
+            raise ValueError(f"{task_id}: weighted sums of reward terms are not compiled yet: give one term "
+                             f"(weight 1), got {terms}")
+        reward = next(iter(terms))
+    if reward not in REWARD_TERMS:
+        raise ValueError(f"{task_id}: unknown reward term {reward!r}; the catalogue: {', '.join(REWARD_TERMS)}")
+    return reward
+
+
+def register_task(task_id: str, world, robot_origin: tuple[int, int], observation: Sequence,
+                  reward, terminations: Mapping[str, float] | None = None, max_episode_steps: int = 1000,
+                  task_object: str | None = None, description: str = "") -> Task:
+    """Define a task from the kernel's catalogue and register ``taichi_vox/<task_id>`` with gymnasium.
+
+    `world`: an `EvoWorld` (without the robot) or a world file; `robot_origin`: the world cell
+    of the body's bottom-left cell; `observation`: part names or `ObsPart`s, in order;
+    `reward`: a term name (or {name: 1.0}); `terminations`: thresholds by name (simulation
+    units), e.g. ``{"goal_x": 2.8, "goal_bonus": 1.0}``; `task_object`: the world object the
+    reward term reads (a package, a beam). Returns the `Task`.
+    """
+    if not isinstance(task_id, str) or not task_id or "/" in task_id:
+        raise ValueError(f"task_id must be a name without '/', got {task_id!r}")
+    if task_id in TASK_IDS:
+        raise ValueError(f"{task_id} is a built-in task; choose another id")
+    import gymnasium as gym
+
+    env_id = f"{NAMESPACE}/{task_id}"
+    if env_id in gym.registry:
+        raise ValueError(f"{env_id} is already registered")
+    spec = _world_spec(task_id, world)
+    names = spec.names
+    x, y = (int(v) for v in robot_origin)
+    if isinstance(max_episode_steps, bool) or int(max_episode_steps) < 1:
+        raise ValueError(f"{task_id}: max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+    unknown = sorted(set(terminations or {}) - set(TERMINATION_TERMS))
+    if unknown:
+        raise ValueError(f"{task_id}: unknown termination term(s) {unknown}; the catalogue: "
+                         f"{', '.join(TERMINATION_TERMS)}")
+    if task_object is not None and task_object not in names:
+        raise ValueError(f"{task_id}: task_object {task_object!r} is not an object of the world "
+                         f"(objects: {', '.join(names)})")
+    values = {k: float(v) for k, v in (terminations or {}).items()}
+    if not all(np.isfinite(list(values.values()))):
+        raise ValueError(f"{task_id}: termination thresholds must be finite numbers, got {values}")
+    task = Task(task_id, _observation(task_id, observation, names), RewardRule(_reward(task_id, reward), task_object,
+                                                                            values),
+                description=description,
+                world=TaskWorld(task_id, "", (x, y), int(max_episode_steps), world_spec=spec))
+    compile_rule(task_id, task.rule, task.observation)  # the kernel takes it (raises otherwise)
+    gym.register(id=env_id, entry_point="taichi_vox.gym.env:make_env",
+                 vector_entry_point="taichi_vox.gym.vector:VoxelVectorEnv",
+                 max_episode_steps=int(max_episode_steps), kwargs={"task_id": task})
+    return task
