@@ -17,7 +17,8 @@ Rows (env steps per second, random actions in [0.6, 1.6], the tutorial's 5x5 wal
 * EvoGym, the tutorial's single env.
 
 Each row steps `--warmup` steps first (untimed: kernel loads, process starts). The table gives
-each row's ratio against its EvoGym baseline measured in the same run.
+each row's ratio against its EvoGym baseline measured in the same run, before and after the
+taichi_vox rows (their mean).
 """
 from __future__ import annotations
 
@@ -129,16 +130,23 @@ def main(argv=None) -> int:
     if args.evogym_child:
         evogym_child(args)
         return 0
-    proc = subprocess.run([str(args.python), str(Path(__file__).resolve()), "--evogym-child", "--steps",
-                           str(args.steps), "--warmup", str(args.warmup), "--workers", str(args.workers),
-                           "--tutorials", str(args.tutorials.resolve())],
-                          cwd=TUTORIAL, capture_output=True, text=True, timeout=args.timeout)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
-    if not lines:
-        print(f"EvoGym child failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}", file=sys.stderr)
-        return 1
-    evogym = json.loads(lines[-1][len("RESULT "):])
+    def run_evogym() -> dict:
+        proc = subprocess.run([str(args.python), str(Path(__file__).resolve()), "--evogym-child", "--steps",
+                               str(args.steps), "--warmup", str(args.warmup), "--workers", str(args.workers),
+                               "--tutorials", str(args.tutorials.resolve())],
+                              cwd=TUTORIAL, capture_output=True, text=True, timeout=args.timeout)
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
+        if not lines:
+            raise RuntimeError(f"EvoGym child failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+        return json.loads(lines[-1][len("RESULT "):])
+
+    before = run_evogym()
     ours = taichi_rows(args)
+    after = run_evogym()  # EvoGym before and after: the machine's load drifts (other jobs share it)
+    evogym = {k: (before[k] + after[k]) / 2 for k in before}
+    print(f"EvoGym before / after: AsyncVectorEnv {before['async']:,.0f} / {after['async']:,.0f}, "
+          f"single {before['single']:,.0f} / {after['single']:,.0f} env steps/s; load average "
+          f"{' / '.join(f'{v:.2f}' for v in os.getloadavg())}")
     rows = [
         (f"taichi_vox batched Python task ({args.envs} envs, EvoTaskVectorEnv)", ours["batched"], evogym["async"],
          f"EvoGym AsyncVectorEnv, {args.workers} workers"),
