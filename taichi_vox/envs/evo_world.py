@@ -73,10 +73,6 @@ class WorldObject:
         other = WorldObject.from_json(file_path)
         self.__dict__.update(other.copy().__dict__)
 
-    def load_from_parsed_json(self, name: str, spec: WorldObjectSpec) -> None:
-        """An object of a parsed world file (`world_file.parse_world`), at its place."""
-        self._load_spec(WorldObjectSpec(name, spec.grid, spec.origin, spec.connections))
-
     def _load_spec(self, spec: WorldObjectSpec) -> None:
         structure = spec.grid
         H, W = structure.shape
@@ -172,7 +168,7 @@ class EvoWorld:
             if obj.name in self.objects:
                 raise ValueError(f"cannot read in file {file_path} with duplicate object name: {obj.name}")
             new = WorldObject()
-            new.load_from_parsed_json(obj.name, obj)
+            new._load_spec(obj)  # an object of the parsed file, at its place
             self.add_object(new)
 
     def add_from_array(self, name: str, structure: np.ndarray, x: int, y: int,
