@@ -96,3 +96,19 @@ def test_custom_env_matches_evogym(in_tutorial_folder):
     assert env.render().shape == (600, 1200, 3)
     expected = rewards.sum()
     assert abs(total - expected) <= 0.02 * abs(expected), (total, expected)
+
+
+def test_the_ported_basic_api_file_itself_matches_evogym(in_tutorial_folder):
+    """examples/evogym_tutorial/basic_api.py as shipped (its 500-step loop cut to 100), seeded as
+    the recorder seeds EvoGym: every step's state, read back from EvoSim's full history."""
+    source = (TUTORIAL / "basic_api.py").read_text()
+    assert "from taichi_vox import EvoWorld, EvoSim, EvoViewer, sample_robot" in source and "evogym" not in \
+        source.split("\n", 2)[2]  # (past the two header comment lines)
+    random.seed(recorded.BASIC_SEED)
+    np.random.seed(recorded.BASIC_SEED)
+    namespace = {"__name__": "basic_api"}
+    exec(compile(source.replace("range(500)", f"range({PARITY_STEPS})"), "basic_api.py", "exec"), namespace)
+    sim = namespace["sim"]
+    assert sim.get_time() == PARITY_STEPS
+    for t in range(PARITY_STEPS + 1):
+        np.testing.assert_allclose(sim.pos_at_time(t), DATA["basic_all_pos"][t], atol=TOL, rtol=0, err_msg=f"t={t}")
