@@ -92,18 +92,17 @@ class EvoSim:
             self._slices[obj.name] = slice(n_robot + lo, n_robot + hi)
         flat = robot.grid.reshape(-1)
         self._actuators = np.flatnonzero(np.isin(flat, (3, 4))).astype(np.int64)
-        self._action = np.ones((self.num_envs, len(self._actuators)), dtype=np.float64)
-        self._read_reset(np.ones(self.num_envs, dtype=bool))
+        self._action = np.ones((self.num_envs, len(self._actuators)), dtype=np.float64)  # EvoGym: rest lengths
+        self._now = self._sim.point_state()  # (N, 2, points, 2): positions, velocities after the last step
+        self._initial = self._now[0].copy()  # time 0, the same for every env
+        self._time = np.zeros(self.num_envs, dtype=np.int64)
+        self._unstable = np.zeros(self.num_envs, dtype=bool)
+        self._history = [self._initial.copy()] if self.history == "full" else None
 
     # --- state --------------------------------------------------------------------------------
     def _read_reset(self, envs: np.ndarray) -> None:
         """Take the state after a reset of `envs`: time 0, snapshot 0."""
-        state = self._sim.point_state()  # (N, 2, points, 2): positions, velocities
-        if not hasattr(self, "_now"):
-            self._now = state
-            self._initial = state[0].copy()  # every env starts from the same state
-            self._time = np.zeros(self.num_envs, dtype=np.int64)
-            self._unstable = np.zeros(self.num_envs, dtype=bool)
+        state = self._sim.point_state()
         self._now[envs] = state[envs]
         self._time[envs] = 0
         self._unstable[envs] = False
