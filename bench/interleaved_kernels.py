@@ -38,8 +38,13 @@ BASE_PACKAGE = "tvox_interleaved_base"  # the name the base tree's package is im
 PREAMBLE = r"""
 import json, sys, time, warnings
 warnings.filterwarnings("ignore")
-alias_dir, base_name, task, n, rounds, block, body = sys.argv[1:8]
-n, rounds, block, body = int(n), int(rounds), int(block), json.loads(body)
+alias_dir, base_name, task, n, rounds, block, body, base_fast_math = sys.argv[1:9]
+n, rounds, block, body, base_fast_math = int(n), int(rounds), int(block), json.loads(body), base_fast_math == "1"
+from taichi.lang import impl
+def compiling(name):
+    """Kernels compile at their first call: the base tree's with fast math when asked (the
+    setting is read at compile time), the new tree's as its runtime says (off)."""
+    impl.current_cfg().fast_math = base_fast_math and name == "base"
 import numpy as np
 from taichi_vox.kernels import runtime as new_runtime
 new_runtime.ensure_runtime("cpu")
@@ -66,6 +71,7 @@ seconds = {k: 0.0 for k in envs}
 outputs_of = {k: [] for k in envs}  # every step's (observations, rewards, terminated, truncated)
 ratios = []
 for name, env in envs.items():
+    compiling(name)
     env.reset(seed=0)
     for a in actions[:3]:  # warm-up: first calls, page faults
         outputs_of[name].append(env.step(a)[:4])  # fresh arrays: kept, compared after timing
@@ -97,8 +103,10 @@ while len(bodies) < n:
     except ValueError:  # not a valid robot
         continue
     bodies.append(candidate)
-for f in evaluators.values():
+for name, f in evaluators.items():
+    compiling(name)
     f(bodies[:2], env=task, steps=2, arch="cpu")  # compile or load, and the lazy deck's recording
+compiling("new")
 seconds = {k: 0.0 for k in evaluators}
 steps = {k: 0 for k in evaluators}
 ratios, same = [], True
@@ -117,9 +125,11 @@ report(steps, seconds, ratios, same)
 """
 
 
-def run_task(new: Path, task: str, envs: int, rounds: int, block: int, alias_dir: str, evaluate: bool) -> dict:
-    return run_child([sys.executable, "-c", EVALUATE_CHILD if evaluate else CHILD, alias_dir, BASE_PACKAGE, task, str(envs), str(rounds), str(block),
-                      json.dumps(BIPED.tolist())], task, timeout=1800, cwd=new, env=dict(os.environ, PYTHONPATH=str(new)))
+def run_task(new: Path, task: str, envs: int, rounds: int, block: int, alias_dir: str, evaluate: bool,
+             base_fast_math: bool = False) -> dict:
+    return run_child([sys.executable, "-c", EVALUATE_CHILD if evaluate else CHILD, alias_dir, BASE_PACKAGE, task,
+                      str(envs), str(rounds), str(block), json.dumps(BIPED.tolist()), "1" if base_fast_math else "0"],
+                     task, timeout=1800, cwd=new, env=dict(os.environ, PYTHONPATH=str(new)))
 
 
 def main(argv=None) -> int:
@@ -133,6 +143,9 @@ def main(argv=None) -> int:
                                                   "--evaluate worlds / task ids (default walker,bridge)")
     ap.add_argument("--envs", type=int, default=None, help="environments or bodies (default 64; 256 with --evaluate)")
     ap.add_argument("--rounds", type=int, default=16, help="alternating blocks per tree")
+    ap.add_argument("--base-fast-math", action="store_true",
+                    help="compile the base tree's kernels with Taichi's fast math (as before the deterministic "
+                         "build turned it off), the new tree's without: the whole cost of determinism")
     ap.add_argument("--block", type=int, default=None, help="env steps per block (default 10; 100 with --evaluate)")
     args = ap.parse_args(argv)
     tasks = args.tasks or ("walker,bridge" if args.evaluate else "Walker-v0,Carrier-v0")
@@ -150,7 +163,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as alias_dir:
         os.symlink(package, os.path.join(alias_dir, BASE_PACKAGE))
         for task in tasks.split(","):
-            res = run_task(new, task, args.envs, args.rounds, args.block, alias_dir, args.evaluate)
+            res = run_task(new, task, args.envs, args.rounds, args.block, alias_dir, args.evaluate, args.base_fast_math)
             rows.append((task, res))
             print(f"[interleaved] {task}: base {res['base']:.0f}, new {res['new']:.0f} env-steps/s, "
                   f"identical {res['identical']}", flush=True)
