@@ -31,7 +31,7 @@ class VulkanDevice:
         return self.kind in ("software", "other")
 
     def describe(self) -> str:
-        return f"{self.name} ({self.kind}{', f64' if self.float64 else ', no f64'})"
+        return f"{self.name} [{self.kind}, {'f64' if self.float64 else 'no f64'}]"
 
 
 class _AppInfo(ctypes.Structure):
