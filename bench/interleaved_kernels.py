@@ -42,8 +42,8 @@ alias_dir, base_name, task, n, rounds, block, body, base_fast_math = sys.argv[1:
 n, rounds, block, body, base_fast_math = int(n), int(rounds), int(block), json.loads(body), base_fast_math == "1"
 from taichi.lang import impl
 def compiling(name):
-    """Kernels compile at their first call: the base tree's with fast math when asked (the
-    setting is read at compile time), the new tree's as its runtime says (off)."""
+    # kernels compile at their first call: the base tree's with fast math when asked (the
+    # setting is read at compile time), the new tree's as its runtime says (off)
     impl.current_cfg().fast_math = base_fast_math and name == "base"
 import numpy as np
 from taichi_vox.kernels import runtime as new_runtime
