@@ -192,7 +192,7 @@ def ppo_evaluation(config: EvolutionConfig, settings: PPOConfig | None = None, o
 
     settings = settings if settings is not None else ppo_settings(config)
     layout = policy_layout(config, settings)
-    device = config.arch  # auto | cpu | cuda: the networks follow the physics
+    device = config.arch  # kernels.devices.ARCHES: the networks follow the physics (CUDA) or stay on the CPU
 
     def evaluate_generation(batch: GenerationBatch) -> GenerationScores:
         seeds = [0] * len(batch.bodies)

@@ -63,14 +63,14 @@ def torch_threads(n: int | None):
         torch.set_num_threads(before)
 
 
-def resolve_device(device: str) -> torch.device:
-    if device == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if device not in ("cpu", "cuda"):
-        raise ValueError(f"unknown device {device!r}: expected auto, cpu or cuda")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device 'cuda' requested but torch sees no CUDA device")
-    return torch.device(device)
+def resolve_device(device: str, precision: str = "f64") -> tuple[str, torch.device]:
+    """The Taichi backend of an arch name (`kernels.devices.ARCHES`: auto, cpu, cuda, vulkan, metal,
+    gpu) and the torch device of the policy beside it: CUDA's memory is shared with the kernel,
+    the other backends' outputs come through host memory, so the policy stays on the CPU."""
+    from ..kernels.devices import resolve_arch, torch_device
+
+    backend = resolve_arch(device, precision)
+    return backend, torch.device(torch_device(backend))
 
 
 def body_seeds(seed: int, n_bodies: int) -> list[int]:
@@ -114,14 +114,13 @@ class PPOTrainer:
 
         t0 = time.perf_counter()
         self.config, self.task_id, self.seed = config, task_id, int(seed)
-        self.device = resolve_device(device)
+        self.arch, self.device = resolve_device(device, config.precision)
         self.dtype = getattr(torch, config.dtype)
         self.bodies = [np.asarray(b, dtype=np.int64) for b in bodies]
         B, E = len(self.bodies), config.envs_per_body
         if connections is None:
             connections = [None] * B
         self.connections = list(connections)
-        self.arch = "cuda" if self.device.type == "cuda" else "cpu"
         self._env_args = dict(bodies=[b for b in self.bodies for _ in range(E)],
                               connections=[c for c in self.connections for _ in range(E)],
                               arch=self.arch, precision=config.precision, max_episode_steps=config.max_episode_steps)

@@ -52,7 +52,7 @@ def train_ppo(task_id: str, bodies: list[BodyFile], out, config: PPOConfig, seed
     from .ppo import resolve_device
 
     check_task_and_bodies(task_id, bodies)
-    resolve_device(device)
+    resolve_device(device, config.precision)  # an arch this machine lacks: one line, before the directory
     t0 = time.perf_counter()
     run_dir = PPODir(out)
     with run_dir.lock():  # a second writer is refused here, naming this one
