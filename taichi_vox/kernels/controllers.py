@@ -18,6 +18,9 @@ def scratch_width(robot_cells: int, actuator_width: int, n_inputs: int) -> int:
     return 3 * robot_cells + N_HIDDEN + actuator_width + max(1, n_inputs)
 
 
+DOT_UNROLL = 8  # terms of a dot product per loop iteration (see `dot`)
+
+
 def build_controllers(real, ix, fm):
     @ti.func
     def hidden_offset(d: ti.template()):
@@ -30,6 +33,20 @@ def build_controllers(real, ix, fm):
     @ti.func
     def clip(x):
         return ti.min(ti.max(x, real(MIN_MULTIPLIER)), real(MAX_MULTIPLIER))
+
+    @ti.func
+    def dot(weights: ti.template(), scratch: ti.template(), d: ti.template(), b, w_first, x_first, n):
+        """sum_i weights[w_first + i] * scratch[x_first + i], added in i order, DOT_UNROLL terms a
+        loop iteration. Same bits as one term a iteration; the fewer iterations matter on Mesa's
+        lavapipe, which ends any loop once an invocation has run 65,535 loop iterations in all
+        (a modular controller on a 5x5 body ran 22 x 32 x 73 in one decision)."""
+        acc = real(0.0)
+        for c in range((n + DOT_UNROLL - 1) // DOT_UNROLL):
+            for u in ti.static(range(DOT_UNROLL)):
+                i = c * DOT_UNROLL + u
+                if i < n:
+                    acc += weights[w_first + i] * scratch[ix.scratch_at(d, b, x_first + i)]
+        return acc
 
     @ti.func
     def sigmoid(x):
@@ -130,16 +147,12 @@ def build_controllers(real, ix, fm):
                             rec_obs[b, k, a, i] = x
                     for j in range(N_HIDDEN):
                         h = weights[w0 + n_in * N_HIDDEN + j]
-                        acc = real(0.0)
-                        for i in range(n_in):
-                            acc += weights[w0 + j * n_in + i] * scratch[ix.scratch_at(d, b, IN_OFF + i)]
+                        acc = dot(weights, scratch, d, b, w0 + j * n_in, IN_OFF, n_in)
                         scratch[ix.scratch_at(d, b, H_OFF + j)] = ti.max(h + acc, real(0.0))
                     if d.controller == CONTROLLER.modular:
                         w2 = n_in * N_HIDDEN + N_HIDDEN
                         out = weights[w0 + w2 + N_HIDDEN]
-                        acc = real(0.0)
-                        for j in range(N_HIDDEN):
-                            acc += weights[w0 + w2 + j] * scratch[ix.scratch_at(d, b, H_OFF + j)]
+                        acc = dot(weights, scratch, d, b, w0 + w2, H_OFF, N_HIDDEN)
                         mult = real(1.0) + (sigmoid(out + acc) - real(OFFSET_SHIFT))
                         scratch[ix.scratch_at(d, b, A_OFF + a)] = clip(mult)
                 if d.controller == CONTROLLER.global_:
@@ -150,9 +163,7 @@ def build_controllers(real, ix, fm):
                         o = (robot_ints[ix.robot_cell(d, b, c, CELL.row)] + (Hg - H)) * Wg \
                             + robot_ints[ix.robot_cell(d, b, c, CELL.col)]
                         out = weights[w0 + w2 + n_out * N_HIDDEN + o]
-                        acc = real(0.0)
-                        for j in range(N_HIDDEN):
-                            acc += weights[w0 + w2 + o * N_HIDDEN + j] * scratch[ix.scratch_at(d, b, H_OFF + j)]
+                        acc = dot(weights, scratch, d, b, w0 + w2 + o * N_HIDDEN, H_OFF, N_HIDDEN)
                         mult = real(1.0) + (sigmoid(out + acc) - real(OFFSET_SHIFT))
                         scratch[ix.scratch_at(d, b, A_OFF + a)] = clip(mult)
             if d.record != 0:
