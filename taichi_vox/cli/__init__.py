@@ -25,7 +25,24 @@ from .view import view
 @click.option("--verbose", "-v", is_flag=True, help="Also print the package's notes (e.g. figures not drawn).")
 @click.option("--taichi-banner", is_flag=True, help="Show Taichi's start-up banner ([Taichi] version, Starting on arch).")
 def main(verbose, taichi_banner):
-    """Batched EvoGym-faithful voxel soft robots and AFPO brain-body co-optimisation."""
+    """Batched EvoGym-faithful voxel soft robots and AFPO brain-body co-optimisation.
+
+    \b
+    Options mean the same in every command: --env (a world; walker and
+    Walker-v0 are one world, scored by the paper's R, every other task
+    by its episode return), --seeds (a list such as 1-10; one seed where
+    a command runs one), --arch (the backend), --out (where results go).
+    --out by default: a command that starts runs writes below ./runs
+    (evolve: runs/, grid: runs/grid, landscape: runs/landscape, ppo:
+    runs/ppo-ENV-BODY-seedK); a command that reads runs writes beside
+    the first one it reads (retrain: SOURCE/retrain, evaluate:
+    SOURCE/evaluate-*.csv, figures: PATH/figures, view: PATH/view.html,
+    render: RUNDIR).
+    Exit status: 0 done; 1 the command failed (a refused input, a run
+    that cannot be read or written); 2 a usage error (an unknown
+    option, command or name, a missing or malformed value); 128 + the
+    signal after a stop signal (a checkpoint is kept).
+    """
     from .progress import configure_logging
 
     if taichi_banner:

@@ -10,11 +10,15 @@ from .options import arch_option, fail, out_option, steps_option
 
 @click.command()
 @click.argument("results", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
-@out_option("figures", "Directory for PNG/PDF and summary.csv.")
+@out_option(None, "Directory for PNG/PDF and summary.csv [default: FIRST_RESULTS/figures].")
 def figures(results, out):
-    """Draw the paper's figures from any set of run directories (PNG + PDF + summary.csv)."""
+    """Draw the paper's figures from any set of run directories (PNG + PDF + summary.csv).
+
+    Each figure the runs cannot give is named with the reason ("skipped tsne: ...").
+    """
     from ..analysis import make_all_figures
 
+    out = out or str(Path(results[0]) / "figures")
     try:
         written = make_all_figures(list(results), out)
     except ValueError as exc:

@@ -20,8 +20,10 @@ from .progress import echo_results, run_with_progress
 @seeds_option()
 @generations_option(default=10000)
 @population_option()
-@out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k} for walker and bridge, "
-                    "OUT/{task id}-{size}-{controller}/seed{k} for a task (e.g. Climber-v0-5-fixed); "
+@out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k} for walker and bridge "
+                    "(Walker-v0 and BridgeWalker-v0 included: OUT/walker5-fixed), "
+                    "OUT/{task id}-{size}-{controller}/seed{k} for a task (e.g. Climber-v0-5-fixed, and "
+                    "Walker-v0-5-ppo for --controller ppo, scored by the return); "
                     "an algorithm other than afpo is appended (OUT/walker5-fixed-map-elites/seed{k}).")
 @arch_option()
 @precision_option()
@@ -113,8 +115,10 @@ def evaluate_cmd(sources, controller, out, arch, steps, env):
     With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
     """
     from ..evo.champions import cross_evaluate, load_champions
+    from ..evo.settings import canonical_env
     from ..evo.storage import evaluate_table_path, lock_table, write_table
 
+    env = canonical_env(env, controller) if env else None  # Walker-v0 is walker: not another task
     out = Path(out) if out else evaluate_table_path(sources[0], controller, env)
     try:
         with lock_table(out):

@@ -5,21 +5,25 @@ from pathlib import Path
 
 import click
 
-from .options import (arch_option, checkpoint_every_option, fail, out_option, population_option,
+from .options import (SCORING_RULE, arch_option, checkpoint_every_option, fail, out_option, population_option,
                       precision_option, seeds_option, steps_option)
 from .progress import ProgressLine, graceful_interrupt
 
 
 @click.command()
-@click.option("--settings", default="W5,W7,B5,B7", show_default=True, help="Comma-separated settings: the paper's (W=walker, B=bridge, then the size: W5) or an EvoGym task id, a colon and the size (Climber-v0:5).")
+@click.option("--settings", default="W5,W7,B5,B7", show_default=True,
+              help="Comma-separated settings: the paper's (W=walker, B=bridge, then a body size in 3..10: W5; the "
+                   "paper ran 5 and 7) or an EvoGym task id, a colon and a size its world holds (Climber-v0:5; "
+                   "Walker-v0:5 is W5). " + SCORING_RULE + ".")
 @click.option("--controllers", default="fixed,modular", show_default=True, help="Comma-separated co-optimised controllers.")
 @click.option("--algorithms", default="afpo", show_default=True,
               help="Comma-separated search strategies, one more grid axis: afpo, innovation-protection, map-elites, ga "
                    "(co-optimisation groups of other algorithms than afpo go to coopt/{experiment}-{algorithm}).")
 @seeds_option(help="Seeds per setting x controller, e.g. 1-10.")
 @click.option("--generations", type=click.IntRange(1), default=10000, show_default=True, help="Co-optimisation generations.")
-@click.option("--retrain-generations", type=click.IntRange(1), default=5000, show_default=True, help="Retraining generations.")
-@out_option("grid", "Grid directory (grid.json, stages, report.md).")
+@click.option("--retrain-generations", type=click.IntRange(1), default=None,
+              help="Retraining generations [default: half of --generations, at least 1; the paper's 5000].")
+@out_option("runs/grid", "Grid directory (grid.json, stages, report.md).")
 @click.option("--ray-address", default=None, help="Run each setting x controller group as a Ray task on this cluster ('auto', an address, or 'local' for a local Ray).")
 @click.option("--max-parallel", type=click.IntRange(1), default=None, help="At most this many groups at once on Ray.")
 @population_option(help="AFPO population.")
@@ -31,7 +35,7 @@ from .progress import ProgressLine, graceful_interrupt
 def grid(settings, controllers, algorithms, seeds, generations, retrain_generations, out, ray_address, max_parallel,
          population, steps, arch, precision, checkpoint_every, gpu_per_task):
     """The whole paper: co-optimisation, retraining, fixed-on-modular, figures and report.md,
-    on the paper's settings or any EvoGym task (e.g. --settings W5,Climber-v0:5,Carrier-v0:7).
+    on the paper's settings or any EvoGym task (e.g. --settings W5,Climber-v0:5,Carrier-v0:5).
 
     Rerunning the same command skips finished stages and resumes the rest from checkpoints.
     SIGTERM, SIGUSR1 or Ctrl-C checkpoint every running group after its current generation and exit.

@@ -6,22 +6,22 @@ import sys
 import click
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
-from .options import (ENV_HELP, arch_option, fail, out_option, population_option, precision_option,
-                      steps_option)
+from .options import (arch_option, env_option, fail, out_option, population_option, precision_option,
+                      single_seed_option, steps_option)
 
 
 @click.command()
-@click.option("--env", default="walker", show_default=True, metavar="ENV", help=ENV_HELP)
+@env_option(default="walker", show_default=True)
 @click.option("--size", type=int, default=3, show_default=True,
-              help="Box side: every valid SIZE x SIZE body (3; larger boxes need --sample).")
+              help="Box side, 3..5: every valid SIZE x SIZE body (4 and 5 need --sample).")
 @click.option("--generations", type=click.IntRange(1), default=299, show_default=True,
               help="AFPO generations per body after the initial population (the study's 300 recorded "
                    "generations = 299).")
 @click.option("--controller", type=click.Choice(LEARNABLE_CONTROLLERS), default="global", show_default=True,
               help="The evolved controller (global: one MLP over the box, like the study's centralised one).")
 @click.option("--sample", type=click.IntRange(1), default=None,
-              help="Evolve N valid bodies drawn uniformly with --seed instead of all of them.")
-@click.option("--seed", type=click.IntRange(0), default=0, show_default=True, help="Seed of the --sample draw.")
+              help="Evolve N valid bodies drawn uniformly with --seeds instead of all of them.")
+@single_seed_option(help="Seed of the --sample draw (one seed).")
 @click.option("--from-champions", "sources", type=click.Path(exists=True, file_okay=False), multiple=True,
               help="Evolve the champion bodies of these `evolve`/`grid` runs instead (repeatable): their place "
                    "in a landscape of the same protocol.")
@@ -35,7 +35,7 @@ from .options import (ENV_HELP, arch_option, fail, out_option, population_option
 @precision_option()
 @click.option("--checkpoint-every", type=click.IntRange(1), default=10, show_default=True,
               help="Checkpoint interval of a running chunk, in generations.")
-@out_option("landscape", "Output directory: landscape.json, chunks/, landscape.parquet, figures/.")
+@out_option("runs/landscape", "Output directory: landscape.json, chunks/, landscape.parquet, figures/.")
 @click.option("--ray-address", default=None,
               help="Run --shards shards as Ray tasks ('local' or a cluster address); --out must be shared.")
 @click.option("--shards", type=click.IntRange(1), default=None, help="With --ray-address: how many shards.")
@@ -50,8 +50,10 @@ def landscape(env, size, generations, controller, sample, seed, sources, shard, 
     """
     from ..evo.landscape import LandscapePlan, champion_body_ids, parse_shard, run_landscape, run_shards_on_ray
     from ..evo.storage import LandscapeDir
+    from ..evo.settings import canonical_env
     from .progress import graceful_interrupt
 
+    env = canonical_env(env)  # Walker-v0 -> walker: one world, the paper's R
     try:
         bodies, outside = champion_body_ids(sources, size) if sources else (None, [])
         if outside:

@@ -14,10 +14,12 @@ PRECISIONS = ("f64", "f32")
 
 
 class LazyChoice(click.Choice):
-    """A click.Choice whose choices come from `load()` the first time they are needed."""
+    """A click.Choice whose choices come from `load()` the first time they are needed. Case is
+    ignored (the registry's spelling is passed on), and an unknown name is answered with the
+    closest valid ones before the list (a usage error: exit status 2)."""
 
-    def __init__(self, load, case_sensitive: bool = True):
-        self._load, self._choices = load, None
+    def __init__(self, load, case_sensitive: bool = False, kind: str = "env"):
+        self._load, self._choices, self.kind = load, None, kind
         self.case_sensitive = case_sensitive
 
     @property
@@ -26,9 +28,29 @@ class LazyChoice(click.Choice):
             self._choices = tuple(self._load())
         return self._choices
 
+    def convert(self, value, param, ctx):
+        by_lower = {c.lower(): c for c in self.choices}
+        if str(value) in self.choices:
+            return str(value)
+        if not self.case_sensitive and str(value).lower() in by_lower:
+            return by_lower[str(value).lower()]
+        from ..evo.settings import unknown_name
 
-def _world_names():
-    """The paper's short names, then every EvoGym task id of the one task registry."""
+        self.fail(unknown_name(self.kind, value, self.choices), param, ctx)
+
+
+def evolvable_world_names():
+    """The paper's short names, then the task ids a run can use (those scored in the kernel;
+    the registry says which), in registry order."""
+    from ..envs import WORLD_NAMES
+    from ..envs.tasks.registry import kernel_scored_task_ids
+
+    return (*WORLD_NAMES, *kernel_scored_task_ids())
+
+
+def ppo_world_names():
+    """Every task id (PPO steps the gymnasium environment, random starts included), and the
+    paper's short names for Walker-v0 and BridgeWalker-v0."""
     from ..envs import WORLD_NAMES
     from ..envs.task_worlds import TASK_IDS
 
@@ -73,7 +95,7 @@ EVOLVE_CONTROLLER_HELP = CONTROLLER_HELP + (" ppo: every new body's controller t
                                             "see --ppo-timesteps).")
 
 arch_option = _option("--arch", type=click.Choice(ARCHES), default="auto", show_default=True,
-                      help="Taichi backend (auto: CUDA when available).")
+                      help="Backend of the simulation (and of tvox ppo's networks; auto: CUDA when available).")
 steps_option = _option("--steps", type=click.IntRange(1), default=None,
                        help="Episode length in env steps (default: the task's EvoGym limit, e.g. 400 for "
                             "Climber-v0; 500 for walker and bridge).")
@@ -90,9 +112,26 @@ algorithm_option = _option("--algorithm", default="afpo", show_default=True, met
 generations_option = _option("--generations", type=click.IntRange(1), show_default=True, help="AFPO generations.")
 seeds_option = _option("--seeds", default="1-10", show_default=True, callback=lambda ctx, param, v: parse_seeds(v),
                        help="Seeds run in lockstep, e.g. 1-10 or 1,3,5.")
-ENV_HELP = ("World: the paper's walker (Walker-v0) or bridge (BridgeWalker-v0), scored by the paper's fitness R, "
-            "or any EvoGym task id (e.g. Climber-v0, Carrier-v0), scored by its episode return.")
-env_option = _option("--env", type=LazyChoice(_world_names), metavar="ENV", help=ENV_HELP)
+
+
+def one_seed(ctx, param, value):
+    """--seeds of a command that runs one seed: a single seed such as 3 (a list is refused)."""
+    if value is None:
+        return None
+    seeds = parse_seeds(str(value))
+    if len(seeds) != 1:
+        raise click.BadParameter(f"{value!r} names {len(seeds)} seeds; this command takes one, e.g. --seeds 1 "
+                                 "(run it once per seed)")
+    return seeds[0]
+
+
+single_seed_option = _option("--seeds", "seed", default="0", show_default=True, callback=one_seed, metavar="SEED")
+SCORING_RULE = ("walker and Walker-v0 (bridge and BridgeWalker-v0) are one world and one setting (W5, "
+                "walker5-fixed), scored by the paper's fitness R; every other EvoGym task id is scored by its "
+                "episode return")
+ENV_HELP = ("World: the paper's walker or bridge, or an EvoGym task id (e.g. Climber-v0, Carrier-v0); "
+            + SCORING_RULE + ". Case is ignored.")
+env_option = _option("--env", type=LazyChoice(evolvable_world_names), metavar="ENV", help=ENV_HELP)
 controller_option = _option("--controller", type=click.Choice(CONTROLLER_NAMES), help=CONTROLLER_HELP)
 learnable_controller_option = _option("--controller", type=click.Choice(LEARNABLE_CONTROLLERS), default="modular",
                                       show_default=True, help="The fresh learnable controller evolved on the frozen bodies.")

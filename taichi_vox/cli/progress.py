@@ -37,7 +37,8 @@ class _StopFlag:
 
 
 @contextmanager
-def graceful_interrupt():
+def graceful_interrupt(unit: str = "generation"):
+    """Stop signals ask for a checkpoint after the current `unit` (a generation; tvox ppo: an update)."""
     flag = _StopFlag()
 
     def handler(signum, frame):
@@ -47,9 +48,9 @@ def graceful_interrupt():
             return  # already stopping
         flag.requested, flag.signum = True, signum
         if signum == signal.SIGINT:
-            click.echo("\ninterrupt: checkpointing after this generation (Ctrl-C again to abort)", err=True)
+            click.echo(f"\ninterrupt: checkpointing after this {unit} (Ctrl-C again to abort)", err=True)
         else:
-            click.echo(f"\n{signal.Signals(signum).name}: checkpointing after this generation, then exiting", err=True)
+            click.echo(f"\n{signal.Signals(signum).name}: checkpointing after this {unit}, then exiting", err=True)
 
     previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
     try:

@@ -11,7 +11,7 @@ import torch
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
 from .config import NEWER_KEY_DEFAULTS, EvolutionConfig, check_env, check_size_fits
-from .settings import experiment_name, retrain_experiment_name, setting_name
+from .settings import canonical_env, experiment_name, retrain_experiment_name, setting_name
 from .storage import RunDir, RunDirError
 
 
@@ -122,11 +122,12 @@ def retrain_plans(records: Sequence[ChampionRecord], out, generations: int, cont
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"champions of {source} come from repeated seeds {list(seeds)}: "
                              "pass one experiment's output at a time")
-        target = first.env if env is None else env
-        transfer = target != first.env
+        own = canonical_env(first.env, controller)  # 'Walker-v0' and 'walker' are one world
+        target = own if env is None else canonical_env(env, controller)
+        transfer = target != own
         cfg = EvolutionConfig(env=target, size=first.size, controller=controller, generations=generations,
                               seeds=seeds, mode="retrain", source=source,
-                              source_env=first.env if transfer else "", **config_kw)
+                              source_env=own if transfer else "", **config_kw)
         name = retrain_experiment_name(source, controller, target if transfer else None)
         dirs = [Path(out) / name / f"seed{s}" for s in seeds]
         plans.append((cfg, dirs, [r.body for r in recs]))
@@ -148,7 +149,7 @@ def cross_evaluate(records: Sequence[ChampionRecord], controller: str = "fixed",
     rows = []
     for source_env in sorted({r.env for r in records}):
         recs = [r for r in records if r.env == source_env]
-        target = source_env if env is None else env
+        target = source_env if env is None else canonical_env(env, controller)
         kw = dict(eval_kw)
         if controller in LEARNABLE_CONTROLLERS:
             bad = [str(r.run_dir) for r in recs if r.controller != controller]

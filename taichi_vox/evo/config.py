@@ -12,7 +12,8 @@ import numpy as np
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..envs import EPISODE_STEPS, WORLD_NAMES
 from ..envs.task_worlds import TASK_IDS, task_info, task_world
-from .settings import ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, experiment_name, is_task, setting_name
+from .settings import (ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, canonical_env, experiment_name, is_task,
+                       setting_name, unknown_name)
 
 MODES = ("coopt", "retrain")
 ARCHES = ("auto", "cpu", "cuda")
@@ -65,9 +66,8 @@ def check_env(env) -> None:
     if not isinstance(env, str) or env not in TASK_IDS:
         from ..kernels.rewards import NOT_FUSED
 
-        raise ValueError(f"unknown env {env!r}: expected {' or '.join(WORLD_NAMES)} (the paper's worlds) or an "
-                         f"EvoGym task id; valid ids: {', '.join(evolvable_task_ids())} "
-                         f"(not scored yet: {', '.join(t for t in TASK_IDS if t in NOT_FUSED)})")
+        raise ValueError(unknown_name("env", env, (*WORLD_NAMES, *evolvable_task_ids()))
+                         + f"; not scored in the kernel: {', '.join(t for t in TASK_IDS if t in NOT_FUSED)}")
     from ..evaluation import scoring_task
 
     scoring_task(env)  # raises for a task the kernel cannot score, naming it and why
@@ -141,6 +141,11 @@ class EvolutionConfig:
 
     def __post_init__(self):
         seeds = (self.seeds,) if isinstance(self.seeds, numbers.Integral) else self.seeds
+        if isinstance(self.env, str):  # one name per world and scoring rule ('Walker-v0' -> 'walker')
+            object.__setattr__(self, "env", canonical_env(self.env, self.controller))
+        if self.source_env:
+            source_env = canonical_env(self.source_env, self.controller)
+            object.__setattr__(self, "source_env", "" if source_env == self.env else source_env)
         object.__setattr__(self, "seeds", tuple(_plain(s) for s in seeds))
         if self.steps is None and isinstance(self.env, str) and (self.env in WORLD_NAMES or is_task(self.env)):
             object.__setattr__(self, "steps", default_steps(self.env))

@@ -56,7 +56,7 @@ class GridPlan:
     controllers: tuple[str, ...] = ("fixed", "modular")
     seeds: tuple[int, ...] = tuple(range(1, 11))
     generations: int = 10000
-    retrain_generations: int = 5000
+    retrain_generations: int | None = None  # None: half of `generations` (the paper's 10000 / 5000), at least 1
     population: int = 16
     steps: int | None = None  # None: each setting's default (see `steps_for`)
     arch: str = "auto"
@@ -66,6 +66,8 @@ class GridPlan:
 
     def __post_init__(self):
         settings = tuple(normalise_setting(s) for s in self.settings)  # ValueError for a bad name
+        if self.retrain_generations is None and isinstance(self.generations, int):
+            object.__setattr__(self, "retrain_generations", max(1, self.generations // 2))
         object.__setattr__(self, "settings", settings)
         object.__setattr__(self, "controllers", tuple(self.controllers))
         object.__setattr__(self, "algorithms", tuple(self.algorithms))

@@ -48,6 +48,7 @@ import numpy as np
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
 from .config import EvolutionConfig, check_env, check_size_fits
+from .settings import MIN_SIZE
 
 N_MATERIALS = 5
 MIN_VOXELS = 3
@@ -226,9 +227,11 @@ class LandscapePlan:
         if self.controller not in LEARNABLE_CONTROLLERS:
             raise ValueError(f"the landscape evolves controllers: --controller must be one of "
                              f"{', '.join(LEARNABLE_CONTROLLERS)}, got {self.controller!r}")
-        if isinstance(self.size, bool) or not isinstance(self.size, int) or not 3 <= self.size <= MAX_ID_SIZE:
-            raise ValueError(f"landscape size must be in 3..{MAX_ID_SIZE} (a body id must fit 64 bits), "
-                             f"got {self.size!r}")
+        if isinstance(self.size, bool) or not isinstance(self.size, int) or not MIN_SIZE <= self.size <= MAX_ID_SIZE:
+            why = (f"runs evolve bodies in boxes of at least {MIN_SIZE}x{MIN_SIZE}, as evolve does"
+                   if isinstance(self.size, int) and self.size < MIN_SIZE else
+                   f"a body id must fit 64 bits up to {MAX_ID_SIZE}x{MAX_ID_SIZE}")
+            raise ValueError(f"landscape size must be in {MIN_SIZE}..{MAX_ID_SIZE} ({why}), got {self.size!r}")
         check_size_fits(self.env, self.size)
         if self.bodies is not None:
             self._check_bodies()

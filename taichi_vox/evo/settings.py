@@ -13,15 +13,25 @@ experiment names (config.json's `source`, grid.json's task keys), so they keep t
 A task's experiments are '<task id>-<size>-<controller>': 'Climber-v0-5-fixed',
 'Climber-v0-5-fixed-retrain-modular'.
 
+Scoring (one rule, stated here and in the CLI help): the paper's two worlds are one setting
+whatever they are called: 'walker' and 'Walker-v0' (and 'bridge' and 'BridgeWalker-v0') are the
+same world, scored by the paper's R and named 'W5' / 'walker5-fixed' (`canonical_env`). Every
+other EvoGym task is scored by its episode return. Controller 'ppo' (a PPO policy trained on the
+task's reward) is scored by its evaluation return on every task, so its runs of the paper's
+worlds carry the task id: 'Walker-v0-5-ppo', setting 'Walker-v0:5'.
+
 World names come from `taichi_vox.envs.WORLD_NAMES`, task ids from
 `taichi_vox.envs.task_worlds.TASK_IDS` and controller names from
 `taichi_vox.controllers.constants.EVOLVE_CONTROLLERS` (CONTROLLER_NAMES and 'ppo'); nothing here lists them again.
 """
 from __future__ import annotations
 
-from ..controllers.constants import EVOLVE_CONTROLLERS
+import difflib
+
+from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..envs import WORLD_NAMES
 from ..envs.task_worlds import TASK_IDS
+from ..envs.tasks.registry import PAPER_WORLDS
 
 MIN_SIZE, MAX_SIZE = 3, 10
 # Search strategies (`evo.strategies` implements one module per name). AFPO's experiments keep
@@ -32,6 +42,35 @@ ENV_LETTERS = {name: name[0].upper() for name in WORLD_NAMES}  # walker -> W, br
 LETTER_ENVS = {letter: name for name, letter in ENV_LETTERS.items()}
 if len(LETTER_ENVS) != len(ENV_LETTERS):  # pragma: no cover - guards a new world's name
     raise ImportError(f"two worlds share a setting letter: {ENV_LETTERS}")
+
+
+PAPER_TASK_WORLDS = {task: name for name, task in PAPER_WORLDS.items()}  # Walker-v0 -> walker
+
+
+def canonical_env(env, controller: str | None = None) -> str:
+    """The one name of a world under its scoring rule (module docstring): 'Walker-v0' ->
+    'walker' (the paper's R), except for controller 'ppo' (scored by the task's return), for
+    which 'walker' -> 'Walker-v0'. Any other name is returned as given."""
+    env = str(env)
+    if controller == PPO_CONTROLLER:
+        return PAPER_WORLDS.get(env, env)
+    return PAPER_TASK_WORLDS.get(env, env)
+
+
+def closest_names(name, valid, n: int = 3) -> list[str]:
+    """Up to `n` names of `valid` closest to `name` (case ignored), best first."""
+    by_lower = {}
+    for v in valid:
+        by_lower.setdefault(str(v).lower(), str(v))
+    near = difflib.get_close_matches(str(name).strip().lower(), list(by_lower), n=n, cutoff=0.6)
+    return [by_lower[k] for k in near]
+
+
+def unknown_name(kind: str, name, valid) -> str:
+    """The one-line answer to an unknown name: the closest matches first, then every valid name."""
+    near = closest_names(name, valid)
+    hint = f"; did you mean {' or '.join(near)}?" if near else ""
+    return f"unknown {kind} {str(name)!r}{hint} (valid: {', '.join(map(str, valid))})"
 
 
 def is_task(env) -> bool:
@@ -68,22 +107,30 @@ def parse_setting(name: str) -> tuple[str, int]:
         task, _, digits = raw.rpartition(":")
         task_id = _task_id(task)
         if task_id is None:
-            raise ValueError(f"setting {raw!r}: unknown task {task.strip()!r}; valid ids: {', '.join(TASK_IDS)}")
+            raise ValueError(f"setting {raw!r}: " + unknown_name("task", task.strip(), TASK_IDS))
         if not digits.strip().isdigit():
             raise ValueError(f"setting {raw!r} is not like '{task_id}:5' (task id, a colon, then the size)")
         return task_id, _check_size(raw, int(digits))
+    if _task_id(raw) is not None:  # a task id without its size
+        raise ValueError(f"setting {raw!r} lacks the body size: give it as '{_task_id(raw)}:5' "
+                         f"(task id, a colon, then a size in {MIN_SIZE}..{MAX_SIZE})")
     name = raw.upper()
     if len(name) < 2 or name[0] not in LETTER_ENVS or not name[1:].isdigit():
         examples = ", ".join(f"{letter}5" for letter in LETTER_ENVS)
         worlds = ", ".join(f"{letter} = {env}" for letter, env in LETTER_ENVS.items())
-        raise ValueError(f"setting {name!r} is not like {examples} ({worlds}, then the size) "
-                         f"or a task id, a colon and the size such as Climber-v0:5")
-    return LETTER_ENVS[name[0]], _check_size(name, int(name[1:]))
+        near = closest_names(raw.partition(":")[0], TASK_IDS)
+        hint = f" (did you mean {near[0]}:5?)" if near else ""
+        raise ValueError(f"setting {raw!r} is not like {examples} ({worlds}, then a size in {MIN_SIZE}..{MAX_SIZE}) "
+                         f"or a task id, a colon and the size such as Climber-v0:5{hint}")
+    return LETTER_ENVS[name[0]], _check_size(raw, int(name[1:]))
 
 
 def normalise_setting(name: str) -> str:
-    """The canonical spelling of a setting: 'w5' -> 'W5', 'climber-v0:5' -> 'Climber-v0:5'."""
-    return setting_name(*parse_setting(name))
+    """The canonical spelling of a setting: 'w5' -> 'W5', 'climber-v0:5' -> 'Climber-v0:5', and
+    the paper's worlds by their task ids, scored by the paper's R as they are: 'Walker-v0:5' ->
+    'W5' (`canonical_env`)."""
+    env, size = parse_setting(name)
+    return setting_name(canonical_env(env), size)
 
 
 def is_paper_setting(name: str) -> bool:
@@ -159,7 +206,7 @@ def experiment_controller(name: str) -> str | None:
     return last if last in EVOLVE_CONTROLLERS else None
 
 
-__all__ = ["MIN_SIZE", "MAX_SIZE", "ENV_LETTERS", "is_task", "setting_name", "parse_setting",
+__all__ = ["canonical_env", "closest_names", "unknown_name", "PAPER_TASK_WORLDS", "MIN_SIZE", "MAX_SIZE", "ENV_LETTERS", "is_task", "setting_name", "parse_setting",
            "normalise_setting", "is_paper_setting", "setting_label", "setting_order_key", "experiment_name",
            "retrain_experiment_name", "experiment_controller", "experiment_algorithm", "ALGORITHM_NAMES",
            "DEFAULT_ALGORITHM"]

@@ -52,6 +52,19 @@ def collect(tables: Iterable[Mapping[str, Task]]) -> dict[str, Task]:
 TASKS: dict[str, Task] = collect(FAMILIES.values())
 TASK_IDS: tuple[str, ...] = tuple(TASKS)
 
+def random_start_task_ids() -> tuple[str, ...]:
+    """Tasks whose start is drawn anew for every episode (`Task.init_state`): the batched
+    `evaluate` scores fixed episodes, so these are not scored in the kernel (`kernels.rewards.NOT_FUSED`
+    is this set) and runs cannot use them; gymnasium and PPO can."""
+    return tuple(t for t, task in TASKS.items() if task.init_state is not None)
+
+
+def kernel_scored_task_ids() -> tuple[str, ...]:
+    """The task ids `evaluate` scores in the kernel, which `tvox evolve`/`grid`/`retrain` accept."""
+    refused = set(random_start_task_ids())
+    return tuple(t for t in TASK_IDS if t not in refused)
+
+
 # the paper's two worlds: short name -> the task whose world (and goal line, its rule's goal_x)
 # it is; `envs.worlds.get_world` builds them
 PAPER_WORLDS: Mapping[str, str] = {"walker": "Walker-v0", "bridge": "BridgeWalker-v0"}
