@@ -295,6 +295,47 @@ def robot_object(body, env: str):
 GIF_NAME, TIMELAPSE_NAME = "episode.gif", "timelapse.png"
 
 
+def policy_trajectories(episodes, *, arch: str = "cpu", precision: str = "f64", every: int = 1):
+    """The point tracks of PPO policy episodes (`learn.replay.PolicyEpisodes`): their actions
+    re-simulated open loop (`evaluation.record_trajectories` with an action array)."""
+    from ..evaluation import record_trajectories
+
+    steps = int(episodes.actions.shape[1])
+    return record_trajectories(episodes.bodies, episodes.task_id, episodes.actions, None, steps, arch, precision,
+                               every=every)
+
+
+def run_kind(path) -> str:
+    """What wrote directory `path`: 'evolution' (tvox evolve / retrain / grid: config.json with an
+    env), 'ppo' (tvox ppo), 'landscape' (tvox landscape) or 'unknown'."""
+    from ..learn.replay import is_ppo_dir
+
+    path = Path(path)
+    if is_ppo_dir(path):
+        return "ppo"
+    if (path / "landscape.json").exists():
+        return "landscape"
+    if (path / "config.json").exists():
+        return "evolution"
+    return "unknown"
+
+
+KIND_NAMES = {"ppo": "a tvox ppo training directory (PPO on given bodies)",
+              "landscape": "a tvox landscape directory (controllers evolved on every body of a box)",
+              "evolution": "an evolution run directory", "unknown": "not a run directory"}
+
+
+def _draw_episode(frames, body, env, png_path: Path, gif_path: Path | None, title: str, n_frames: int,
+                  gif_stride: int, layout: str):
+    """The timelapse strip (and, with `gif_path`, the GIF) of one episode's frames."""
+    from ..envs import get_world
+
+    robot, terrain = robot_object(body, env), get_world(env).terrain
+    png = timelapse(frames, robot, terrain, png_path, n_frames=n_frames, layout=layout, title=title)
+    g = animate_gif(frames, robot, terrain, gif_path, stride=gif_stride) if gif_path is not None else None
+    return png, g
+
+
 def render_champion(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, steps: int | None = None,
                     arch: str = "cpu", precision: str = "f64", gif_stride: int = 5,
                     layout: str = "overlay") -> dict:
@@ -302,36 +343,83 @@ def render_champion(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, s
 
     Writes ``timelapse.png`` (and ``episode.gif`` when `gif`) under `out_dir`, drawing only
     the frames of the episode itself (up to the step it ended at); `steps` defaults to the
-    run's own episode length. Returns {'timelapse': path, 'gif': path or None, 'fitness':
-    re-simulated fitness, 'stored_fitness': the champion's stored fitness}. Files are read
-    through `RunDir` (RunDirError names a missing or damaged one). Needs the Taichi simulator.
+    run's own episode length. A PPO controller (`--controller ppo`) plays its trained policy's
+    mean action (`learn.replay`). A `tvox ppo` directory is drawn by `render_ppo_run`; a
+    landscape directory is refused naming its kind (ValueError). Returns {'timelapse': path,
+    'gif': path or None, 'fitness': re-simulated fitness (a PPO policy: its episode return),
+    'stored_fitness': the champion's stored fitness, 'files': every file written, 'score':
+    'fitness' or 'return'}. Files are
+    read through `RunDir` (RunDirError names a missing or damaged one). Needs the Taichi simulator.
     """
-    from ..envs import get_world
     from ..evaluation import record_trajectory
     from ..evo.storage import RunDir
 
+    kind = run_kind(run_dir)
+    if kind == "ppo":
+        return render_ppo_run(run_dir, out_dir, n_frames=n_frames, gif=gif, arch=arch, gif_stride=gif_stride,
+                              layout=layout)
+    if kind == "landscape":
+        raise ValueError(f"{run_dir} is {KIND_NAMES[kind]}, which holds no champion episode: tvox landscape "
+                         "draws its figures (DIRECTORY/figures); render one of its bodies with tvox evolve or tvox ppo")
     rd, out_dir = RunDir(run_dir), Path(out_dir)
     cfg = rd.read_config()
     champ = rd.read_champion()
     controller = cfg.get("controller", "fixed")
-    weights = None if controller == "fixed" else champ.weights
     env = cfg.get("env", "walker")
-    steps = int(steps if steps is not None else cfg.get("steps", 500))
-    rob_f, ter_f, res = record_trajectory(champ.body, env=env, controller=controller, weights=weights,
-                                          steps=steps, arch=arch, precision=precision)
-    n = int(res.steps[0]) + 1  # frames after the end of the episode are not meaningful
+    if controller == "ppo":
+        from ..learn.replay import champion_episodes
+
+        episodes = champion_episodes(cfg, champ.body, champ.weights, arch=arch, steps=steps)
+        rec = policy_trajectories(episodes, arch=arch, precision=str(cfg.get("precision", precision)))
+        n = int(min(episodes.lengths[0], rec.result.steps[0])) + 1
+        rob_f, ter_f = rec.robot[0, :, :int(rec.robot_points[0])], rec.world[0]
+        fitness = float(episodes.returns[0])
+    else:
+        weights = None if controller == "fixed" else champ.weights
+        steps = int(steps if steps is not None else cfg.get("steps", 500))
+        rob_f, ter_f, res = record_trajectory(champ.body, env=env, controller=controller, weights=weights,
+                                              steps=steps, arch=arch, precision=precision)
+        n = int(res.steps[0]) + 1  # frames after the end of the episode are not meaningful
+        fitness = float(res.fitness[0])
     frames = (rob_f[:n], ter_f[:n])
-    robot, terrain = robot_object(champ.body, env), get_world(env).terrain
     out_dir.mkdir(parents=True, exist_ok=True)
-    title = f"{cfg.get('env')} {cfg.get('size')} {controller} seed {cfg.get('seed')}: fitness {float(res.fitness[0]):.3f}"
-    png = timelapse(frames, robot, terrain, out_dir / TIMELAPSE_NAME, n_frames=n_frames, layout=layout,
-                    title=title)
-    g = animate_gif(frames, robot, terrain, out_dir / GIF_NAME, stride=gif_stride) if gif else None
-    return {"timelapse": png, "gif": g, "fitness": float(res.fitness[0]), "stored_fitness": champ.fitness}
+    what = "return" if controller == "ppo" else "fitness"
+    title = f"{cfg.get('env')} {cfg.get('size')} {controller} seed {cfg.get('seed')}: {what} {fitness:.3f}"
+    png, g = _draw_episode(frames, champ.body, env, out_dir / TIMELAPSE_NAME, out_dir / GIF_NAME if gif else None,
+                           title, n_frames, gif_stride, layout)
+    return {"timelapse": png, "gif": g, "fitness": fitness, "stored_fitness": champ.fitness,
+            "files": [png] + ([g] if g is not None else []), "score": what}
+
+
+def render_ppo_run(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, arch: str = "cpu",
+                   gif_stride: int = 5, layout: str = "overlay") -> dict:
+    """Every body of a finished `tvox ppo` directory playing its best-evaluated policy: one
+    timelapse-{body}.png (and .gif) each under `out_dir`. Returns render_champion's dict for the
+    first body, with 'files' listing every file and 'returns' every body's episode return."""
+    from ..learn.replay import ppo_dir_episodes, ppo_dir_names
+
+    out_dir = Path(out_dir)
+    episodes = ppo_dir_episodes(run_dir, arch=arch)
+    rec = policy_trajectories(episodes, arch=arch)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names, files, first = ppo_dir_names(run_dir), [], None
+    for i, (body, name) in enumerate(zip(episodes.bodies, names)):
+        n = int(min(episodes.lengths[i], rec.result.steps[i])) + 1
+        frames = (rec.robot[i, :n, :int(rec.robot_points[i])], rec.world[i, :n])
+        stem = Path(str(name)).stem or f"body{i}"
+        title = f"{episodes.task_id} {stem} (tvox ppo): return {float(episodes.returns[i]):.3f}"
+        png, g = _draw_episode(frames, body, episodes.task_id, out_dir / f"timelapse-{stem}.png",
+                               out_dir / f"episode-{stem}.gif" if gif else None, title, n_frames, gif_stride, layout)
+        files += [png] + ([g] if g is not None else [])
+        if first is None:
+            first = (png, g)
+    return {"timelapse": first[0], "gif": first[1], "fitness": float(episodes.returns[0]), "stored_fitness": None,
+            "files": files, "returns": [float(r) for r in episodes.returns], "score": "return"}
 
 
 __all__ = [
     "MATERIAL_COLORS", "MATERIAL_NAMES", "new_figure", "material_legend_handles", "draw_body",
     "draw_robot", "draw_terrain", "normalise_frames", "select_frames", "timelapse", "render_frame",
-    "animate_gif", "robot_object", "render_champion", "GIF_NAME", "TIMELAPSE_NAME",
+    "animate_gif", "robot_object", "render_champion", "render_ppo_run", "policy_trajectories", "run_kind",
+    "KIND_NAMES", "GIF_NAME", "TIMELAPSE_NAME",
 ]

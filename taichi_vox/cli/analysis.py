@@ -37,7 +37,11 @@ def figures(results, out):
 @arch_option()
 @steps_option()
 def render(rundir, frames, gif, out, arch, steps):
-    """Timelapse strip (and optionally a GIF) of a run champion's episode, drawn headless."""
+    """Timelapse strip (and optionally a GIF) of a run champion's episode, drawn headless.
+
+    RUNDIR: a run directory of tvox evolve, retrain or grid (any controller, PPO included) or a
+    tvox ppo directory (one strip per body).
+    """
     from ..analysis.render import render_champion
     from ..evo.storage import RunDirError
 
@@ -48,6 +52,7 @@ def render(rundir, frames, gif, out, arch, steps):
         fail(f"cannot read the champion of {rundir}: {exc}")
     except ValueError as exc:
         fail(exc)
-    click.echo(f"wrote {written['timelapse']} (fitness {written['fitness']:.4f})")
-    if written["gif"] is not None:
-        click.echo(f"wrote {written['gif']}")
+    for path in written["files"]:
+        click.echo(f"wrote {path}")
+    click.echo(f"{written['score']} {written['fitness']:.4f}" + (f" (stored {written['stored_fitness']:.4f})"
+                                                    if written["stored_fitness"] is not None else ""))
