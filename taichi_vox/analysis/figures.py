@@ -35,8 +35,9 @@ Figures (file names):
                        fixed bodies': `tvox retrain --from-champions RUNS --env OTHER`, config
                        source_env) or champion bodies scored in another task ('fixed scored on
                        modular bodies': the evaluate-*-on-OTHER.csv tables of `tvox evaluate
-                       --env OTHER` found under the same paths), the diagonal the source
-                       co-optimisation runs' own champions (scored panels: only when the
+                       --env OTHER` found under the same paths); the diagonal is the same-task
+                       retrain (`tvox retrain` without --env) in a retrained panel and the source
+                       co-optimisation runs' own champions in a scored panel (only when the
                        controller is the bodies' own); cells also in transfer_matrix.csv. Drawn
                        by default only when either kind is loaded; asked for by name without
                        them it is skipped with a note
@@ -68,7 +69,7 @@ from . import stats as S
 from .render import draw_body, material_legend_handles, new_figure
 from ..evo.storage import DIVERSITY_COLUMNS
 from ..evo.settings import setting_label, setting_name
-from .runs import COOPT_GROUPS, RunData, as_run_data, order_groups, order_settings
+from .runs import COOPT_GROUPS, RunData, as_run_data, base_group, order_groups, order_settings
 
 log = logging.getLogger(__name__)
 
@@ -80,6 +81,7 @@ GROUP_COLORS = {
     "fixed": "#D9822B",
     "modular": "#2F6DB5",
     "global": "#3B9A57",
+    "ppo": "#B5403A",
     "modular retrained on modular bodies": "#8DB3E2",
     "modular retrained on fixed bodies": "#8E5BB5",
     "global retrained on global bodies": "#9FD4A9",
@@ -144,20 +146,25 @@ def algorithm_group(group: str) -> tuple[str, str] | None:
     else None."""
     from ..evo.settings import ALGORITHM_NAMES
 
-    head, _, tail = str(group).partition(" (")
+    head, _, tail = base_group(group).partition(" (")
     if head in COOPT_GROUPS and tail.endswith(")") and tail[:-1] in ALGORITHM_NAMES:
         return head, tail[:-1]
     return None
 
 
 def coopt_groups(groups) -> list[str]:
-    """The co-optimisation groups among `groups`: the controllers (AFPO) and every algorithm's."""
-    return [g for g in groups if g in COOPT_GROUPS or algorithm_group(g) is not None]
+    """The co-optimisation groups among `groups`: the controllers (AFPO, PPO) and every algorithm's,
+    also where a place tells a repeated name apart ('modular [runs/sig]')."""
+    return [g for g in groups if base_group(g) in COOPT_GROUPS or algorithm_group(g) is not None]
 
 
 def _coopt(data: RunData, groups=None) -> RunData:
-    groups = list(coopt_groups(data.runs["group"].unique()) if groups is None else groups)
-    return data.subset(data.runs["group"].isin(groups))
+    """The co-optimisation runs (every controller and strategy), or those of `groups`."""
+    if groups is None:
+        if "coopt" in data.runs.columns:
+            return data.subset(data.runs["coopt"].astype(bool))
+        groups = coopt_groups(data.runs["group"].unique())
+    return data.subset(data.runs["group"].isin(list(groups)))
 
 
 def _draw_brackets(ax, positions: dict, tests: pd.DataFrame, top: float, span: float,
@@ -413,10 +420,13 @@ def fig_tsne(data, out_dir, *, groups: Sequence[str] | None = None, seed: int = 
     counts = runs.groupby("setting").size()
     if runs.empty or counts.max() < 2:
         raise FigureSkipped("fewer than 2 co-optimisation champion bodies in every setting")
-    points, dists = S.tsne_bodies(runs, groups=list(COOPT_GROUPS if groups is None else groups),
-                                  seed=seed, perplexity=perplexity)
+    single = sorted(counts[counts < 2].index)
+    if single:
+        log.warning("tsne: left out %s (one champion body each: nothing to embed)", ", ".join(single))
+    runs = runs[runs["setting"].isin(set(counts[counts >= 2].index))]
+    points, dists = S.tsne_bodies(runs, groups=list(runs["group"].unique()), seed=seed, perplexity=perplexity)
     if points.empty:
-        raise FigureSkipped("no setting with champion bodies of one shape")
+        raise FigureSkipped("no setting whose champion bodies share one shape")
     settings = order_settings(points["setting"].unique())
     fig, axes = _panels(len(settings), panel_size=(3.8, 3.6))
     rows = []
@@ -548,6 +558,16 @@ def _own_champions(runs: pd.DataFrame, setting: str, controller: str) -> list[fl
     return list(own["final_fitness"])
 
 
+def _same_task_retrains(runs: pd.DataFrame, setting: str, controller: str, source_controller: str) -> list[float]:
+    """Final fitness of the retrain runs of `controller` on `source_controller` bodies in their own
+    task `setting` (`tvox retrain --from-champions SOURCE` without --env): a retrained panel's
+    diagonal, what the off-diagonal transfer runs are compared with."""
+    src = runs["source_controller"].fillna("frozen")
+    same = runs[(runs["setting"] == setting) & (runs["mode"] == "retrain") & (runs["controller"] == controller)
+                & (src == source_controller) & runs["source_env"].isna()]
+    return list(same["final_fitness"])
+
+
 def transfer_cells(data, *, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
     """The transfer matrix's cells (columns TRANSFER_COLUMNS): per panel, source setting and
     target setting, the median fitness over seeds with a 95% bootstrap CI of the median and n.
@@ -558,8 +578,11 @@ def transfer_cells(data, *, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
       scored once under `controller` in the target task (``fitness`` of the evaluate-*-on-*.csv
       rows in ``data.transfer_evaluations``).
 
-    Diagonal cells are the co-optimisation runs of the source setting with the source
-    controller (the champions the bodies came from), where loaded. In a scored panel the
+    The diagonal of a retrained panel is the same-task retrain: the runs of the same controller
+    retrained on the same champion bodies in their own task (`tvox retrain --from-champions SOURCE`
+    without --env), where loaded, else empty; comparing a transfer with it isolates what the task
+    change costs. The diagonal of a scored panel is the co-optimisation runs of the source setting
+    with the source controller (the champions the bodies came from), where loaded. In a scored panel the
     diagonal is shown only when the scoring controller is the bodies' own (e.g. 'fixed scored
     on fixed bodies'): for 'fixed scored on modular bodies' the matching diagonal would be the
     fixed controller on those bodies in their own task, which is not loaded, and the modular
@@ -574,9 +597,9 @@ def transfer_cells(data, *, n_boot: int = 1000, seed: int = 0) -> pd.DataFrame:
         for r in t.itertuples():
             cells.setdefault((setting_name(r.source_env, r.size), r.setting), []).append(r.final_fitness)
         for source in {k[0] for k in cells}:
-            own = _own_champions(runs, source, src)
-            if own:
-                cells[(source, source)] = own
+            same = _same_task_retrains(runs, source, ctrl, src)
+            if same:
+                cells[(source, source)] = same
         panels.append(("retrained", ctrl, src, f"{ctrl} on {src} bodies", cells))
     sc = _scored_transfers(data)
     for (ctrl, src), t in sc.groupby(["controller", "run_controller"], sort=True):
@@ -604,8 +627,8 @@ def fig_transfer_matrix(data, out_dir, *, n_boot: int = 1000, seed: int = 0,
     """Source task (rows) x target task (columns), one panel per kind (retrained, then scored),
     controller and source controller (see `transfer_cells`): each cell annotated 'median [low,
     high]' (95% bootstrap CI of the median fitness over seeds, n below), coloured by the
-    median; the diagonal holds the source runs' own champions. Also writes ``<name>.csv`` (the
-    cells, TRANSFER_COLUMNS)."""
+    median; the diagonal holds the same-task retrain (retrained panels) or the source runs' own
+    champions (scored panels). Also writes ``<name>.csv`` (the cells, TRANSFER_COLUMNS)."""
     data = as_run_data(data)
     cells = transfer_cells(data, n_boot=n_boot, seed=seed)
     if cells.empty:
@@ -749,12 +772,33 @@ def make_all_figures(paths, out_dir, *, figures: Sequence[str] | None = None, n_
     evaluate-*-on-*.csv table) is loaded (asked for by name, it is then recorded as skipped with
     the reason).
 
+    A landscape directory among the paths gets its own figures in OUT/landscape-{name}/ (as
+    `tvox landscape` draws them); a `tvox ppo` directory is left out with a warning naming its kind.
+
     Returns {'files': {figure: [png, pdf]}, 'skipped': {figure: reason}, 'summary': path of
     summary.csv, 'runs': path of runs.csv (one row per run, see `runs_table`), 'n_runs':
     number of runs loaded}. Raises ValueError when no run is found.
     """
-    data = as_run_data(paths)
+    from .runs import OTHER_KIND_NAMES, discover_other_runs
+
+    other = paths.other_runs if isinstance(paths, RunData) else discover_other_runs(paths)
     out_dir = Path(out_dir)
+    landscape_files = {}
+    for path, kind in zip(other["path"], other["kind"]):
+        if kind == "landscape":  # its own figures (tvox landscape draws the same), in a folder of its own
+            from .landscape import make_landscape_figures
+
+            made = make_landscape_figures(path, out_dir / f"landscape-{Path(path).name}")
+            landscape_files[f"landscape-{Path(path).name}"] = list(made["files"])
+        else:
+            log.warning("left out %s: a %s, not an evolution run (tvox render and tvox view show it)", path,
+                        OTHER_KIND_NAMES.get(kind, kind))
+    try:
+        data = as_run_data(paths)
+    except ValueError:
+        if landscape_files:
+            return {"files": landscape_files, "skipped": {}, "summary": None, "runs": None, "n_runs": 0}
+        raise
     out_dir.mkdir(parents=True, exist_ok=True)
     if figures is None:
         names = [n for n in FIGURES if n not in _ONLY_WITH_DATA or _ONLY_WITH_DATA[n](data)]
@@ -782,6 +826,7 @@ def make_all_figures(paths, out_dir, *, figures: Sequence[str] | None = None, n_
     summary = out_dir / "summary.csv"
     summary_frame(rows).to_csv(summary, index=False)
     runs_table(data).to_csv(out_dir / "runs.csv", index=False)
+    files.update(landscape_files)
     return {"files": files, "skipped": skipped, "summary": summary, "runs": out_dir / "runs.csv",
             "n_runs": len(data)}
 

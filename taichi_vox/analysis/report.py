@@ -34,6 +34,15 @@ def _is_paper(setting) -> bool:
         return False
 
 
+def paper_fitness_formula() -> str:
+    """The paper's R as `evaluate` computes it, from the constants it uses (so the text cannot drift)."""
+    from ..envs.constants import GOAL_BONUS, UNSTABLE_PENALTY
+    from ..evaluation import DECISION_COST, FITNESS_SHIFT
+
+    return (f"Δx + {GOAL_BONUS:g}·goal − {UNSTABLE_PENALTY:g}·unstable − {DECISION_COST:g}·decisions "
+            f"+ {FITNESS_SHIFT:g}")
+
+
 def headline(data, fixed_on_modular: pd.DataFrame | None = None, seed: int = 0) -> tuple[pd.DataFrame, list[dict]]:
     """Per-setting numbers and the claims checked on them.
 
@@ -240,8 +249,8 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
               for s in settings]
     fitness = []
     if paper:
-        fitness.append("the paper's shifted fitness, Δx + goal − 0.01/step + 5, on "
-                       + ", ".join(paper))
+        fitness.append(f"the paper's shifted fitness R = {paper_fitness_formula()} (a decision every 5 env "
+                       "steps), on " + ", ".join(paper))
     if tasks:
         fitness.append("the task's episode return (the sum of its rewards) on " + ", ".join(tasks))
     lines += ["", "## Headline table", "",
@@ -286,18 +295,3 @@ def write_report(grid_dir, figures_dir=None, title: str = "taichi_vox grid repor
     tmp.replace(out)
     table.to_csv(grid_dir / "report_table.csv", index=False)
     return out
-
-
-def grid_figures_and_report(grid_dir) -> Path:
-    """Stage 4 of `tvox grid`: the figures of GRID_DIR/coopt (and retrain/) under figures/, then
-    report.md and, beside it, the browser page view.html (`view.write_view`: champions
-    re-simulated on each run's own arch)."""
-    from .figures import make_all_figures
-    from .view import VIEW_NAME, write_view
-
-    grid_dir = Path(grid_dir)
-    sources = [grid_dir / "coopt"] + ([grid_dir / "retrain"] if (grid_dir / "retrain").exists() else [])
-    make_all_figures(sources, grid_dir / "figures")
-    report = write_report(grid_dir, grid_dir / "figures")
-    write_view([grid_dir], grid_dir / VIEW_NAME)
-    return report

@@ -16,6 +16,15 @@ and ``champion.pt``); see `taichi_vox.evo.storage` for the format. `load_runs` r
   ``controller``, ``mode`` and ``seed`` prepended and a ``best_so_far`` column (cummax of
   ``best_fitness`` over generations within the run).
 
+Runs are keyed by experiment directory: ``experiment`` is its folder's name ('walker5-modular'), and where two loaded experiment directories share a name (e.g.
+``tvox view runs/sig runs/nosig``) both the ``experiment`` and the ``group`` of their runs get the
+directory holding them in brackets ('modular [runs/sig]'), so nothing averages across them.
+``algorithm`` is the run's search strategy, ``coopt`` whether it co-optimised its body.
+Runs of 'Walker-v0' / 'BridgeWalker-v0' with a controller other than 'ppo' (written before
+those names became the paper's worlds) are read as 'walker' / 'bridge' (`settings.canonical_env`).
+Directories of other kinds are not evolution runs: ``other_runs`` lists them with their kind
+(`tvox ppo` training directories, landscape directories).
+
 * ``transfer_evaluations``: one row per champion body scored in another task, from the
   ``evaluate-{controller}-on-{ENV}.csv`` tables (`tvox evaluate --from-champions RUNS --env
   OTHER`) at or below the same paths (see `discover_transfer_evaluations`; columns
@@ -26,7 +35,8 @@ and ``champion.pt``); see `taichi_vox.evo.storage` for the format. `load_runs` r
 Every file is read through `taichi_vox.evo.storage.RunDir`; a run with a missing or damaged
 file is skipped with a warning naming the file (`strict=True` raises its RunDirError); so is a
 damaged evaluate table or one missing a required column (TransferTableError).
-Fitness is kept exactly as stored (the paper's shifted fitness: Δx + goal - 0.01/step + 5).
+Fitness is kept exactly as stored (the paper's shifted R = Δx + goal - 3 unstable - 0.05 per
+decision + 5 on walker and bridge, a task's episode return elsewhere; `evaluation`).
 """
 from __future__ import annotations
 
@@ -40,13 +50,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..controllers.constants import CONTROLLER_NAMES
-from ..evo.settings import setting_name, setting_order_key
+import os
+
+from ..controllers.constants import EVOLVE_CONTROLLERS
+from ..evo.settings import DEFAULT_ALGORITHM, canonical_env, setting_name, setting_order_key
 from ..evo.storage import EVALUATE_TABLE_PATTERN, RunDir, RunDirError, TableReadError, read_table
 
 log = logging.getLogger(__name__)
 
-COOPT_GROUPS = CONTROLLER_NAMES  # a co-optimisation run's group is its controller
+COOPT_GROUPS = EVOLVE_CONTROLLERS  # a co-optimisation run's group is its controller (ppo included)
+PLACE_MARK = " ["  # 'modular [runs/sig]': a group whose name repeats in another experiment directory
 
 # Keys under which a retrain (or frozen-body) config may name the controller of the run whose
 # champion body it froze; a nested dict under any of the `_SOURCE_DICT_KEYS` may carry
@@ -59,8 +72,9 @@ _SOURCE_PATH_KEYS = ("source_run_dir", "source_dir", "source_path", "body_path",
 RUN_COLUMNS = [
     "run", "path", "setting", "env", "size", "controller", "mode", "seed", "group",
     "source_controller", "source_env", "generations", "last_generation", "final_fitness", "champion_fitness",
-    "champion_generation", "champion_id", "champion_body",
+    "champion_generation", "champion_id", "champion_body", "experiment", "algorithm", "coopt",
 ]
+OTHER_RUN_COLUMNS = ["path", "kind"]
 
 # `tvox evaluate --env OTHER` tables (see `taichi_vox.evo.champions.cross_evaluate`)
 TRANSFER_TABLE_PATTERN = EVALUATE_TABLE_PATTERN
@@ -87,6 +101,7 @@ class RunData:
     runs: pd.DataFrame
     history: pd.DataFrame
     transfer_evaluations: pd.DataFrame = field(default_factory=_no_transfer_evaluations)
+    other_runs: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=OTHER_RUN_COLUMNS))
 
     def __iter__(self):  # allows `runs, history = load_runs(...)`
         return iter((self.runs, self.history))
@@ -102,7 +117,7 @@ class RunData:
         transfer evaluations, which belong to no loaded run, are kept whole)."""
         runs = self.runs[mask].reset_index(drop=True)
         hist = self.history[self.history["run"].isin(set(runs["run"]))].reset_index(drop=True)
-        return RunData(runs, hist, self.transfer_evaluations)
+        return RunData(runs, hist, self.transfer_evaluations, self.other_runs)
 
 
 def order_settings(settings: Iterable[str]) -> list[str]:
@@ -111,11 +126,18 @@ def order_settings(settings: Iterable[str]) -> list[str]:
     return sorted(dict.fromkeys(settings), key=setting_order_key)
 
 
+def base_group(group: str) -> str:
+    """A group's name without the place that tells repeated names apart: 'modular [runs/sig]' -> 'modular'."""
+    g = str(group)
+    return g[:g.index(PLACE_MARK)] if g.endswith("]") and PLACE_MARK in g else g
+
+
 def order_groups(groups: Iterable[str]) -> list[str]:
-    """Co-opt controllers first (fixed, modular, global), then derived groups sorted."""
+    """Co-opt controllers first (fixed, modular, global, ppo), then derived groups sorted; a
+    group told apart by its place follows its name's position."""
     groups = list(dict.fromkeys(groups))
-    known = [g for g in COOPT_GROUPS if g in groups]
-    return known + sorted(g for g in groups if g not in COOPT_GROUPS)
+    rank = {g: i for i, g in enumerate(COOPT_GROUPS)}
+    return sorted(groups, key=lambda g: (rank.get(base_group(g), len(rank)), base_group(g), g))
 
 
 # ---------------------------------------------------------------- discovery
@@ -145,13 +167,62 @@ def discover_runs(paths) -> list[Path]:
                 continue
             root = root.parent
         for d in RunDir.below(root, RunDir.HISTORY):
-            found[d.path.resolve()] = None
+            if other_kind(d.path) is None:  # a tvox ppo directory holds both files too
+                found[d.path.resolve()] = None
     if not found:
+        other = discover_other_runs(roots)
+        kinds = f"; found {describe_other_runs(other)}" if len(other) else ""
         raise ValueError(
-            "no run directories (a directory holding config.json and history.parquet) found under "
-            + ", ".join(str(p) for p in roots)
+            "no evolution run directories (tvox evolve, retrain or grid: a directory holding config.json and "
+            "history.parquet) found under " + ", ".join(str(p) for p in roots) + kinds
         )
     return sorted(found)
+
+
+def other_kind(path) -> str | None:
+    """'ppo' for a `tvox ppo` directory, 'landscape' for a landscape directory, else None."""
+    from ..learn.replay import is_ppo_dir
+
+    path = Path(path)
+    if is_ppo_dir(path):
+        return "ppo"
+    if (path / "landscape.json").is_file():
+        return "landscape"
+    return None
+
+
+OTHER_KIND_NAMES = {"ppo": "tvox ppo training directory (PPO on given bodies)",
+                    "landscape": "tvox landscape directory (controllers evolved on every body of a box)"}
+
+
+def discover_other_runs(paths) -> pd.DataFrame:
+    """Directories at or below `paths` that hold results of another kind than an evolution run
+    (OTHER_RUN_COLUMNS: path, kind 'ppo' or 'landscape'), sorted, resolved."""
+    found: dict[Path, str] = {}
+    for root in _as_paths(paths):
+        if not root.is_dir():
+            continue
+        for marker in ("config.json", "landscape.json"):
+            for f in sorted(root.rglob(marker)):
+                kind = other_kind(f.parent)
+                if kind is not None:
+                    found.setdefault(f.parent.resolve(), kind)
+    return pd.DataFrame([{"path": p, "kind": k} for p, k in sorted(found.items())], columns=OTHER_RUN_COLUMNS)
+
+
+def describe_other_runs(other: pd.DataFrame) -> str:
+    """'a tvox ppo training directory (...) at pp' for each of `other`, joined."""
+    return "; ".join(f"{OTHER_KIND_NAMES.get(k, k)} at {_shown(p)}" for p, k in zip(other["path"], other["kind"]))
+
+
+def _shown(path) -> str:
+    """`path` relative to the working directory when below it, else as it is."""
+    p = Path(path)
+    try:
+        rel = os.path.relpath(p)
+    except ValueError:  # another drive
+        return str(p)
+    return rel if not rel.startswith("..") else str(p)
 
 
 def discover_transfer_evaluations(paths) -> list[Path]:
@@ -269,12 +340,12 @@ def _load_one(run_dir: Path):
     hist = rd.read_history()
     champ = rd.read_champion()
 
-    env = str(cfg.get("env", "?"))
+    controller = str(cfg.get("controller", "?"))
+    env = canonical_env(cfg.get("env", "?"), controller)  # an older run's Walker-v0 is walker
     size = _int_or_none(cfg.get("size"))
     frozen = _body_or_none(cfg.get("body"))
     if size is None:
         size = int(champ.body.shape[0])
-    controller = str(cfg.get("controller", "?"))
     mode = str(cfg.get("mode", "coopt"))
     seed = _int_or_none(cfg.get("seed"))
     src = source_controller_of(cfg)
@@ -299,6 +370,9 @@ def _load_one(run_dir: Path):
         "champion_generation": champ.generation,
         "champion_id": champ.id,
         "champion_body": champ.body,
+        "experiment": run_dir.parent.name or run_dir.name,  # the folder: retrain runs' config names the mode only
+        "algorithm": str(cfg.get("algorithm") or DEFAULT_ALGORITHM),
+        "coopt": mode == "coopt" and frozen is None,
         "_frozen_body": frozen,
     }
     hist = hist.copy()
@@ -325,6 +399,25 @@ def _infer_sources(rows: list[dict]) -> None:
             ctrls = {c for c, s in matches if s == r["seed"]}
         if len(ctrls) == 1:
             r["source_controller"] = next(iter(ctrls))
+
+
+def _tell_places_apart(rows: list[dict]) -> None:
+    """Where experiment directories in different places share a name, or two of them give the
+    same setting and group, add each one's place (the directory holding it) to its runs'
+    ``experiment`` and ``group``: 'walker5-modular [runs/sig]', 'modular [runs/sig]'."""
+    places: dict[tuple, set] = {}
+    for r in rows:
+        place = Path(r["path"]).parent.parent
+        for key in (("experiment", r["experiment"]), ("group", r["setting"], r["group"])):
+            places.setdefault(key, set()).add(place)
+    for r in rows:
+        place = Path(r["path"]).parent.parent
+        mark = f"{PLACE_MARK}{_shown(place)}]"
+        repeated = (len(places[("experiment", r["experiment"])]) > 1
+                    or len(places[("group", r["setting"], r["group"])]) > 1)
+        if repeated:
+            r["experiment"] += mark
+            r["group"] += mark
 
 
 def _text_column(t: pd.DataFrame, col: str, path: Path) -> pd.Series:
@@ -430,6 +523,7 @@ def load_runs(paths, *, strict: bool = False) -> RunData:
             r["group"] = group_label(r["controller"], r["mode"], r["source_controller"],
                                      frozen_body=r["_frozen_body"] is not None)
         del r["_frozen_body"]
+    _tell_places_apart(rows)
     runs = pd.DataFrame(rows, columns=RUN_COLUMNS)
     runs = runs.sort_values(["setting", "group", "seed", "run"], na_position="last").reset_index(drop=True)
     meta = runs[["run", "setting", "group", "controller", "mode", "seed"]]
@@ -438,9 +532,12 @@ def load_runs(paths, *, strict: bool = False) -> RunData:
     history = history[lead + [c for c in history.columns if c not in lead]]
     history = history.sort_values(["run", "generation"]).reset_index(drop=True)
     evaluations = load_transfer_evaluations(paths, strict=strict)
+    other = discover_other_runs(paths)
+    if len(other):
+        log.info("not evolution runs, left out: %s", describe_other_runs(other))
     log.info("loaded %d runs (%d history rows) and %d transfer evaluations from %s", len(runs), len(history),
              len(evaluations), paths)
-    return RunData(runs, history, evaluations)
+    return RunData(runs, history, evaluations, other)
 
 
 def as_run_data(data) -> RunData:
@@ -456,5 +553,6 @@ __all__ = [
     "RunData", "discover_runs", "load_runs", "as_run_data", "group_label", "source_controller_of",
     "discover_transfer_evaluations", "read_transfer_table", "load_transfer_evaluations",
     "TransferTableError", "TRANSFER_EVALUATION_COLUMNS",
-    "setting_name", "order_settings", "order_groups", "COOPT_GROUPS",
+    "setting_name", "order_settings", "order_groups", "COOPT_GROUPS", "base_group", "PLACE_MARK",
+    "discover_other_runs", "describe_other_runs", "other_kind", "OTHER_KIND_NAMES",
 ]

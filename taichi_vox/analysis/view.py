@@ -34,7 +34,8 @@ import pandas as pd
 
 from ..evo.storage import RunDir, RunDirError
 from .render import MATERIAL_COLORS, MATERIAL_NAMES
-from .runs import RunData, discover_runs, load_runs, order_groups, order_settings
+from .runs import (OTHER_KIND_NAMES, RUN_COLUMNS, RunData, discover_other_runs, discover_runs, load_runs,
+                   order_groups, order_settings)
 
 QUANTUM = 1e-3  # simulation units per stored integer (1/100 of a voxel)
 DEFAULT_EVERY = 4  # env steps between replay frames
@@ -187,6 +188,19 @@ def record_replays(runs: pd.DataFrame, *, every: int = DEFAULT_EVERY, arch: str 
                str(cfg.get("precision", "f64")), arch or str(cfg.get("arch", "cpu")), size_key)
         groups.setdefault(key, []).append((run, champ, stamp))
     for (env, controller, steps, precision, run_arch, _), members in groups.items():
+        if controller == "ppo":  # a trained policy per run: played in its gymnasium env, one run at a time
+            for run, champ, stamp in members:
+                try:
+                    e = _ppo_champion_replay(run, champ, every, run_arch)
+                except (ValueError, RuntimeError, KeyError) as exc:
+                    notes.append(f"{run.path}: no replay ({exc})")
+                    continue
+                entries[run.run] = e
+                if cache is not None and stamp is not None:
+                    cache[stamp] = e
+            if progress is not None:
+                progress(len(members))
+            continue
         bodies = [c.body for _, c, _ in members]
         weights = None
         if controller != "fixed":
@@ -211,6 +225,62 @@ def record_replays(runs: pd.DataFrame, *, every: int = DEFAULT_EVERY, arch: str 
         if progress is not None:
             progress(len(members))
     return entries, notes
+
+
+def _policy_replays(episodes, every: int, arch: str, labels) -> list[dict]:
+    """Replay entries of PPO policy episodes (`learn.replay`), re-simulated open loop."""
+    from .render import policy_trajectories
+
+    rec = policy_trajectories(episodes, arch=arch, every=every)
+    out = []
+    for i, body in enumerate(episodes.bodies):
+        ended = int(min(episodes.lengths[i], rec.result.steps[i]))
+        F = int(np.searchsorted(rec.frame_steps, ended) + 1)
+        out.append(replay_entry(body, episodes.task_id, rec.robot[i, :F], rec.world[i, :F],
+                                frame_steps=rec.frame_steps[:F], label=labels[i], fitness=float(episodes.returns[i])))
+    return out
+
+
+def _ppo_champion_replay(run, champ, every: int, arch: str) -> dict:
+    from ..learn.replay import champion_episodes
+
+    cfg = RunDir(run.path).read_config()
+    episodes = champion_episodes(cfg, champ.body, champ.weights, arch=arch)
+    (e,) = _policy_replays(episodes, every, arch, [f"{run.setting} {run.group} seed {run.seed}"])
+    e["stored_fitness"] = float(champ.fitness)
+    return e
+
+
+def ppo_dir_rows(path, *, replays: bool, every: int = DEFAULT_EVERY, arch: str | None = None) -> tuple[list, list, list]:
+    """The runs-table rows (one per body), replay entries and notes of a `tvox ppo` directory: a
+    training run of PPO on given bodies, shown beside evolution runs with its eval return."""
+    from ..evo.settings import setting_name
+    from ..learn.replay import ppo_dir_episodes
+
+    path = Path(path)
+    cfg = json.loads((path / "config.json").read_text())
+    summary_file = path / "summary.json"
+    summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+    returns = summary.get("eval_return") or [None] * len(cfg["bodies"])
+    rows, reps, notes = [], [], []
+    if replays:
+        try:
+            labels = [f"tvox ppo {path.name} {b['name']}" for b in cfg["bodies"]]
+            reps = _policy_replays(ppo_dir_episodes(path, arch=arch or "cpu"), every, arch or "cpu", labels)
+        except (ValueError, RuntimeError, OSError) as exc:
+            notes.append(f"{path}: no replay ({exc})")
+    for i, b in enumerate(cfg["bodies"]):
+        body = np.asarray(b["structure"], dtype=np.int64)
+        rows.append({"run": f"{path}#{b['name']}", "experiment": f"tvox ppo {path.name}",
+                     "setting": setting_name(cfg["task_id"], max(body.shape)), "group": "tvox ppo (given body)",
+                     "controller": "ppo", "mode": "tvox ppo", "seed": cfg.get("seed"),
+                     "champion_fitness": _finite(returns[i]), "final_fitness": _finite(returns[i]),
+                     "generations": None, "wall_time": _finite(summary.get("wall_seconds_this_process"), 2),
+                     "env": cfg["task_id"], "body": body.tolist(), "replay": None, "note": None,
+                     "_replay": reps[i] if i < len(reps) else None})
+    if not summary:
+        notes.append(f"{path}: the tvox ppo run has not finished (no summary.json yet)")
+    return rows, reps, notes
 
 
 # ---------------------------------------------------------------- page data
@@ -252,7 +322,7 @@ def _curves(data: RunData, order: list[str]) -> dict:
         fit = _step_values(gens, g["best_so_far"].to_numpy(float), grid)
         div = _step_values(gens, g["mean_hamming"].to_numpy(float), grid) if has_div else None
         per_run[run] = (grid, fit, div)
-    exp_of = dict(zip(data.runs["run"], data.runs["path"].map(_experiment)))
+    exp_of = dict(zip(data.runs["run"], data.runs["experiment"]))
     for run, v in per_run.items():
         by_exp.setdefault(exp_of.get(run, "?"), []).append(v)
 
@@ -303,11 +373,23 @@ def _transfer(data: RunData) -> list[dict]:
             for c in cells.itertuples()]
 
 
-def _load(paths) -> tuple[RunData, list[dict]]:
-    """load_runs, with every run directory it skipped as a damaged entry naming why."""
+def _empty_run_data() -> RunData:
+    return RunData(pd.DataFrame(columns=RUN_COLUMNS), pd.DataFrame(columns=["run", "generation", "best_so_far"]))
+
+
+def _load(paths) -> tuple[RunData, list[dict], pd.DataFrame]:
+    """load_runs, with every run directory it skipped as a damaged entry naming why, and the
+    directories of other kinds (`runs.discover_other_runs`); no evolution run but such a
+    directory gives an empty RunData."""
+    for p in paths:
+        if not Path(p).exists():
+            raise ViewError(f"path {p} does not exist")
+    other = discover_other_runs(paths)
     try:
         dirs = discover_runs(paths)
     except ValueError as exc:
+        if len(other):
+            return _empty_run_data(), [], other
         raise ViewError(str(exc)) from None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -328,7 +410,7 @@ def _load(paths) -> tuple[RunData, list[dict]]:
     for m in messages:
         if m.startswith("skipping transfer table"):
             damaged.append({"path": "", "experiment": "", "note": m})
-    return data, damaged
+    return data, damaged, other
 
 
 def view_data(paths, *, replays: bool = True, every: int = DEFAULT_EVERY, arch: str | None = None,
@@ -341,7 +423,7 @@ def view_data(paths, *, replays: bool = True, every: int = DEFAULT_EVERY, arch: 
     paths = [Path(p) for p in ([paths] if isinstance(paths, (str, Path)) else paths)]
     if not paths:
         raise ViewError("no path given")
-    data, damaged = _load(paths)
+    data, damaged, other = _load(paths)
     settings = order_settings(data.runs["setting"].unique())
     groups = order_groups(data.runs["group"].unique())
     runs = (data.runs.assign(_s=data.runs["setting"].map(settings.index), _g=data.runs["group"].map(groups.index))
@@ -353,13 +435,29 @@ def view_data(paths, *, replays: bool = True, every: int = DEFAULT_EVERY, arch: 
         rep = entries.get(r.run)
         if rep is not None:
             replay_list.append(dict(rep, run=r.run))
-        rows.append({"run": r.run, "experiment": _experiment(r.path), "setting": r.setting, "group": r.group,
+        rows.append({"run": r.run, "experiment": r.experiment, "setting": r.setting, "group": r.group,
                      "controller": r.controller, "mode": r.mode, "seed": None if pd.isna(r.seed) else int(r.seed),
                      "champion_fitness": _finite(r.champion_fitness), "final_fitness": _finite(r.final_fitness),
                      "generations": None if pd.isna(r.last_generation) else int(r.last_generation),
                      "wall_time": _finite(wall.get(r.run), 2), "env": r.env,
                      "body": None if r.champion_body is None else np.asarray(r.champion_body).tolist(),
                      "replay": len(replay_list) - 1 if rep is not None else None, "note": None})
+    other_notes = []
+    for path, kind in zip(other["path"], other["kind"]):
+        if kind == "ppo":
+            ppo_rows, _, ppo_notes = ppo_dir_rows(path, replays=replays, every=every, arch=arch)
+            other_notes += ppo_notes
+            for row in ppo_rows:
+                rep = row.pop("_replay")
+                if rep is not None:
+                    replay_list.append(dict(rep, run=row["run"]))
+                    row["replay"] = len(replay_list) - 1
+                rows.append(row)
+            if progress is not None and replays:
+                progress(len(ppo_rows))
+        else:
+            other_notes.append(f"{path}: a {OTHER_KIND_NAMES.get(kind, kind)}, not shown here; "
+                               f"tvox figures {path} draws its figures")
     for d in damaged:
         if d["path"]:
             rows.append({"run": d["path"], "experiment": d["experiment"], "setting": None, "group": None,
@@ -377,10 +475,11 @@ def view_data(paths, *, replays: bool = True, every: int = DEFAULT_EVERY, arch: 
         "materials": {str(k): v for k, v in MATERIAL_COLORS.items()},
         "material_names": {str(k): v for k, v in MATERIAL_NAMES.items()},
         "steps_per_second": STEPS_PER_SECOND,
-        "runs": rows, "experiments": experiments, "settings": settings,
+        "runs": rows, "experiments": experiments,
+        "settings": order_settings([*settings, *(row["setting"] for row in rows if row["setting"])]),
         "curves": _curves(data, experiments), "replays": replay_list, "worlds": worlds,
         "claims": _claims(data, paths), "transfer": _transfer(data),
-        "notes": [d["note"] for d in damaged if not d["path"]] + notes,
+        "notes": [d["note"] for d in damaged if not d["path"]] + notes + other_notes,
         "live": False,
     }
 

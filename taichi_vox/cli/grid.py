@@ -40,7 +40,7 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
     Rerunning the same command skips finished stages and resumes the rest from checkpoints.
     SIGTERM, SIGUSR1 or Ctrl-C checkpoint every running group after its current generation and exit.
     """
-    from ..analysis.report import grid_figures_and_report
+    from ..analysis.grid_outputs import grid_figures_and_report
     from ..evo.grid import GridPlan, run_grid
 
     try:

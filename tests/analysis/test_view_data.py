@@ -179,7 +179,7 @@ def test_server_rebuilds_when_a_run_appears(tmp_path):
 
 
 def test_grid_stage_four_writes_the_page_beside_the_report(grid_copy):
-    from taichi_vox.analysis.report import grid_figures_and_report
+    from taichi_vox.analysis.grid_outputs import grid_figures_and_report
 
     report = grid_figures_and_report(grid_copy)
     page = grid_copy / V.VIEW_NAME

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from taichi_vox.analysis.report import grid_figures_and_report
+from taichi_vox.analysis.grid_outputs import grid_figures_and_report
 from taichi_vox.evo.grid import GridPlan, GridState, run_grid
 from taichi_vox.evo.settings import parse_setting
 

@@ -7,7 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from taichi_vox import cli
-from taichi_vox.analysis.report import grid_figures_and_report
+from taichi_vox.analysis.grid_outputs import grid_figures_and_report
 from taichi_vox.analysis.runs import order_settings
 from taichi_vox.evo.grid import GridPlan, GridState, run_grid
 from taichi_vox.evo.settings import setting_label

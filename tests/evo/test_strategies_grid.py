@@ -37,7 +37,7 @@ def test_ga_group_needs_population_3():
 
 @pytest.mark.slow
 def test_grid_with_two_algorithms(tmp_path):
-    from taichi_vox.analysis.report import grid_figures_and_report
+    from taichi_vox.analysis.grid_outputs import grid_figures_and_report
     from taichi_vox.evo.grid import GridState, run_grid
 
     plan = GridPlan(settings=("W3",), controllers=("fixed", "modular"), seeds=(1,), generations=2,
