@@ -26,7 +26,7 @@ Parts
     saved model evaluated with eval_policy(deterministic_policy=True). Wall time: the child's
     whole life (imports, env creation, training, EvoGym's evaluations), not the extra
     deterministic evaluation.
-  * ``tvox``: ``tvox ppo --env Walker-v0 --body biped.json --timesteps 400000 --seed S`` with
+  * ``tvox``: ``tvox ppo --env Walker-v0 --body biped.json --timesteps 400000 --seeds S`` with
     taichi_vox's defaults, one fresh process per seed, timed from outside (start-up, kernel
     compile, training, evaluations, writing). With ``--cold`` (the default) Taichi's offline
     cache is a fresh directory, so the kernels compile from scratch. ``eval_return`` is
@@ -145,7 +145,7 @@ def run_tvox(seed: int, timesteps: int, cold: bool, timeout: float, extra=()) ->
         body.write_text(json.dumps(BIPED))
         out = Path(tmp) / "run"
         cmd = [sys.executable, "-c", "from taichi_vox.cli import main; main()", "ppo", "--env", "Walker-v0", "--body", str(body),
-               "--timesteps", str(timesteps), "--seed", str(seed), "--device", "cpu", "--out", str(out), *extra]
+               "--timesteps", str(timesteps), "--seeds", str(seed), "--arch", "cpu", "--out", str(out), *extra]
         t0 = time.perf_counter()
         proc, cpu = _run_child(cmd, timeout, env=_tvox_env(cold, tmp))
         wall = time.perf_counter() - t0
@@ -198,7 +198,7 @@ def run_batch16(seed: int, timeout: float, timesteps: int = BATCH_TIMESTEPS, raw
         path.write_text(json.dumps(bodies))
         out = Path(tmp) / "run"
         cmd = [sys.executable, "-c", "from taichi_vox.cli import main; main()", "ppo", "--env", "Walker-v0", "--bodies", str(path),
-               "--timesteps", str(timesteps), "--seed", str(seed), "--device", "cpu", "--out", str(out)]
+               "--timesteps", str(timesteps), "--seeds", str(seed), "--arch", "cpu", "--out", str(out)]
         t0 = time.perf_counter()
         proc, cpu = _run_child(cmd, timeout)
         wall = time.perf_counter() - t0

@@ -100,7 +100,7 @@ def jobs(b: Budget, out: Path) -> list[Job]:
                   ("landscape", *land, "--from-champions", str(out / "part2" / "coopt"),
                    "--out", str(out / "part2" / "champions"))))
     js.append(Job("p2-landscape", "part2",
-                  ("landscape", *land, "--sample", str(b.landscape_sample), "--seed", str(b.landscape_seed),
+                  ("landscape", *land, "--sample", str(b.landscape_sample), "--seeds", str(b.landscape_seed),
                    "--out", str(out / "part2" / "landscape"))))
     return js
 

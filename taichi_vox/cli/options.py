@@ -18,8 +18,8 @@ class LazyChoice(click.Choice):
     ignored (the registry's spelling is passed on), and an unknown name is answered with the
     closest valid ones before the list (a usage error: exit status 2)."""
 
-    def __init__(self, load, case_sensitive: bool = False, kind: str = "env"):
-        self._load, self._choices, self.kind = load, None, kind
+    def __init__(self, load, case_sensitive: bool = False, kind: str = "env", refused=None):
+        self._load, self._choices, self.kind, self._refused = load, None, kind, refused
         self.case_sensitive = case_sensitive
 
     @property
@@ -34,6 +34,11 @@ class LazyChoice(click.Choice):
             return str(value)
         if not self.case_sensitive and str(value).lower() in by_lower:
             return by_lower[str(value).lower()]
+        refused = self._refused() if self._refused is not None else {}
+        known = {k.lower(): k for k in refused}
+        if str(value).lower() in known:
+            name = known[str(value).lower()]
+            self.fail(f"{name} cannot be scored by evaluate: {refused[name]}", param, ctx)
         from ..evo.settings import unknown_name
 
         self.fail(unknown_name(self.kind, value, self.choices), param, ctx)
@@ -46,6 +51,13 @@ def evolvable_world_names():
     from ..envs.tasks.registry import kernel_scored_task_ids
 
     return (*WORLD_NAMES, *kernel_scored_task_ids())
+
+
+def refused_task_reasons() -> dict:
+    """Registered tasks a run cannot use, each with why (the registry says which)."""
+    from ..envs.tasks.registry import RANDOM_START_REASON, random_start_task_ids
+
+    return {t: RANDOM_START_REASON for t in random_start_task_ids()}
 
 
 def ppo_world_names():
@@ -131,7 +143,8 @@ SCORING_RULE = ("walker and Walker-v0 (bridge and BridgeWalker-v0) are one world
                 "episode return")
 ENV_HELP = ("World: the paper's walker or bridge, or an EvoGym task id (e.g. Climber-v0, Carrier-v0); "
             + SCORING_RULE + ". Case is ignored.")
-env_option = _option("--env", type=LazyChoice(evolvable_world_names), metavar="ENV", help=ENV_HELP)
+env_option = _option("--env", type=LazyChoice(evolvable_world_names, refused=refused_task_reasons), metavar="ENV",
+                     help=ENV_HELP)
 controller_option = _option("--controller", type=click.Choice(CONTROLLER_NAMES), help=CONTROLLER_HELP)
 learnable_controller_option = _option("--controller", type=click.Choice(LEARNABLE_CONTROLLERS), default="modular",
                                       show_default=True, help="The fresh learnable controller evolved on the frozen bodies.")

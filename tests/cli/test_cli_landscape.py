@@ -14,7 +14,7 @@ from taichi_vox.evo.storage import LandscapeDir
 from cli_helpers import invoke
 
 # 2 chunks of 2 bodies, 6 generations of 50-step episodes: about a second a chunk, so a kill lands mid-chunk
-RESUMABLE = ["landscape", "--sample", "4", "--seed", "3", "--chunk-size", "2", "--generations", "6",
+RESUMABLE = ["landscape", "--sample", "4", "--seeds", "3", "--chunk-size", "2", "--generations", "6",
              "--population", "4", "--steps", "50", "--checkpoint-every", "1", "--arch", "cpu", "--no-figures"]
 
 
@@ -60,7 +60,6 @@ TINY = ["--sample", "3", "--generations", "1", "--population", "2", "--steps", "
     (["--sample", "3", "--shard", "0/3"], "--shard '0/3'"),
     (["--sample", "3", "--shard", "4/3"], "--shard '4/3'"),
     (["--sample", "3", "--shard", "x"], "--shard 'x'"),
-    (["--env", "Nowhere-v0", "--sample", "3"], "unknown env 'Nowhere-v0'"),
     (["--sample", "2000000"], "more than the 1,305,840"),
     (["--sample", "3", "--shards", "2"], "--shards runs shards on Ray"),
 ])

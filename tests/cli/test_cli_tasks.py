@@ -90,5 +90,5 @@ def test_size_the_task_cannot_place_is_refused(tmp_path):
 def test_evolve_help_names_short_names_and_task_ids():
     res = invoke(["evolve", "--help"])
     text = " ".join(res.output.split())
-    assert "walker" in text and "bridge" in text and "any EvoGym task id" in text
+    assert "walker" in text and "bridge" in text and "an EvoGym task id" in text
     assert "400 for Climber-v0" in text

@@ -8,3 +8,12 @@ def one_line_error(result, *words):
     assert len(lines) == 1 and lines[0].startswith("Error:"), result.output
     for w in words:
         assert w in lines[0], lines[0]
+
+
+def usage_error(result, *words):
+    """A usage error (exit status 2, click's usage lines), its ``Error: ...`` line holding every word."""
+    assert result.exit_code == 2, result.output
+    errors = [ln for ln in result.output.splitlines() if ln.startswith("Error:")]
+    assert len(errors) == 1, result.output
+    for w in words:
+        assert w in errors[0], errors[0]

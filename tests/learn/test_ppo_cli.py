@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from taichi_vox import cli
 from taichi_vox.learn.config import TVOX_PRESET
 
-from .cli_errors import one_line_error
+from .cli_errors import one_line_error, usage_error
 
 BIPED = [[3, 3, 3], [3, 0, 3]]
 
@@ -65,14 +65,14 @@ def test_unsimulable_body_in_a_bodies_list(tmp_path):
 def test_non_positive_timesteps(body_file, tmp_path, timesteps):
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v0", "--body", str(body_file), "--timesteps", timesteps, "--out", str(out)])
-    one_line_error(result, "--timesteps must be positive")
+    usage_error(result, "--timesteps", "x>=1")
     assert not out.exists()
 
 
 def test_unknown_task(body_file, tmp_path):
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v9", "--body", str(body_file), "--timesteps", "100", "--out", str(out)])
-    one_line_error(result, "unknown task 'Walker-v9'")
+    usage_error(result, "unknown env 'Walker-v9'", "did you mean Walker-v0")
     assert not out.exists()
 
 
@@ -85,7 +85,7 @@ def test_tiny_run_writes_its_files_and_reruns_without_training(tmp_path):
     np.savez(body, structure, get_full_connectivity(structure))
     out = tmp_path / "run"
     args = ["--env", "Walker-v0", "--body", str(body), "--timesteps", "64", "--envs-per-body", "2",
-            "--device", "cpu", "--out", str(out)]
+            "--arch", "cpu", "--out", str(out)]
     first = invoke(args)
     assert first.exit_code == 0, first.output
     summary = json.loads((out / "summary.json").read_text())
@@ -100,7 +100,7 @@ def test_tiny_run_writes_its_files_and_reruns_without_training(tmp_path):
     again = invoke(args)
     assert again.exit_code == 0
     assert json.loads((out / "summary.json").read_text())["resumed"] is True
-    changed = invoke([*args[:-4], "--seed", "3", "--device", "cpu", "--out", str(out)])
+    changed = invoke([*args[:-4], "--seeds", "3", "--arch", "cpu", "--out", str(out)])
     one_line_error(changed, "holds another PPO run", "seed")
 
 

@@ -59,6 +59,10 @@ def random_start_task_ids() -> tuple[str, ...]:
     return tuple(t for t, task in TASKS.items() if task.init_state is not None)
 
 
+RANDOM_START_REASON = ("its start is drawn anew at random for every episode, and runs score fixed episodes "
+                       "(tvox ppo and the gymnasium environment take it)")
+
+
 def kernel_scored_task_ids() -> tuple[str, ...]:
     """The task ids `evaluate` scores in the kernel, which `tvox evolve`/`grid`/`retrain` accept."""
     refused = set(random_start_task_ids())
