@@ -173,7 +173,7 @@ def discover_runs(paths) -> list[Path]:
         other = discover_other_runs(roots)
         kinds = f"; found {describe_other_runs(other)}" if len(other) else ""
         raise ValueError(
-            "no evolution run directories (tvox evolve, retrain or grid: a directory holding config.json and "
+            "no run directories (evolution runs of tvox evolve, retrain or grid: a directory holding config.json and "
             "history.parquet) found under " + ", ".join(str(p) for p in roots) + kinds
         )
     return sorted(found)

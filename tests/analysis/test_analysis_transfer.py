@@ -11,8 +11,9 @@ from taichi_vox.analysis.stats import bootstrap_median_ci
 from analysis_fakes import write_run
 
 SRC, TGT = "Climber-v0", "Carrier-v0"
-# final (best-so-far) fitness per seed: known medians 6.0 (source's own), 4.0 (modular on the
-# target), 3.0 (the global controller retrained on the target, a second panel)
+# final (best-so-far) fitness per seed: known medians 6.0 (source's own co-optimisation), 4.0
+# (modular on the target), 3.0 (the global controller retrained on the target, a second panel);
+# the same-task modular retrain (the modular panel's diagonal) has one seed at 100.0
 OWN, TRANSFER, TRANSFER_FIXED = (5.0, 6.0, 7.5), (3.5, 4.0, 9.0), (2.0, 3.0, 3.5)
 
 
@@ -26,7 +27,7 @@ def _write_transfer_runs(root):
                       extra_config={"source": "Climber-v0-5-fixed", "source_env": SRC,
                                     "source_controller": "fixed",
                                     "group": f"{ctrl} retrained on fixed bodies from {SRC}"})
-    # a retrain in the bodies' own world is no transfer run
+    # a retrain in the bodies' own world is no transfer run: it is the modular panel's diagonal
     write_run(root / "Climber-v0-5-fixed-retrain-modular" / "seed1", env=SRC, size=5, controller="modular",
               mode="retrain", seed=1, best=(1.0, 100.0), extra_config={"source_controller": "fixed"})
 
@@ -43,19 +44,22 @@ def test_transfer_matrix_cells_and_files(tmp_path):
     assert list(cells.columns) == TRANSFER_COLUMNS
     got = {(r.panel, r.source, r.target): r for r in cells.itertuples()}
     src, tgt = f"{SRC}:5", f"{TGT}:5"
+    # the global panel has no same-task global retrain, so no diagonal (never the co-optimisation's 6.0)
     assert set(got) == {("modular on fixed bodies", src, src), ("modular on fixed bodies", src, tgt),
-                        ("global on fixed bodies", src, src), ("global on fixed bodies", src, tgt)}
+                        ("global on fixed bodies", src, tgt)}
+    diag = got[("modular on fixed bodies", src, src)]
+    assert bool(diag.diagonal) and diag.kind == "retrained"
+    assert diag.median == pytest.approx(100.0) and diag.n == 1  # the same-task retrain's own fitness
     for panel, expect in (("modular on fixed bodies", TRANSFER), ("global on fixed bodies", TRANSFER_FIXED)):
-        diag, off = got[(panel, src, src)], got[(panel, src, tgt)]
-        assert bool(diag.diagonal) and not bool(off.diagonal)
-        assert diag.median == pytest.approx(6.0) and diag.n == 3  # the source runs' own champions
+        off = got[(panel, src, tgt)]
+        assert not bool(off.diagonal)
         assert off.median == pytest.approx(float(np.median(expect))) and off.n == 3
-        assert off.low <= off.median <= off.high and diag.low <= diag.median <= diag.high
+        assert off.low <= off.median <= off.high
         m, lo, hi = bootstrap_median_ci(expect, n_boot=200, seed=0)
         assert (off.low, off.high) == pytest.approx((lo, hi))
     assert got[("modular on fixed bodies", src, tgt)].median == pytest.approx(4.0)
     assert got[("global on fixed bodies", src, tgt)].median == pytest.approx(3.0)
-    assert {r["statistic"] for r in rows} == {"median_final_fitness"} and len(rows) == 4
+    assert {r["statistic"] for r in rows} == {"median_final_fitness"} and len(rows) == 3
 
 
 def test_transfer_matrix_in_make_all_figures(tmp_path):
@@ -63,7 +67,7 @@ def test_transfer_matrix_in_make_all_figures(tmp_path):
     out = make_all_figures(tmp_path / "runs", tmp_path / "out", n_boot=50)
     assert "transfer_matrix" in out["files"] and "transfer_matrix" not in out["skipped"]
     s = pd.read_csv(out["summary"])
-    assert (s["figure"] == "transfer_matrix").sum() == 4
+    assert (s["figure"] == "transfer_matrix").sum() == 3
 
 
 def test_transfer_matrix_skipped_without_transfer_runs(synthetic_data, tmp_path):

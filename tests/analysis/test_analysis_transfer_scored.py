@@ -132,8 +132,9 @@ def test_scored_and_retrained_panels_side_by_side(tmp_path):
                      "fixed scored on modular bodies": "scored", "modular scored on modular bodies": "scored"}
     got = _cells_by_key(cells)
     assert got[("modular on fixed bodies", S_SRC, S_TGT)].median == pytest.approx(4.0)
-    assert got[("modular on fixed bodies", S_SRC, S_SRC)].median == pytest.approx(6.0)  # fixed co-opt
-    assert len(rows) == len(cells) == 7
+    # no same-task modular retrain loaded: no diagonal in the retrained panel (not the fixed co-opt's 6.0)
+    assert ("modular on fixed bodies", S_SRC, S_SRC) not in got
+    assert len(rows) == len(cells) == 6
 
 
 def test_same_table_through_two_paths_counts_once(tmp_path):
