@@ -15,6 +15,8 @@ def figures(results, out):
     """Draw the paper's figures from any set of run directories (PNG + PDF + summary.csv).
 
     Each figure the runs cannot give is named with the reason ("skipped tsne: ...").
+
+    Example: tvox figures runs
     """
     from ..analysis import make_all_figures
 
@@ -41,6 +43,8 @@ def render(rundir, frames, gif, out, arch, steps):
 
     RUNDIR: a run directory of tvox evolve, retrain or grid (any controller, PPO included) or a
     tvox ppo directory (one strip per body).
+
+    Example: tvox render runs/walker5-fixed/seed1 --gif
     """
     from ..analysis.render import render_champion
     from ..evo.storage import RunDirError

@@ -42,6 +42,10 @@ def evolve(env, size, controller, seeds, generations, population, out, arch, pre
     --controller ppo trains every generation's new bodies together with PPO (taichi_vox.learn.codesign;
     an EvoGym task id as --env; ga, afpo or map-elites).
     Ctrl-C, SIGTERM or SIGUSR1 checkpoint after the current generation and exit (status 128 + the signal).
+
+    Example: tvox evolve --env walker --size 5 --controller fixed --seeds 1-10 --generations 10000
+
+    Example: tvox evolve --env Climber-v0 --size 5 --controller modular --algorithm map-elites
     """
     if controller != PPO_CONTROLLER and (ppo_timesteps is not None or ppo_preset is not None):
         fail(ValueError(f"--ppo-timesteps and --ppo-preset apply only to --controller ppo, not {controller!r}"))
@@ -81,6 +85,10 @@ def retrain(sources, generations, controller, out, population, arch, precision, 
     """Freeze each run's champion body and evolve fresh controllers on it (the transfer study).
 
     With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
+
+    Example: tvox retrain --from-champions runs/walker5-fixed --generations 5000
+
+    Example: tvox retrain --from-champions runs/walker5-fixed --env Carrier-v0
     """
     from ..evo.champions import load_champions, retrain_plans
 
@@ -113,6 +121,10 @@ def evaluate_cmd(sources, controller, out, arch, steps, env):
     """Score every champion's body under another controller and write a table.
 
     With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
+
+    Example: tvox evaluate --from-champions runs/walker5-modular --controller fixed
+
+    Example: tvox evaluate --from-champions runs/walker5-fixed --env Carrier-v0
     """
     from ..evo.champions import cross_evaluate, load_champions
     from ..evo.settings import canonical_env

@@ -35,7 +35,9 @@ from .progress import ProgressLine, graceful_interrupt
 def grid(settings, controllers, algorithms, seeds, generations, retrain_generations, out, ray_address, max_parallel,
          population, steps, arch, precision, checkpoint_every, gpu_per_task):
     """The whole paper: co-optimisation, retraining, fixed-on-modular, figures and report.md,
-    on the paper's settings or any EvoGym task (e.g. --settings W5,Climber-v0:5,Carrier-v0:5).
+    on the paper's settings or any EvoGym task.
+
+    Example: tvox grid --settings W5,Climber-v0:5,Carrier-v0:5 --seeds 1-10
 
     Rerunning the same command skips finished stages and resumes the rest from checkpoints.
     SIGTERM, SIGUSR1 or Ctrl-C checkpoint every running group after its current generation and exit.

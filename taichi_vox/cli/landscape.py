@@ -47,6 +47,8 @@ def landscape(env, size, generations, controller, sample, seed, sources, shard, 
 
     Bodies: 4-connected, >= 3 voxels, >= 3 actuators; 1,305,840 in the 3x3 box. Rerunning the
     same command skips finished chunks and resumes the others, also after kill -9.
+
+    Example: tvox landscape --size 3 --sample 200 --seeds 1
     """
     from ..evo.landscape import LandscapePlan, champion_body_ids, parse_shard, run_landscape, run_shards_on_ray
     from ..evo.storage import LandscapeDir

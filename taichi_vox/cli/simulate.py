@@ -17,7 +17,10 @@ EXAMPLE_BODIES = (
 @steps_option()
 @arch_option()
 def simulate(env, steps, arch):
-    """Score a few example bodies with the fixed controller (a quick installation check)."""
+    """Score a few example bodies with the fixed controller (a quick installation check).
+
+    Example: tvox simulate --env bridge
+    """
     import numpy as np
 
     from ..evaluation import evaluate

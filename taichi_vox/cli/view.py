@@ -29,7 +29,12 @@ from .options import ARCHES, fail
 def view(paths, out, serve, host, port, interval, every, replays, arch):
     """Write one offline HTML page for a run directory, an experiment or a whole grid: the runs
     table, fitness and diversity curves, champion replays, body tiles, and the transfer matrix
-    and the paper's claims when present."""
+    and the paper's claims when present.
+
+    Example: tvox view runs
+
+    Example: tvox view runs/walker5-fixed/seed1 --no-replays --out page.html
+    """
     from tqdm import tqdm
 
     from ..analysis.view import ViewError, ViewServer, write_view
