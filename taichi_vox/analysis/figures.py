@@ -66,7 +66,7 @@ import numpy as np
 import pandas as pd
 
 from . import stats as S
-from .render import draw_body, material_legend_handles, new_figure
+from .render import draw_body, material_legend_handles, new_figure, save_figure
 from ..evo.storage import DIVERSITY_COLUMNS
 from ..evo.settings import setting_label, setting_name
 from .runs import COOPT_GROUPS, RunData, as_run_data, base_group, order_groups, order_settings
@@ -116,13 +116,7 @@ def _title(setting: str) -> str:
     return setting_label(setting)
 
 
-def _save(fig, out_dir, name: str) -> list[Path]:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
-    for p in paths:
-        fig.savefig(p, dpi=150, bbox_inches="tight", facecolor="white")
-    return paths
+_save = save_figure
 
 
 def _panels(n: int, panel_size=(4.2, 3.4), max_cols: int = 4):

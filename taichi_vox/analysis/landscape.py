@@ -18,8 +18,8 @@ import pandas as pd
 
 from ..evo.landscape import bodies_of, body_features, body_string
 from ..evo.storage import LandscapeDir
-from .figures import _save
 from .render import draw_body, new_figure
+from .render import save_figure as _save
 
 FEATURES = {"voxels": "voxels", "actuators": "actuators", "passive": "passive voxels (rigid + soft)",
             "width": "width (cells)", "height": "height (cells)"}

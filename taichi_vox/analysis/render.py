@@ -38,6 +38,16 @@ def new_figure(figsize=(6.0, 4.0), dpi: int = 100) -> Figure:
     return fig
 
 
+def save_figure(fig, out_dir, name: str) -> list[Path]:
+    """Write `fig` as OUT_DIR/NAME.png and .pdf (150 dpi, white); returns both paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / f"{name}.png", out_dir / f"{name}.pdf"]
+    for p in paths:
+        fig.savefig(p, dpi=150, bbox_inches="tight", facecolor="white")
+    return paths
+
+
 def material_legend_handles(materials=(1, 2, 3, 4)) -> list:
     return [Patch(facecolor=MATERIAL_COLORS[m], edgecolor=EDGE_COLOR, label=MATERIAL_NAMES[m])
             for m in materials]
@@ -418,7 +428,7 @@ def render_ppo_run(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, ar
 
 
 __all__ = [
-    "MATERIAL_COLORS", "MATERIAL_NAMES", "new_figure", "material_legend_handles", "draw_body",
+    "MATERIAL_COLORS", "MATERIAL_NAMES", "new_figure", "save_figure", "material_legend_handles", "draw_body",
     "draw_robot", "draw_terrain", "normalise_frames", "select_frames", "timelapse", "render_frame",
     "animate_gif", "robot_object", "render_champion", "render_ppo_run", "policy_trajectories", "run_kind",
     "KIND_NAMES", "GIF_NAME", "TIMELAPSE_NAME",

@@ -103,8 +103,9 @@ def _option(*decls, **attrs):
 
 CONTROLLER_HELP = (f"fixed: open-loop {MIN_MULTIPLIER}/{MAX_MULTIPLIER} alternation; modular: shared "
                    "per-voxel MLP; global: one MLP.")
-EVOLVE_CONTROLLER_HELP = CONTROLLER_HELP + (" ppo: every new body's controller trained by PPO (an EvoGym task only; "
-                                            "see --ppo-timesteps).")
+EVOLVE_CONTROLLER_HELP = CONTROLLER_HELP + (" ppo: every new body's controller trained by PPO on the task's reward "
+                                            "and scored by its evaluation return (walker runs as Walker-v0: "
+                                            "OUT/Walker-v0-5-ppo; see --ppo-timesteps).")
 
 arch_option = _option("--arch", type=click.Choice(ARCHES), default="auto", show_default=True,
                       help="Backend of the simulation (and of tvox ppo's networks; auto: CUDA when available).")

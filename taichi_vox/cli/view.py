@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .options import ARCHES, fail
+from .options import arch_option, fail
 
 
 @click.command()
@@ -24,8 +24,8 @@ from .options import ARCHES, fail
               help="Env steps between recorded replay frames.")
 @click.option("--replays/--no-replays", default=True, show_default=True,
               help="Re-simulate every champion for the replay players.")
-@click.option("--arch", type=click.Choice(ARCHES), default=None,
-              help="Taichi backend of the replays [default: each run's own, from config.json].")
+@arch_option(default=None, show_default=False,
+             help="Backend of the replays [default: each run's own, from config.json].")
 def view(paths, out, serve, host, port, interval, every, replays, arch):
     """Write one offline HTML page for a run directory, an experiment or a whole grid: the runs
     table, fitness and diversity curves, champion replays, body tiles, and the transfer matrix
