@@ -76,9 +76,25 @@ def load_champions(paths: Sequence, mode: str | None = "coopt") -> list[Champion
     if mode is not None:
         records = [r for r in records if r.mode == mode]
     if not records:
+        kinds = [k for k in map(_other_kind, paths) if k]
         raise ValueError(f"no {'' if mode is None else mode + ' '}champions found under "
-                         + ", ".join(str(p) for p in paths))
+                         + ", ".join(str(p) for p in paths) + (f" ({'; '.join(kinds)}: no evolved champions)"
+                                                               if kinds else ""))
     return records
+
+
+def _other_kind(path) -> str | None:
+    """'P is a tvox ppo directory' / '... a tvox landscape directory' for a directory of another kind."""
+    import json
+
+    path = Path(path)
+    if (path / "landscape.json").is_file():
+        return f"{path} is a tvox landscape directory"
+    try:
+        cfg = json.loads((path / "config.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return f"{path} is a tvox ppo directory" if isinstance(cfg, dict) and "task_id" in cfg and "env" not in cfg else None
 
 
 def group_by_experiment(records: Sequence[ChampionRecord]) -> dict[str, list[ChampionRecord]]:

@@ -68,6 +68,7 @@ def test_render_draws_a_tvox_ppo_job_and_refuses_a_landscape_by_its_kind(kinds, 
 def test_figures_draw_every_strategy_and_ppo(kinds, tmp_path):
     res = invoke(["figures", str(kinds["runs"]), "--out", str(tmp_path)])
     assert res.exit_code == 0, res.output
+    assert "skipped retrain: no retrain runs" in res.output  # a skipped figure says why, without -v
     for name in ("fitness_over_time", "final_fitness", "champion_bodies", "tsne", "archive_heatmap"):
         assert (tmp_path / f"{name}.png").is_file(), (name, res.output)
     curves = pd.read_csv(tmp_path / "fitness_over_time_curves.csv")
@@ -112,3 +113,16 @@ def test_view_replays_every_kind_and_calls_none_corrupt(kinds, tmp_path):
     res = invoke(["view", str(kinds["tvox-ppo"]), "--no-replays", "--out", str(tmp_path / "p.html")])
     assert res.exit_code == 0, res.output
     assert "corrupt" not in (tmp_path / "p.html").read_text()
+
+
+def test_evaluate_and_retrain_take_ppo_champions_and_name_other_kinds(kinds, tmp_path):
+    src = str(kinds["ppo-controller"])
+    res = invoke(["evaluate", "--from-champions", src, "--steps", "20", "--arch", "cpu",
+                  "--out", str(tmp_path / "e.csv")])
+    assert res.exit_code == 0 and (tmp_path / "e.csv").is_file(), res.output
+    res = invoke(["retrain", "--from-champions", src, "--generations", "1", "--population", "3", "--steps", "20",
+                  "--arch", "cpu", "--out", str(tmp_path / "rt")])
+    assert res.exit_code == 0, res.output
+    for kind, words in (("tvox-ppo", "tvox ppo directory"), ("landscape", "tvox landscape directory")):
+        res = invoke(["evaluate", "--from-champions", str(kinds[kind]), "--out", str(tmp_path / f"{kind}.csv")])
+        assert res.exit_code == 1 and words in res.output, res.output

@@ -46,14 +46,21 @@ def test_bad_ppo_input_is_one_line_and_writes_nothing(tmp_path, args, words):
 @pytest.mark.parametrize("args,words", [
     (["--controller", "modular", "--ppo-timesteps", "2048"], ("apply only to --controller ppo", "'modular'")),
     (["--controller", "fixed", "--ppo-preset", "evogym"], ("apply only to --controller ppo", "'fixed'")),
-    (["--controller", "ppo", "--env", "walker"], ("EvoGym task", "'walker'")),
 ])
-def test_ppo_options_need_the_ppo_controller_and_a_task(tmp_path, args, words):
+def test_ppo_options_need_the_ppo_controller(tmp_path, args, words):
     out = tmp_path / "out"
     result = invoke(["--env", "Walker-v0", "--size", "3", "--generations", "2", "--seeds", "1", *args,
                      "--out", str(out)])
     one_line_error(result, *words)
     assert not out.exists()
+
+
+def test_the_paper_world_names_its_task_for_ppo():
+    """walker is Walker-v0 for a PPO controller, which is scored by the task's return (issue 34)."""
+    from taichi_vox.evo.config import EvolutionConfig
+
+    cfg = EvolutionConfig(env="walker", size=3, controller="ppo", generations=1, algorithm="ga", population=3)
+    assert cfg.env == "Walker-v0" and cfg.experiment == "Walker-v0-3-ppo-ga" and cfg.setting == "Walker-v0:3"
 
 
 def test_preset_names_agree():
