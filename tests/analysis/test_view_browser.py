@@ -295,6 +295,9 @@ def test_transfer_matrix_is_shown_when_present(browser, tmp_path):
                   size=5, controller="modular", mode="retrain", seed=seed, best=(1.0, moved),
                   extra_config={"source": "Climber-v0-5-fixed", "source_env": src, "source_controller": "fixed",
                                 "group": f"modular retrained on fixed bodies from {src}"})
+        write_run(tmp_path / "runs" / "Climber-v0-5-fixed-retrain-modular" / f"seed{seed}", env=src, size=5,
+                  controller="modular", mode="retrain", seed=seed, best=(1.0, own / 2),
+                  extra_config={"source": "Climber-v0-5-fixed", "source_controller": "fixed"})
     out = V.write_view(tmp_path / "runs", tmp_path / "page.html", replays=False)
     o = Opened(browser, out.as_uri())
     try:
@@ -304,7 +307,9 @@ def test_transfer_matrix_is_shown_when_present(browser, tmp_path):
         table = section.locator("table.matrix")
         assert table.count() == 1 and table.locator("caption").text_content() == "modular on fixed bodies"
         cells = table.locator("td.cell").all_text_contents()
-        assert any(c.startswith("6.00 [") and "own champions" in c for c in cells)  # the source's own
+        # the diagonal: the same-task retrain (median 3.00), not the co-optimisation's own 6.00
+        assert any(c.startswith("3.00 [") and "same-task retrain" in c for c in cells)
+        assert not any(c.startswith("6.00 [") for c in cells)
         assert any(c.startswith("4.00 [") and "n = 3" in c for c in cells)  # median in the target task
         assert not o.page.locator("#claims-section").is_visible()  # no fixed-vs-modular co-optimisation
         assert o.page.text_content("#replay-section").count("No replays recorded.") == 1
