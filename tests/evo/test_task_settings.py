@@ -35,8 +35,9 @@ def test_task_names_round_trip_and_cannot_clash():
     # every task x size names a distinct setting and experiment, none a paper one
     names = {setting_name(t, s) for t in TASK_IDS for s in range(3, 11)}
     assert len(names) == len(TASK_IDS) * 8 and not names & {"W5", "W7", "B5", "B7"}
-    for n in names:
-        assert normalise_setting(n) == n
+    for n in names:  # the paper's worlds by task id are the paper's settings (one setting, the paper's R)
+        paper = {"Walker-v0": "W", "BridgeWalker-v0": "B"}.get(n.split(":")[0])
+        assert normalise_setting(n) == (f"{paper}{n.split(':')[1]}" if paper else n)
     exps = {experiment_name(t, s, "fixed") for t in TASK_IDS for s in range(3, 11)}
     assert len(exps) == len(names) and not exps & {experiment_name(w, s, "fixed")
                                                     for w in ("walker", "bridge") for s in range(3, 11)}
@@ -59,7 +60,11 @@ def test_every_scored_task_is_accepted_with_its_episode_limit():
     for t in ids:
         c = cfg(env=t, size=3)
         assert c.steps == task_info(t).max_episode_steps
-        assert c.setting == f"{t}:3" and c.experiment == f"{t}-3-fixed"
+        if t in ("Walker-v0", "BridgeWalker-v0"):  # the paper's worlds: one setting whatever the name
+            world = {"Walker-v0": "walker", "BridgeWalker-v0": "bridge"}[t]
+            assert (c.env, c.setting, c.experiment) == (world, f"{world[0].upper()}3", f"{world}3-fixed")
+        else:
+            assert c.setting == f"{t}:3" and c.experiment == f"{t}-3-fixed"
     assert cfg(steps=20).steps == 20
 
 
