@@ -115,7 +115,8 @@ def evaluate(
     shares it). `steps`: the episode limit, by default the task's EvoGym limit (500 for the
     paper worlds and for a `World`). Fitness is the paper's R on the paper worlds (Walker-v0,
     BridgeWalker-v0 included) and on a `World`, and the task's episode return elsewhere (see
-    the module docstring; Catcher-v0, BidirectionalWalker-v0 and the area tasks are refused). `controller`: "fixed" (0.6 / 1.6 alternating every 5 env steps, starting
+    the module docstring; Catcher-v0 and BidirectionalWalker-v0, `kernels.rewards.NOT_FUSED`, are refused).
+    `controller`: "fixed" (0.6 / 1.6 alternating every 5 env steps, starting
     contracted); "modular" or "global" with `weights` (N, P) (torch tensor or array, one flat
     `parameters_to_vector` row per robot); or an array (N, steps, max_actuators) of target
     length multipliers per env step in actuator scan order (clipped to [0.6, 1.6]).

@@ -1,8 +1,9 @@
 """`tvox view`: one self-contained, offline HTML page of a run, an experiment or a whole grid.
 
 The page (template ``view_page.html`` beside this module, plain JS, no library, no fetch) holds
-the runs table (sortable, filterable), fitness and diversity curves with hover values, two
-champion replay players drawn on canvases in the materials' colours, body tiles, and the
+the runs table (sortable, filterable; `tvox ppo` directories get one row per body), fitness and
+diversity curves with hover values, two champion replay players (a PPO controller plays its
+policy's mean action, `learn.replay`) drawn on canvases in the materials' colours, body tiles, and the
 transfer matrix and the paper's claims table when the runs have them. Everything it shows is
 one JSON document (`view_data`) embedded in the page.
 
@@ -588,7 +589,7 @@ def _signature(paths) -> tuple:
         if not root.exists():
             continue
         for f in sorted(root.rglob("*")):
-            if f.name in ("config.json", "history.parquet", "champion.json", "champion.pt") or (
+            if f.name in ("config.json", "history.parquet", "champion.json", "champion.pt", "summary.json") or (
                     f.suffix == ".csv" and f.name.startswith(("evaluate-", "fixed-on-modular"))):
                 try:
                     st = f.stat()

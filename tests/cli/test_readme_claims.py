@@ -60,3 +60,11 @@ def test_help_counts_come_from_the_registry():
     flat = " ".join(invoke(["evolve", "--env", "nowhere", "--size", "5", "--controller", "fixed"]).output.split())
     listed = flat.split("(valid: ")[1].rstrip(")").split(", ")
     assert listed == ["walker", "bridge", *kernel_scored_task_ids()]
+
+
+def test_the_registry_and_the_kernel_refuse_the_same_tasks():
+    from taichi_vox.evo.config import evolvable_task_ids
+    from taichi_vox.kernels.rewards import NOT_FUSED
+
+    assert set(NOT_FUSED) == set(random_start_task_ids())
+    assert evolvable_task_ids() == kernel_scored_task_ids()
