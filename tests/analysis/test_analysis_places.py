@@ -60,3 +60,19 @@ def test_an_older_walker_v0_run_is_the_walker_setting_and_ppo_keeps_its_task(tmp
     assert "fitness_over_time" in out["files"]  # a ppo run is a co-optimisation run
     curves = pd.read_csv(tmp_path / "figs" / "fitness_over_time_curves.csv")
     assert set(curves["group"]) == {"fixed", "ppo"}
+
+
+def test_report_states_the_fitness_evaluate_computes(synthetic_root, tmp_path):
+    """report.md's formula of R once left out the -3 unstable term; it is now made from evaluate's constants."""
+    import shutil
+
+    from taichi_vox.analysis.report import paper_fitness_formula, write_report
+    from taichi_vox.envs.constants import UNSTABLE_PENALTY
+    from taichi_vox.evaluation import DECISION_COST
+
+    grid = tmp_path / "grid"
+    shutil.copytree(synthetic_root, grid)
+    text = write_report(grid).read_text()
+    formula = paper_fitness_formula()
+    assert f"{UNSTABLE_PENALTY:g}·unstable" in formula and f"{DECISION_COST:g}·decisions" in formula
+    assert formula in text and "0.01/step" not in text
