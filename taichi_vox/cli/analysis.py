@@ -10,11 +10,17 @@ from .options import arch_option, fail, out_option, steps_option
 
 @click.command()
 @click.argument("results", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
-@out_option("figures", "Directory for PNG/PDF and summary.csv.")
+@out_option(None, "Directory for PNG/PDF and summary.csv [default: FIRST_RESULTS/figures].")
 def figures(results, out):
-    """Draw the paper's figures from any set of run directories (PNG + PDF + summary.csv)."""
+    """Draw the paper's figures from any set of run directories (PNG + PDF + summary.csv).
+
+    Each figure the runs cannot give is named with the reason ("skipped tsne: ...").
+
+    Example: tvox figures runs
+    """
     from ..analysis import make_all_figures
 
+    out = out or str(Path(results[0]) / "figures")
     try:
         written = make_all_figures(list(results), out)
     except ValueError as exc:
@@ -33,7 +39,13 @@ def figures(results, out):
 @arch_option()
 @steps_option()
 def render(rundir, frames, gif, out, arch, steps):
-    """Timelapse strip (and optionally a GIF) of a run champion's episode, drawn headless."""
+    """Timelapse strip (and optionally a GIF) of a run champion's episode, drawn headless.
+
+    RUNDIR: a run directory of tvox evolve, retrain or grid (any controller, PPO included) or a
+    tvox ppo directory (one strip per body).
+
+    Example: tvox render runs/walker5-fixed/seed1 --gif
+    """
     from ..analysis.render import render_champion
     from ..evo.storage import RunDirError
 
@@ -44,6 +56,7 @@ def render(rundir, frames, gif, out, arch, steps):
         fail(f"cannot read the champion of {rundir}: {exc}")
     except ValueError as exc:
         fail(exc)
-    click.echo(f"wrote {written['timelapse']} (fitness {written['fitness']:.4f})")
-    if written["gif"] is not None:
-        click.echo(f"wrote {written['gif']}")
+    for path in written["files"]:
+        click.echo(f"wrote {path}")
+    click.echo(f"{written['score']} {written['fitness']:.4f}" + (f" (stored {written['stored_fitness']:.4f})"
+                                                    if written["stored_fitness"] is not None else ""))

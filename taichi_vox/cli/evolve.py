@@ -20,8 +20,10 @@ from .progress import echo_results, run_with_progress
 @seeds_option()
 @generations_option(default=10000)
 @population_option()
-@out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k} for walker and bridge, "
-                    "OUT/{task id}-{size}-{controller}/seed{k} for a task (e.g. Climber-v0-5-fixed); "
+@out_option("runs", "Output root; runs go to OUT/{env}{size}-{controller}/seed{k} for walker and bridge "
+                    "(Walker-v0 and BridgeWalker-v0 included: OUT/walker5-fixed), "
+                    "OUT/{task id}-{size}-{controller}/seed{k} for a task (e.g. Climber-v0-5-fixed, and "
+                    "Walker-v0-5-ppo for --controller ppo, scored by the return); "
                     "an algorithm other than afpo is appended (OUT/walker5-fixed-map-elites/seed{k}).")
 @arch_option()
 @precision_option()
@@ -40,6 +42,10 @@ def evolve(env, size, controller, seeds, generations, population, out, arch, pre
     --controller ppo trains every generation's new bodies together with PPO (taichi_vox.learn.codesign;
     an EvoGym task id as --env; ga, afpo or map-elites).
     Ctrl-C, SIGTERM or SIGUSR1 checkpoint after the current generation and exit (status 128 + the signal).
+
+    Example: tvox evolve --env walker --size 5 --controller fixed --seeds 1-10 --generations 10000
+
+    Example: tvox evolve --env Climber-v0 --size 5 --controller modular --algorithm map-elites
     """
     if controller != PPO_CONTROLLER and (ppo_timesteps is not None or ppo_preset is not None):
         fail(ValueError(f"--ppo-timesteps and --ppo-preset apply only to --controller ppo, not {controller!r}"))
@@ -79,6 +85,10 @@ def retrain(sources, generations, controller, out, population, arch, precision, 
     """Freeze each run's champion body and evolve fresh controllers on it (the transfer study).
 
     With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
+
+    Example: tvox retrain --from-champions runs/walker5-fixed --generations 5000
+
+    Example: tvox retrain --from-champions runs/walker5-fixed --env Carrier-v0
     """
     from ..evo.champions import load_champions, retrain_plans
 
@@ -111,10 +121,16 @@ def evaluate_cmd(sources, controller, out, arch, steps, env):
     """Score every champion's body under another controller and write a table.
 
     With --env, in another task: a world that cannot hold the bodies is refused before anything is written.
+
+    Example: tvox evaluate --from-champions runs/walker5-modular --controller fixed
+
+    Example: tvox evaluate --from-champions runs/walker5-fixed --env Carrier-v0
     """
     from ..evo.champions import cross_evaluate, load_champions
+    from ..evo.settings import canonical_env
     from ..evo.storage import evaluate_table_path, lock_table, write_table
 
+    env = canonical_env(env, controller) if env else None  # Walker-v0 is walker: not another task
     out = Path(out) if out else evaluate_table_path(sources[0], controller, env)
     try:
         with lock_table(out):

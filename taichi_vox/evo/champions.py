@@ -11,7 +11,7 @@ import torch
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
 from .config import NEWER_KEY_DEFAULTS, EvolutionConfig, check_env, check_size_fits
-from .settings import experiment_name, retrain_experiment_name, setting_name
+from .settings import canonical_env, experiment_name, retrain_experiment_name, setting_name
 from .storage import RunDir, RunDirError
 
 
@@ -76,9 +76,25 @@ def load_champions(paths: Sequence, mode: str | None = "coopt") -> list[Champion
     if mode is not None:
         records = [r for r in records if r.mode == mode]
     if not records:
+        kinds = [k for k in map(_other_kind, paths) if k]
         raise ValueError(f"no {'' if mode is None else mode + ' '}champions found under "
-                         + ", ".join(str(p) for p in paths))
+                         + ", ".join(str(p) for p in paths) + (f" ({'; '.join(kinds)}: no evolved champions)"
+                                                               if kinds else ""))
     return records
+
+
+def _other_kind(path) -> str | None:
+    """'P is a tvox ppo directory' / '... a tvox landscape directory' for a directory of another kind."""
+    import json
+
+    path = Path(path)
+    if (path / "landscape.json").is_file():
+        return f"{path} is a tvox landscape directory"
+    try:
+        cfg = json.loads((path / "config.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return f"{path} is a tvox ppo directory" if isinstance(cfg, dict) and "task_id" in cfg and "env" not in cfg else None
 
 
 def group_by_experiment(records: Sequence[ChampionRecord]) -> dict[str, list[ChampionRecord]]:
@@ -122,11 +138,12 @@ def retrain_plans(records: Sequence[ChampionRecord], out, generations: int, cont
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"champions of {source} come from repeated seeds {list(seeds)}: "
                              "pass one experiment's output at a time")
-        target = first.env if env is None else env
-        transfer = target != first.env
+        own = canonical_env(first.env, controller)  # 'Walker-v0' and 'walker' are one world
+        target = own if env is None else canonical_env(env, controller)
+        transfer = target != own
         cfg = EvolutionConfig(env=target, size=first.size, controller=controller, generations=generations,
                               seeds=seeds, mode="retrain", source=source,
-                              source_env=first.env if transfer else "", **config_kw)
+                              source_env=own if transfer else "", **config_kw)
         name = retrain_experiment_name(source, controller, target if transfer else None)
         dirs = [Path(out) / name / f"seed{s}" for s in seeds]
         plans.append((cfg, dirs, [r.body for r in recs]))
@@ -148,7 +165,7 @@ def cross_evaluate(records: Sequence[ChampionRecord], controller: str = "fixed",
     rows = []
     for source_env in sorted({r.env for r in records}):
         recs = [r for r in records if r.env == source_env]
-        target = source_env if env is None else env
+        target = source_env if env is None else canonical_env(env, controller)
         kw = dict(eval_kw)
         if controller in LEARNABLE_CONTROLLERS:
             bad = [str(r.run_dir) for r in recs if r.controller != controller]
