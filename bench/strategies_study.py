@@ -1,4 +1,4 @@
-"""Issue 21's study of search strategies (item 6), resumable, then docs/results-strategies.md.
+"""Issue 21's study of search strategies (item 6), resumable, then docs/notes/results-strategies.md.
 
 Part 1: fixed vs modular controllers x {afpo, innovation-protection, map-elites} on W5 (the
 paper's walker, 5x5 bodies, fitness R) and on EvoGym's Climber-v0 task (5x5, episode return;
@@ -23,7 +23,7 @@ themselves). SIGINT/SIGTERM are passed on to the running child, which checkpoint
     python bench/strategies_study.py measure  # a tiny run of every job: seconds per generation
 
 Outputs of the runs go to --out (default bench/out/strategies, git-ignored); the document to
-docs/results-strategies.md and PNG figures to figures/strategies/.
+docs/notes/results-strategies.md and PNG figures to figures/strategies/.
 """
 from __future__ import annotations
 
@@ -517,7 +517,11 @@ def job_times(out: Path, b: Budget) -> list[dict]:
 def write_study(b: Budget, out: Path, doc: Path, figdir: Path) -> Path:
     import numpy as np
     figdir.mkdir(parents=True, exist_ok=True)
-    rel = os.path.relpath(figdir, doc.parent)
+    # the docs site serves the repository's figures/ as docs/figures/ (docs/hooks/figures.py), so a
+    # document under docs/ links to them through that path
+    site_figdir = ROOT / "docs" / figdir.resolve().relative_to(ROOT) if doc.resolve().is_relative_to(ROOT / "docs") \
+        and figdir.resolve().is_relative_to(ROOT / "figures") else figdir
+    rel = os.path.relpath(site_figdir, doc.parent)
     times = job_times(out, b)
     p1, p2 = _load(out / "part1"), _load(out / "part2" / "coopt")
     L = []  # the document's lines
@@ -951,7 +955,7 @@ def _limits_text(b: Budget, T) -> str:
         f"hold about {90 / cpu_min:.1f}× its work, and on both vCPUs (two groups at a time, e.g. two driver processes "
         f"with `--parts part1` and `--parts part2` on separate output directories) about {180 / cpu_min:.1f}×.\n"
         f"- Seeds: {b.p1_seeds} per group. The paper used 10 (and 10,000 generations); the mini study "
-        "(`docs/results-mini.md`) needed 10 seeds and 60 generations to see fixed > modular at P = 1.6e-4 on W5. "
+        "(`docs/notes/results-mini.md`) needed 10 seeds and 60 generations to see fixed > modular at P = 1.6e-4 on W5. "
         "Doubling seeds to 10 lowers the smallest attainable Mann-Whitney P from 7.9e-3 to 1.1e-5 and would let "
         "a modest narrowing of the gap show.\n"
         f"- Generations: {b.p1_generations}. Premature convergence, and whether protection or an archive delays "
@@ -967,7 +971,7 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("action", choices=("run", "report", "measure"), nargs="?", default="run")
     p.add_argument("--out", type=Path, default=ROOT / "bench" / "out" / "strategies")
-    p.add_argument("--doc", type=Path, default=ROOT / "docs" / "results-strategies.md")
+    p.add_argument("--doc", type=Path, default=ROOT / "docs" / "notes" / "results-strategies.md")
     p.add_argument("--figures", type=Path, default=ROOT / "figures" / "strategies")
     p.add_argument("--parts", default="part1,part2", help="which parts to run (comma-separated)")
     for f in Budget.__dataclass_fields__.values():
