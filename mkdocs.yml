@@ -90,6 +90,7 @@ nav:
   - Results:
       - results/index.md
       - The paper at a CPU budget: results/paper.md
+      - Parity: results/parity.md
       - Throughput: results/throughput.md
       - Gymnasium throughput: results/gym.md
       - EvoGym tasks: results/tasks.md
