@@ -76,6 +76,7 @@ nav:
   - Tutorials:
       - tutorials/index.md
       - The paper's experiment, end to end: tutorials/paper-experiment.md
+      - A custom task: tutorials/custom-task.md
       - Gymnasium and stable-baselines3: tutorials/gymnasium-sb3.md
       - Batched PPO: tutorials/batched-ppo.md
       - Search strategies and the landscape: tutorials/search-strategies.md
