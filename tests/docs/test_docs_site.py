@@ -98,3 +98,15 @@ def test_api_reference_documents_every_public_name(built_site):
     assert "__version__" in html
     for name in ("taichi_vox.evaluation.evaluate", "taichi_vox.gym.vector.VoxelVectorEnv"):
         assert name in ids, name
+
+
+def test_results_pages_show_their_table_first():
+    """A results page opens with its current table: no code block or figure comes before it."""
+    pages = sorted(p for p in (DOCS / "results").glob("*.md") if p.name != "index.md")
+    assert pages
+    for page in pages:
+        lines = page.read_text(encoding="utf-8").splitlines()
+        first_table = next((i for i, line in enumerate(lines) if line.startswith("|")), None)
+        assert first_table is not None, f"{page.name} has no table"
+        before = [line for line in lines[:first_table] if line.startswith(("```", "!["))]
+        assert not before, f"{page.name}: {before[0]!r} comes before the current table"
