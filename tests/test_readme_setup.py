@@ -22,7 +22,11 @@ def test_two_setup_commands_and_the_second_is_what_ci_runs():
     assert install.startswith("pip install -e . && tvox evolve ")
     assert tests == 'pip install -e ".[test,cluster]" && python -m pytest -q'
     ci = (ROOT / ".ci" / "run").read_text()
-    assert 'pip install -q -e ".[test,cluster]"' in ci and "python3 -m pytest -q" in ci
+    assert "python3 -m pytest -q" in ci
+    # CI installs the README's extras, plus `docs` (the site's tests, which skip without it)
+    readme_extras = set(re.search(r'"\.\[([\w,]+)\]"', tests)[1].split(","))
+    ci_extras = set(re.search(r'pip install -q -e "\.\[([\w,]+)\]"', ci)[1].split(","))
+    assert ci_extras == readme_extras | {"docs"}, ci_extras
 
 
 def test_the_python_versions_named_are_pyprojects():
