@@ -24,9 +24,10 @@ theme:
     primary: indigo
 
 plugins:
-  # No search plugin: under file:// its web worker needs a polyfill that Material's offline plugin
-  # loads from a CDN (docs/hooks/offline.py takes that out), so a search box would never
-  # finish initialising; the navigation and the reference pages' tables of contents stand in.
+  # Search works from file:// too: Material's offline plugin inlines the index, and its search
+  # worker runs through docs/javascripts/file-worker.js (the plugin's own polyfill would come from
+  # a CDN; docs/hooks/offline.py takes that out).
+  - search
   - offline
   - mkdocstrings:
       default_handler: python
@@ -43,6 +44,10 @@ plugins:
             heading_level: 3
             members_order: source
             filters: ["!^_"]
+
+extra:
+  polyfills:
+    - javascripts/file-worker.js
 
 hooks:
   - docs/hooks/figures.py

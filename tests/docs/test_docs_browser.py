@@ -78,3 +78,19 @@ def test_navigation_follows_links_from_file(browser, built_site):
         assert not errors and not blocked, (errors, blocked)
     finally:
         context.close()
+
+
+def test_search_works_from_file(browser, built_site):
+    """The search box finds pages with the site opened from disk: its worker runs through
+    docs/javascripts/file-worker.js (browsers refuse a Worker from a file:// URL)."""
+    context, page, errors, blocked = _open(browser, built_site.path / "index.html")
+    try:
+        page.keyboard.press("s")  # the theme's shortcut to the search box
+        page.keyboard.type("click commands")
+        meta = page.wait_for_selector(".md-search-result__meta:has-text('matching')", timeout=15_000)
+        assert "matching" in meta.inner_text(), meta.inner_text()
+        hrefs = page.eval_on_selector_all(".md-search-result__link", "els => els.map(e => e.href)")
+        assert any(h.endswith("reference/cli.html") for h in hrefs), hrefs
+        assert not errors and not blocked, (errors, blocked)
+    finally:
+        context.close()
