@@ -2,7 +2,8 @@
 
 Material's offline plugin adds a script from a CDN (a polyfill that lets the search worker run
 under file://). The site must open from a file:// path with no network, so that script is taken
-out again; the plugin's other work stays (no directory URLs, the search index inlined).
+out again, and docs/javascripts/file-worker.js (listed in mkdocs.yml's extra.polyfills) does its
+job; the plugin's other work stays (no directory URLs, the search index inlined).
 """
 from __future__ import annotations
 
