@@ -15,9 +15,8 @@ from ..envs.tasks.manipulation import BIWALK_MAX_GOALS
 from .controller_plan import ControllerPlan
 from .controllers import scratch_width as controller_scratch_width
 from .episode import episode_kernels
-from .devices import loop_capped
 from .launch import PreparedLaunch
-from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, INT_INDEX, KERNEL_ARGUMENTS, OBS,
+from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS, OBS,
                      OBS_PART, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_COUNT, STEP_OUT, WORLD_COUNT,
                      int_params, real_params)
 from .rewards import TaskRules
@@ -40,7 +39,6 @@ class KernelBuffers:
         b, t = self.batch, self.terrain
         N = b.size
         self.deck_mode = deck_mode
-        self._loop_capped = loop_capped(self.arch)
         real = ti.f64 if self.precision == "f64" else ti.f32
         CR, PR, ER = b.cell.shape[1], b.pos0.shape[1], b.edge.shape[1]
         A = b.ctrl.shape[1] - b.max_shape[0] * b.max_shape[1]
@@ -182,29 +180,7 @@ class KernelBuffers:
         return float(np.abs(w.placements[:, :, 0] - w.terrain.positions[lo:hi, 0][None]).max())
 
     def _ints(self, reset: bool, n_steps: int) -> np.ndarray:
-        return np.asarray(int_params(**self._shape, reset=int(reset), n_steps=n_steps, substep_first=0,
-                                     substep_count=self._shape["substeps"]), dtype=np.int32)
-
-    def _launch_in_parts(self, ints: np.ndarray, launch) -> None:
-        """`launch()` the kernel with `ints` (written in place), on a loop-capped device in parts of
-        one substep each: Mesa's lavapipe ends every loop once an invocation has run 65,535 loop
-        iterations in all (Mesa 22.3's gallivm), and one env step of a 5x5 body on the bridge
-        world runs more. A part goes on where the last one stopped (`INSTANCE.substep_next`);
-        the results are the whole step's (tests/kernels/test_gpu_backends.py)."""
-        if not self._loop_capped or ints[INT_INDEX["n_steps"]] == 0:
-            launch()
-            return
-        if ints[INT_INDEX["n_steps"]] != 1:
-            raise ValueError("a loop-capped device runs one env step a launch")
-        reset, substeps = int(ints[INT_INDEX["reset"]]), self._shape["substeps"]
-        try:
-            for first in range(substeps):
-                ints[INT_INDEX["substep_first"]], ints[INT_INDEX["substep_count"]] = first, 1
-                ints[INT_INDEX["reset"]] = reset if first == 0 else 0
-                launch()
-        finally:
-            ints[INT_INDEX["substep_first"]], ints[INT_INDEX["substep_count"]] = 0, substeps
-            ints[INT_INDEX["reset"]] = reset
+        return np.asarray(int_params(**self._shape, reset=int(reset), n_steps=n_steps), dtype=np.int32)
 
     def _arguments(self, ints: np.ndarray) -> tuple:
         return tuple(ints if name == "ints" else self._buffers[name] for name in KERNEL_ARGUMENT_NAMES)
@@ -213,8 +189,7 @@ class KernelBuffers:
         return PreparedLaunch(self.advance_kernel, self._arguments(ints))
 
     def _call(self, reset: bool, n_steps: int):
-        ints = self._ints(reset, n_steps)
-        self._launch_in_parts(ints, lambda: self.advance_kernel(*self._arguments(ints)))
+        self.advance_kernel(*self._arguments(self._ints(reset, n_steps)))
 
 
 __all__ = ["KernelBuffers", "KERNEL_ARGUMENT_NAMES"]

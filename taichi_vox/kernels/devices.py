@@ -175,14 +175,6 @@ def resolve_arch(arch: str, precision: str = "f64") -> str:
     return arch
 
 
-def loop_capped(backend: str) -> bool:
-    """Whether the kernel runs on a software Vulkan device only (Mesa's lavapipe), which ends
-    every loop once an invocation has run 65,535 loop iterations in all: the kernel is then
-    launched a substep at a time (`buffers._launch_in_parts`)."""
-    devices = vulkan_devices()
-    return backend == "vulkan" and bool(devices) and all(d.software for d in devices)
-
-
 def torch_device(backend: str) -> str:
     """Where torch tensors meet the kernel: CUDA shares device memory; Vulkan and Metal copy
     through host memory (Taichi stages external arrays), so their tensors stay on the CPU."""

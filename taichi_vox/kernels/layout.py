@@ -56,7 +56,7 @@ EDGE = Fields("rest_length", "goal_length")
 # host before a reset and kept by it
 INSTANCE = Fields("t", "done", "goal", "unstable", "active_groups", "violated", "n_world_points",
                   "n_world_edges", "n_world_surface", "reset_request", "flips", "goal_index", "goal_index_start",
-                  "placement", "substep_next")
+                  "placement")
 KEPT_AT_RESET = (INSTANCE.placement,)
 # rows of the per-instance candidate lists: world cells near the robot this substep, the
 # robot's surface cells sorted by box left edge, the simulated world surface cells likewise
@@ -143,7 +143,7 @@ INT_PARAMS = (
     *(f"robot_real_table_{t}" for t in ROBOT_REAL_TABLES), "robot_real_stride",
     *(f"world_real_table_{t}" for t in WORLD_REAL_TABLES),
     "reset", "n_steps", "controller", "n_inputs", "global_height", "global_width", "max_height",
-    "max_width", "record", "deck_mode", "readback", "substeps", "substep_first", "substep_count", "action_rows", "task", "task_object", "zero",
+    "max_width", "record", "deck_mode", "readback", "substeps", "action_rows", "task", "task_object", "zero",
     # the stepping API's outputs: observe (write STEP_OUT rows), their width, the observation's
     # parts in task_ints, BidirectionalWalker-v0's per-instance goals there ([n_goals, goals...]
     # per instance, goal_width wide), the world points that a placement moves
@@ -151,7 +151,6 @@ INT_PARAMS = (
 )
 # zero: always 0, but unknown to the compiler (kernels.readback.rounded: keeps a sum in the
 # order written under Taichi's fast math)
-INT_INDEX = {n: i for i, n in enumerate(INT_PARAMS)}  # a field's place in the `ints` argument
 Ints = ti.types.struct(**{n: ti.i32 for n in INT_PARAMS})
 # physics constants (PhysicsConfig, with the derived squared projection bands), the goal line
 # and the widest static cell, then the fused task's thresholds (kernels.rewards.TaskRules), in
