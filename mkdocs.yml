@@ -87,12 +87,25 @@ nav:
       - Search strategies and the landscape: tutorials/search-strategies.md
       - The browser view: tutorials/browser-view.md
       - A Ray cluster: tutorials/ray-cluster.md
+  - How-to guides:
+      - how-to/index.md
+      - The commands at a glance: how-to/commands.md
+      - A tour of the Python API: how-to/python-api.md
+      - Worlds, objects and physics constants: how-to/worlds-and-physics.md
+      - EvoGym's tasks through gymnasium: how-to/gymnasium-tasks.md
+      - PPO controllers: how-to/ppo-controllers.md
+      - The morphology landscape: how-to/landscape.md
+      - The browser view in detail: how-to/browser-view.md
+      - The full grid: how-to/full-grid.md
+      - When something goes wrong: how-to/faults.md
   - Concepts:
       - concepts/index.md
       - How the kernel batches instances: concepts/batching.md
       - Determinism and the backends: concepts/determinism.md
       - Parity with EvoGym: concepts/parity.md
       - Run directories and resume: concepts/run-directories.md
+      - Diversity over time: concepts/diversity.md
+      - Search strategies: concepts/search-strategies.md
   - Results:
       - results/index.md
       - The paper at a CPU budget: results/paper.md
@@ -116,3 +129,4 @@ nav:
       - CLI: reference/cli.md
       - Python API: reference/api.md
       - File formats: reference/file-formats.md
+      - Package layout: reference/layout.md
