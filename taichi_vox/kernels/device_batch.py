@@ -24,10 +24,10 @@ from .layout import (CELL, DECK, INSTANCE, POINT, READBACK, READBACK_TIME, ROBOT
 from .rewards import TaskRules
 from .runtime import ensure_runtime
 
-# Backends whose kernel may run several env steps in one launch. Taichi 1.7.4's SPIR-V code
-# (Vulkan, Metal) goes wrong from the second env step of a launch on (the robot's points are
-# garbage by then, measured on lavapipe), while one step per launch is bit-identical to the CPU
-# (tests/kernels/test_gpu_backends.py): there every launch runs one env step.
+# Backends whose kernel may run several env steps in one launch. On Vulkan and Metal a launch runs
+# one env step: Mesa's lavapipe, the Vulkan device of CI, ends every loop once an invocation has
+# run 65,535 loop iterations in all (Mesa 22.3's gallivm; a counting kernel shows it), and two env
+# steps of a 5x5 biped run more; desktop GPU drivers also stop long dispatches (watchdogs).
 MULTI_STEP_BACKENDS = ("cpu", "cuda")
 
 
