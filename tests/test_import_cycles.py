@@ -102,17 +102,6 @@ def test_the_scan_sees_the_package_and_its_function_level_imports():
     assert f"{ROOT}.learn.run" in edges[f"{ROOT}.cli.ppo"]
 
 
-KNOWN_CIRCLE = [f"{ROOT}.analysis.report", f"{ROOT}.analysis.view"]  # opened on branch i34
-
-
-def test_no_import_circle_besides_the_known_analysis_one():
-    """Until i34 is merged: the only circle is analysis.report <-> analysis.view (delete this
-    test with the xfail below once that circle is gone)."""
-    circles = import_circles(import_edges(module_names()))
-    assert [c for c in circles if c != KNOWN_CIRCLE] == [], circles
-
-
-@pytest.mark.xfail(reason="analysis circle: opened on branch i34", strict=False)
 def test_no_import_circle():
     circles = import_circles(import_edges(module_names()))
     assert not circles, f"{len(circles)} import circle(s): " + "; ".join(" <-> ".join(c) for c in circles)
