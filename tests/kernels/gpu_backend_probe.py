@@ -65,7 +65,9 @@ CASES = {  # name -> (precision, env, controller)
     "bridge-fixed-f64": ("f64", "bridge", "fixed"),
     "bridge-modular-f64": ("f64", "bridge", "modular"),
 }
-GYM_TASKS = ("Walker-v0", "Carrier-v0")
+# one task of each family: walking, carrying, pushing, climbing, balancing, jumping, stepping, shape
+GYM_TASKS = ("Walker-v0", "Carrier-v0", "Pusher-v0", "Climber-v0", "Balancer-v0", "Jumper-v0", "UpStepper-v0",
+             "AreaMaximizer-v0")
 
 
 def main(arch: str, out: str, cases: list[str]) -> None:

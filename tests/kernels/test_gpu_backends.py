@@ -25,7 +25,7 @@ pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not HAS_VULKAN_F64, reason="no Vulkan device with f64 (apt-get install "
                                                             "mesa-vulkan-drivers)")]
 EVALUATED = ["walker-fixed-f64", "walker-modular-f64"]
-AGREEING = [*EVALUATED, "walker-fixed-f32", "Walker-v0", "Carrier-v0"]
+AGREEING = [*EVALUATED, "walker-fixed-f32", *probe.GYM_TASKS]
 
 
 def _run(arch: str, cases: list[str], out: Path) -> dict:
@@ -57,11 +57,34 @@ def test_evaluate_f32_close(results):
     np.testing.assert_allclose(gpu[case + ":fitness"], cpu[case + ":fitness"], rtol=1e-3)
 
 
-@pytest.mark.parametrize("task", ["Walker-v0", "Carrier-v0"])
+@pytest.mark.parametrize("task", probe.GYM_TASKS)
 def test_vector_env_f64_equal(results, task):
     cpu, gpu = results
     assert cpu[task].shape == (probe.GYM_STEPS, 3, cpu[task].shape[2])
     np.testing.assert_allclose(gpu[task], cpu[task], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("command", [
+    ["evolve", "--env", "walker", "--size", "3", "--controller", "modular", "--seeds", "1", "--generations", "1",
+     "--population", "2", "--steps", "10"],
+    ["ppo", "--env", "Walker-v0", "--timesteps", "64", "--envs-per-body", "2"],
+])
+def test_commands_run_on_vulkan(tmp_path, results, command):
+    """evolve (then retrain its champion) and ppo on the Vulkan backend, one generation or update."""
+    out = tmp_path / "out"
+    if command[0] == "ppo":
+        body = tmp_path / "body.json"
+        body.write_text("[[3, 3, 3], [3, 0, 3]]")
+        command = [*command, "--body", str(body)]
+    runs = [[*command, "--arch", "vulkan", "--out", str(out)]]
+    if command[0] == "evolve":
+        runs.append(["retrain", "--from-champions", str(out / "walker3-modular"), "--generations", "1",
+                     "--population", "2", "--steps", "10", "--arch", "vulkan", "--out", str(tmp_path / "re")])
+    for args in runs:
+        res = subprocess.run([sys.executable, "-c", "from taichi_vox.cli import main; main()", *args],
+                             capture_output=True, text=True,
+                             timeout=900, cwd=tmp_path)
+        assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
 
 
 def test_lavapipes_loop_cap_is_what_the_docs_say(tmp_path):

@@ -41,7 +41,7 @@ def body_file(tmp_path_factory):
 
 def ppo_args(body, out, timesteps=TIMESTEPS):
     return ["ppo", "--env", "Walker-v0", "--body", str(body), "--timesteps", str(timesteps), "--envs-per-body", "2",
-            "--device", "cpu", "--out", str(out)]
+            "--arch", "cpu", "--out", str(out)]
 
 
 def invoke(args):
