@@ -45,16 +45,9 @@ class BatchSimulation(SteppingAPI, DeviceBatch):
     def run(self, steps: int, plan: ControllerPlan, chunk: int | None = None, on_chunk=None,
             deck_mode: int | None = None, trace=None, goal_x: float | None = None, readback: bool = False,
             task: TaskRules | None = None):
-        """Reset, then advance `steps` env steps in kernel calls of `chunk` steps each.
-
-        `on_chunk(sim, steps_done)` is called after every kernel call (e.g. to record frames);
-        the whole deck is then simulated, so that it sees the world's true state. With
-        `readback`, every object's COM, COM velocity, orientation and extents are written at
-        reset and after every env step (``object_state()``; a lazy deck's untouched groups
-        then take their recorded state every env step). With `task` (kernels.rewards), the kernel scores every env step with that task's
-        reward (``episode_return``) and ends episodes by its termination rules instead of the
-        world's goal line (read-back on).
-        """
+        """`DeviceBatch.run` (its arguments and outputs), with the movable world chosen here:
+        the lazy deck when the world has soft terrain and no `on_chunk` needs the whole deck,
+        and afterwards the re-run of every instance the kernel flagged."""
         if deck_mode is None:
             deck_mode = DECK.eager
             if self.lazy_deck and self.world.soft_terrain and on_chunk is None:
