@@ -15,6 +15,7 @@ from ..envs.tasks.manipulation import BIWALK_MAX_GOALS
 from .controller_plan import ControllerPlan
 from .controllers import scratch_width as controller_scratch_width
 from .episode import episode_kernels
+from .devices import torch_device
 from .launch import PreparedLaunch
 from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS, OBS,
                      OBS_PART, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_COUNT, STEP_OUT, WORLD_COUNT,
@@ -92,7 +93,7 @@ class KernelBuffers:
         buffers["rec_obs"], buffers["rec_act"] = self.rec_obs, self.rec_act
         weights = plan.weights
         if isinstance(weights, torch.Tensor):
-            device = "cuda" if self.arch == "cuda" else "cpu"
+            device = torch_device(self.arch)
             weights = weights.to(device=device, dtype=self.real_torch).contiguous()
         else:
             weights = self._f(weights)
