@@ -18,6 +18,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..gym.vector import checked_step_actions
 from .base import EvoGymBase
 
 
@@ -54,12 +55,7 @@ class EvoTaskVectorEnv(VectorEnv):
         return np.asarray(obs, dtype=np.float64), dict(info)
 
     def step(self, actions):
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
-        if actions.shape != self.action_space.shape:
-            raise ValueError(f"actions must have shape {self.action_space.shape} (num_envs, actuators), "
-                             f"got {actions.shape}")
+        actions = checked_step_actions(actions, self.action_space.shape, self._started, "num_envs, actuators")
         obs, reward, terminated, truncated, info = self.task.step(actions)
         obs = np.asarray(obs, dtype=np.float64)
         reward = np.broadcast_to(np.asarray(reward, dtype=np.float64), (self.num_envs,)).copy()

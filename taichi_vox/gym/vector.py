@@ -31,6 +31,17 @@ from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
 from .rendering import RENDER_MODES, check_render_mode, render_frame
 
 
+
+def checked_step_actions(actions, shape: tuple, started: bool, axes: str) -> np.ndarray:
+    """A VectorEnv's step actions as float64 of the action space's `shape` (its `axes` named in
+    the one-line error), after a reset: the check every batched env of the package makes."""
+    if not started:
+        raise RuntimeError("call reset() before step()")
+    actions = np.asarray(actions, dtype=np.float64)
+    if actions.shape != shape:
+        raise ValueError(f"actions must have shape {shape} ({axes}), got {actions.shape}")
+    return actions
+
 class VoxelVectorEnv(VectorEnv):
     """`num_envs` environments of one EvoGym task, simulated as one batch.
 
@@ -143,12 +154,8 @@ class VoxelVectorEnv(VectorEnv):
         return obs, self._infos()
 
     def step(self, actions):
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float64)
-        if actions.shape != self.action_space.shape:
-            raise ValueError(f"actions must have shape {self.action_space.shape} (num_envs, this env's actuators), "
-                             f"got {actions.shape}")
+        actions = checked_step_actions(actions, self.action_space.shape, self._started,
+                                       "num_envs, this env's actuators")
         if not np.isfinite(actions).all():
             raise ValueError("actions contain NaN or infinite values")
         resetting = self._needs_reset
