@@ -108,7 +108,6 @@ def cuda_available() -> bool:
 
 # --arch: the Taichi backends, as every command and API names them
 ARCHES = ("auto", "cpu", "cuda", "vulkan", "metal", "gpu")
-BACKENDS = ("cpu", "cuda", "vulkan", "metal")  # what an arch resolves to
 
 
 class ArchUnavailable(ValueError):

@@ -15,7 +15,7 @@ import weakref
 import taichi as ti
 from taichi.lang import impl
 
-from .devices import ARCHES, BACKENDS, ArchUnavailable, resolve_arch, torch_device  # noqa: F401 (re-exported)
+from .devices import resolve_arch
 
 BANNER_ENV = "TVOX_TAICHI_BANNER"
 
