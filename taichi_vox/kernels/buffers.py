@@ -14,11 +14,11 @@ from ..envs.constants import ROBOT_NAME
 from ..envs.tasks.manipulation import BIWALK_MAX_GOALS
 from .controller_plan import ControllerPlan
 from .controllers import scratch_width as controller_scratch_width
+from .devices import loop_capped, torch_device
 from .episode import episode_kernels
-from .devices import torch_device
 from .launch import PreparedLaunch
-from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, KERNEL_ARGUMENTS, OBS,
-                     OBS_PART, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_COUNT, STEP_OUT, WORLD_COUNT,
+from .layout import (BOX, CANDIDATES, CONTROLLER, DECISION_PERIOD, DECK, EDGE, INSTANCE, INT_INDEX, KERNEL_ARGUMENTS,
+                     OBS, OBS_PART, POINT, READBACK, READBACK_TIME, REWARD, ROBOT_COUNT, STEP_OUT, WORLD_COUNT,
                      int_params, real_params)
 from .rewards import TaskRules
 from .runtime import vector_ndarray
@@ -40,6 +40,7 @@ class KernelBuffers:
         b, t = self.batch, self.terrain
         N = b.size
         self.deck_mode = deck_mode
+        self._loop_capped = loop_capped(self.arch)
         real = ti.f64 if self.precision == "f64" else ti.f32
         CR, PR, ER = b.cell.shape[1], b.pos0.shape[1], b.edge.shape[1]
         A = b.ctrl.shape[1] - b.max_shape[0] * b.max_shape[1]
@@ -181,7 +182,78 @@ class KernelBuffers:
         return float(np.abs(w.placements[:, :, 0] - w.terrain.positions[lo:hi, 0][None]).max())
 
     def _ints(self, reset: bool, n_steps: int) -> np.ndarray:
-        return np.asarray(int_params(**self._shape, reset=int(reset), n_steps=n_steps), dtype=np.int32)
+        return np.asarray(int_params(**self._shape, reset=int(reset), n_steps=n_steps, substep_first=0,
+                                     substep_count=self._shape["substeps"]), dtype=np.int32)
+
+    # what a launch reads but never writes: a part of an env step is retried from the others
+    _READ_ONLY = frozenset({"ints", "reals", "robot_ints", "robot_reals", "world_ints", "world_reals", "actions",
+                            "weights"})
+
+    def _launch_step(self, ints: np.ndarray, launch) -> None:
+        """`launch()` the kernel with `ints` (written in place). On a loop-capped device
+        (`devices.loop_capped`: Mesa's lavapipe cuts every loop short once a launch has run
+        65,535 loop iterations, and an env step of the bridge world runs more) an env step
+        is launched in parts of `substeps_per_launch` substeps, each going on where the last
+        stopped (`INSTANCE.substep_next`). The kernel reports whether a part ran whole
+        (`INSTANCE.launch_whole`); one that did not is undone from a copy of the state and
+        the step goes on in parts of half as many substeps, so the results are the whole
+        step's, bit for bit (tests/kernels/test_gpu_backends.py)."""
+        if not self._loop_capped or ints[INT_INDEX["n_steps"]] == 0:
+            launch()
+            return
+        if ints[INT_INDEX["n_steps"]] != 1:
+            raise ValueError("a loop-capped device runs one env step a launch")
+        reset, substeps = int(ints[INT_INDEX["reset"]]), self._shape["substeps"]
+        first = 0
+        try:
+            while first < substeps:
+                count = min(self.substeps_per_launch, substeps - first)
+                ints[INT_INDEX["substep_first"]], ints[INT_INDEX["substep_count"]] = first, count
+                ints[INT_INDEX["reset"]] = reset if first == 0 else 0
+                saved = self._copy_state()
+                self.istate[:, INSTANCE.launch_whole] = 0
+                launch()
+                if self.istate[:, INSTANCE.launch_whole].all():
+                    first += count
+                    continue
+                if count == 1:
+                    raise RuntimeError(f"one substep of world {self.world.name!r} runs more loop iterations than "
+                                       f"this Vulkan device allows a launch (Mesa's lavapipe: 65,535): use --arch cpu")
+                self._restore_state(saved)
+                self.substeps_per_launch = max(1, count // 2)
+        finally:
+            ints[INT_INDEX["substep_first"]], ints[INT_INDEX["substep_count"]] = 0, substeps
+            ints[INT_INDEX["reset"]] = reset
+
+    def _copy_state(self) -> dict:
+        """A copy of every buffer the kernel writes (into twins kept for the next copy)."""
+        twins = self.__dict__.setdefault("_state_twins", {})
+        for name, buf in self._buffers.items():
+            if name in self._READ_ONLY:
+                continue
+            twin = twins.get(name)
+            if twin is None or twin[0] is not buf:
+                copy = (buf.clone() if isinstance(buf, torch.Tensor) else np.array(buf) if isinstance(buf, np.ndarray)
+                        else vector_ndarray(buf.dtype, buf.shape) if isinstance(buf, ti.lang.matrix.VectorNdarray)
+                        else ti.ndarray(dtype=buf.dtype, shape=buf.shape))
+                twins[name] = twin = (buf, copy)
+            if isinstance(buf, torch.Tensor):
+                twin[1].copy_(buf)
+            elif isinstance(buf, np.ndarray):
+                np.copyto(twin[1], buf)
+            else:
+                twin[1].copy_from(buf)
+        return twins
+
+    @staticmethod
+    def _restore_state(twins: dict) -> None:
+        for buf, copy in twins.values():
+            if isinstance(buf, torch.Tensor):
+                buf.copy_(copy)
+            elif isinstance(buf, np.ndarray):
+                np.copyto(buf, copy)
+            else:
+                buf.copy_from(copy)
 
     def _arguments(self, ints: np.ndarray) -> tuple:
         return tuple(ints if name == "ints" else self._buffers[name] for name in KERNEL_ARGUMENT_NAMES)
@@ -190,7 +262,8 @@ class KernelBuffers:
         return PreparedLaunch(self.advance_kernel, self._arguments(ints))
 
     def _call(self, reset: bool, n_steps: int):
-        self.advance_kernel(*self._arguments(self._ints(reset, n_steps)))
+        ints = self._ints(reset, n_steps)
+        self._launch_step(ints, lambda: self.advance_kernel(*self._arguments(ints)))
 
 
 __all__ = ["KernelBuffers", "KERNEL_ARGUMENT_NAMES"]

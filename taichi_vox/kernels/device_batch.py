@@ -19,15 +19,16 @@ from ..physics_config import EVOGYM_PHYSICS, PhysicsConfig
 from .batch import RobotBatch, TerrainArrays, pack_robots, pack_terrain, pool_tables, static_keys
 from .buffers import KernelBuffers
 from .controller_plan import ControllerPlan
+from .devices import loop_capped
 from .layout import (CELL, DECK, INSTANCE, POINT, READBACK, READBACK_TIME, ROBOT_COUNT, ROBOT_INT_TABLES,
                      ROBOT_REAL_TABLES, WORLD_INT_TABLES, WORLD_REAL_TABLES)
 from .rewards import TaskRules
 from .runtime import ensure_runtime
 
 # Backends whose kernel may run several env steps in one launch. On Vulkan and Metal a launch runs
-# one env step: Mesa's lavapipe, the Vulkan device of CI, ends every loop once an invocation has
-# run 65,535 loop iterations in all (Mesa 22.3's gallivm; a counting kernel shows it), and two env
-# steps of a 5x5 biped run more; desktop GPU drivers also stop long dispatches (watchdogs).
+# one env step (or a part of one: `buffers.KernelBuffers._launch_step`): Mesa's lavapipe, the
+# Vulkan device of CI, cuts every loop short once a launch has run 65,535 loop iterations
+# (`devices.loop_capped`), and desktop GPU drivers stop long dispatches (watchdogs).
 MULTI_STEP_BACKENDS = ("cpu", "cuda")
 
 
@@ -46,7 +47,10 @@ class DeviceBatch(KernelBuffers):
         self.world = world
         self.precision = precision
         self.arch = arch
-        self.lazy_deck = lazy_deck
+        # a loop-capped device launches an env step in parts; recording the lazy deck there
+        # (hundreds of steps of the whole movable world) would cost more than it saves
+        self.lazy_deck = lazy_deck and not loop_capped(arch)
+        self.substeps_per_launch = physics.substeps  # there: halved while a part does not run whole
         self.physics = physics
         self.real_np = np.float64 if precision == "f64" else np.float32
         self.real_torch = torch.float64 if precision == "f64" else torch.float32

@@ -174,6 +174,16 @@ def resolve_arch(arch: str, precision: str = "f64") -> str:
     return arch
 
 
+def loop_capped(backend: str) -> bool:
+    """Whether the kernel runs on a software Vulkan device only (Mesa's lavapipe). Mesa 22.3's
+    gallivm ends every loop of a shader once its invocations have run 65,535 loop iterations
+    in all (one counter per SIMD group of invocations, never reset); an env step of the bridge
+    world runs more. The kernel then reports whether a launch ran whole, and the host launches
+    an env step in parts that fit (`buffers.KernelBuffers._launch_step`)."""
+    devices = vulkan_devices()
+    return backend == "vulkan" and bool(devices) and all(d.software for d in devices)
+
+
 def torch_device(backend: str) -> str:
     """Where torch tensors meet the kernel: CUDA shares device memory; Vulkan and Metal copy
     through host memory (Taichi stages external arrays), so their tensors stay on the CPU."""

@@ -194,26 +194,40 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
             for _ in range(n_steps):
                 if instance_state[ix.instance(b, INSTANCE.done)] != 0:
                     break
+                # a launch may run part of one env step, substeps [first_sub, last_sub) (`substep_first`,
+                # `substep_count`; the whole step but on a loop-capped device, `buffers._launch_step`):
+                # a later part goes on only with an instance still inside that step
+                first_sub = d.substep_first
+                last_sub = ti.min(d.substeps, first_sub + d.substep_count)
+                if first_sub > 0 and instance_state[ix.instance(b, INSTANCE.substep_next)] != first_sub:
+                    break
                 t = instance_state[ix.instance(b, INSTANCE.t)]
-                if d.deck_mode == DECK.lazy:
-                    deck.take_over_reached_groups(point_state, instance_state, world_lists, candidates, boxes,
-                                                  robot_ints, world_ints, trace_state, trace_box, d, b, t, n_robot)
-                elif d.deck_mode == DECK.record and t == 0:
-                    deck.record_state(point_state, world_ints, trace_state, d, b, 0)
-                # the controller's multipliers -> goals of the driven sides
-                controllers.decide(point_state, robot_ints, scratch, actions, weights, rec_obs, rec_act, d, b, t)
-                integrator.set_actuator_goals(robot_ints, robot_reals, scratch, edge_state, d, b,
-                                              robot_ints[ix.robot_count(d, b, ROBOT_COUNT.edges)],
-                                              controllers.multiplier_offset(d))
+                if first_sub == 0:
+                    if d.deck_mode == DECK.lazy:
+                        deck.take_over_reached_groups(point_state, instance_state, world_lists, candidates, boxes,
+                                                      robot_ints, world_ints, trace_state, trace_box, d, b, t,
+                                                      n_robot)
+                    elif d.deck_mode == DECK.record and t == 0:
+                        deck.record_state(point_state, world_ints, trace_state, d, b, 0)
+                    # the controller's multipliers -> goals of the driven sides
+                    controllers.decide(point_state, robot_ints, scratch, actions, weights, rec_obs, rec_act, d, b, t)
+                    integrator.set_actuator_goals(robot_ints, robot_reals, scratch, edge_state, d, b,
+                                                  robot_ints[ix.robot_count(d, b, ROBOT_COUNT.edges)],
+                                                  controllers.multiplier_offset(d))
                 unstable = False
-                for _sub in range(d.substeps):
+                for _sub in range(first_sub, last_sub):
                     unstable = substep(point_state, edge_state, boxes, instance_state, candidates, world_lists,
                                        robot_ints, robot_reals, world_ints, world_reals, trace_box, ph, d, b, t)
                     if unstable:
                         break
                     if d.deck_mode == DECK.lazy and instance_state[ix.instance(b, INSTANCE.violated)] != 0:
                         break
-                if d.deck_mode == DECK.lazy and instance_state[ix.instance(b, INSTANCE.violated)] != 0:
+                violated = d.deck_mode == DECK.lazy and instance_state[ix.instance(b, INSTANCE.violated)] != 0
+                if last_sub < d.substeps and not unstable and not violated:
+                    instance_state[ix.instance(b, INSTANCE.substep_next)] = last_sub  # the next launch goes on
+                    break
+                instance_state[ix.instance(b, INSTANCE.substep_next)] = 0
+                if violated:
                     instance_state[ix.instance(b, INSTANCE.done)] = 1  # re-run with every group simulated
                     break
                 if d.deck_mode == DECK.record:
@@ -266,6 +280,13 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
                     step_out[ix.step_out_at(d, b, d.obs_width + STEP_OUT.reward)] = call_reward
                     step_out[ix.step_out_at(d, b, d.obs_width + STEP_OUT.terminated)] = ti.cast(call_terminated, real)
                     step_out[ix.step_out_at(d, b, d.obs_width + STEP_OUT.truncated)] = ti.cast(truncated, real)
+            # last, a loop of run-time length 2: it runs whole only if no loop cap cut a loop
+            # before it (`devices.loop_capped`: one count per SIMD group, never reset)
+            canary = 0
+            for _ in range(d.zero + 2):
+                canary += 1
+            if canary == 2:
+                instance_state[ix.instance(b, INSTANCE.launch_whole)] = 1
 
     declared = [name for name, _ in KERNEL_ARGUMENTS]
     params = list(inspect.signature(advance).parameters)

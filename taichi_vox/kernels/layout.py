@@ -53,10 +53,13 @@ EDGE = Fields("rest_length", "goal_length")
 # full turns (kernels.rewards); goal_index, goal_index_start: BidirectionalWalker-v0's current
 # goal, now and at the step's start (its observation reports the latter); placement: which of
 # the world's alternative placements (`World.placements`) the instance starts from, set by the
-# host before a reset and kept by it
+# host before a reset and kept by it; substep_next: where the next launch goes on in an env step
+# launched in parts (substeps [substep_first, substep_first + substep_count) a launch, on a
+# loop-capped device: `devices.loop_capped`); launch_whole: set by the kernel there when the
+# launch ran every loop to its end (the host clears it before each launch)
 INSTANCE = Fields("t", "done", "goal", "unstable", "active_groups", "violated", "n_world_points",
                   "n_world_edges", "n_world_surface", "reset_request", "flips", "goal_index", "goal_index_start",
-                  "placement")
+                  "placement", "substep_next", "launch_whole")
 KEPT_AT_RESET = (INSTANCE.placement,)
 # rows of the per-instance candidate lists: world cells near the robot this substep, the
 # robot's surface cells sorted by box left edge, the simulated world surface cells likewise
@@ -143,7 +146,8 @@ INT_PARAMS = (
     *(f"robot_real_table_{t}" for t in ROBOT_REAL_TABLES), "robot_real_stride",
     *(f"world_real_table_{t}" for t in WORLD_REAL_TABLES),
     "reset", "n_steps", "controller", "n_inputs", "global_height", "global_width", "max_height",
-    "max_width", "record", "deck_mode", "readback", "substeps", "action_rows", "task", "task_object", "zero",
+    "max_width", "record", "deck_mode", "readback", "substeps", "substep_first", "substep_count", "action_rows",
+    "task", "task_object", "zero",
     # the stepping API's outputs: observe (write STEP_OUT rows), their width, the observation's
     # parts in task_ints, BidirectionalWalker-v0's per-instance goals there ([n_goals, goals...]
     # per instance, goal_width wide), the world points that a placement moves
@@ -151,6 +155,7 @@ INT_PARAMS = (
 )
 # zero: always 0, but unknown to the compiler (kernels.readback.rounded: keeps a sum in the
 # order written under Taichi's fast math)
+INT_INDEX = {n: i for i, n in enumerate(INT_PARAMS)}  # a field's place in the `ints` argument
 Ints = ti.types.struct(**{n: ti.i32 for n in INT_PARAMS})
 # physics constants (PhysicsConfig, with the derived squared projection bands), the goal line
 # and the widest static cell, then the fused task's thresholds (kernels.rewards.TaskRules), in

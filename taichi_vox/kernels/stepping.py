@@ -54,7 +54,8 @@ class SteppingAPI:
         self.istate[:, INSTANCE.placement] = self.world.default_placement if placements is None else placements
         self._call(reset=True, n_steps=0)
         # the stepping calls, prepared once: their arguments never change object (kernels.launch)
-        self._step_launch = self._prepare_launch(self._ints(reset=False, n_steps=1))
+        self._step_ints = self._ints(reset=False, n_steps=1)  # bound by address: parts rewrite it in place
+        self._step_launch = self._prepare_launch(self._step_ints)
         self._reset_launch = self._prepare_launch(self._ints(reset=False, n_steps=0))
 
     def step(self, actions: np.ndarray, reset: np.ndarray | None = None):
@@ -67,7 +68,7 @@ class SteppingAPI:
         if self._history is not None:
             t = np.minimum(self.istate[:, INSTANCE.t], self._history.shape[1] - 1)
             self._history[np.arange(self.batch.size), t] = self._actions[:, 0]
-        self._step_launch.launch()
+        self._launch_step(self._step_ints, self._step_launch.launch)
         if self._history is not None and self.istate[:, INSTANCE.violated].any():
             self._replay_flagged()
 

@@ -1,13 +1,13 @@
 """The GPU code path against the CPU on the same work: Taichi's Vulkan backend, on Mesa's
 lavapipe in CI (a software Vulkan device with f64; `.ci/run` installs mesa-vulkan-drivers).
 
-f64: fitness equal to 1e-9 and episode lengths equal (evaluate on the walker, the biped and 8
-sampled bodies, fixed and modular controllers, 100 steps); make_vec observations, rewards and
-flags equal to 1e-9 over 40 steps (Walker-v0, Carrier-v0). f32: fitness within 1e-3 relative.
-The fixed controller and make_vec agree bit for bit; the modular controller to ~1e-11 (SPIR-V
-lets the driver fuse a multiply and an add). The bridge world is left out: one of its env
-steps runs more than the 65,535 loop iterations lavapipe allows an invocation (Mesa's gallivm
-ends every loop past them), so lavapipe cuts it short (docs/concepts/determinism.md)."""
+f64: fitness equal to 1e-9 and episode lengths equal (evaluate on the walker and the bridge, the
+biped and 8 sampled bodies, fixed and modular controllers, 100 steps); make_vec observations,
+rewards and flags equal to 1e-9 over 40 steps (one task of each family). f32: fitness within
+1e-3 relative. The fixed controller and make_vec agree bit for bit; the modular controller to
+~1e-11 (SPIR-V lets the driver fuse a multiply and an add). On lavapipe an env step of the
+bridge world runs past the 65,535 loop iterations it allows a launch, so the host launches it
+in parts that fit (`kernels.buffers.KernelBuffers._launch_step`; docs/concepts/determinism.md)."""
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +24,7 @@ HAS_VULKAN_F64 = any(d.float64 and d.int64 for d in vulkan_devices())
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not HAS_VULKAN_F64, reason="no Vulkan device with f64 (apt-get install "
                                                             "mesa-vulkan-drivers)")]
-EVALUATED = ["walker-fixed-f64", "walker-modular-f64"]
+EVALUATED = ["walker-fixed-f64", "walker-modular-f64", "bridge-fixed-f64", "bridge-modular-f64"]
 AGREEING = [*EVALUATED, "walker-fixed-f32", *probe.GYM_TASKS]
 
 
