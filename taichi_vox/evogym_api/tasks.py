@@ -21,6 +21,9 @@ Python.
 """
 from __future__ import annotations
 
+import inspect
+import math
+import numbers
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -28,15 +31,15 @@ import numpy as np
 
 from ..envs.constants import ROBOT_NAME
 from ..envs.evo_world import EvoWorld
-from ..envs.tasks.base import ObsPart, RewardRule, Task, TaskWorld
+from ..envs.tasks.base import ObsPart, RewardRule, RewardTerm, Task, TaskWorld
 from ..envs.tasks.registry import TASK_IDS
 from ..envs.world_file import WorldSpec, load_world_file
 from ..gym import NAMESPACE
 from ..kernels.layout import OBS, REWARD, TASK_PARAMS
-from ..kernels.rewards import compile_rule
+from ..kernels.rewards import SUMMABLE_KINDS, check_custom_term, compile_rule
 
 OBSERVATION_PARTS = tuple(k for k in OBS.names if k not in ("goal_index", "goal_x"))  # (BidirectionalWalker's own)
-REWARD_TERMS = tuple(k for k in REWARD.names if k not in ("paper", "biwalk", "catcher"))
+REWARD_TERMS = SUMMABLE_KINDS
 TERMINATION_TERMS = tuple(p[len("task_"):] for p in TASK_PARAMS)
 SENSOR_PARTS = ("floor", "ceil")
 
@@ -78,18 +81,65 @@ def _observation(task_id: str, observation, names: tuple[str, ...]) -> tuple[Obs
     return tuple(parts)
 
 
-def _reward(task_id: str, reward) -> str:
-    if isinstance(reward, Mapping):
-        terms = dict(reward)
-        for name in terms:
-            _reward(task_id, name)
-        if len(terms) != 1 or float(next(iter(terms.values()))) != 1.0:
-            raise ValueError(f"{task_id}: weighted sums of reward terms are not compiled yet: give one term "
-                             f"(weight 1), got {terms}")
-        reward = next(iter(terms))
-    if reward not in REWARD_TERMS:
-        raise ValueError(f"{task_id}: unknown reward term {reward!r}; the catalogue: {', '.join(REWARD_TERMS)}")
-    return reward
+def _term_name(term) -> str:
+    return str(getattr(term, "__name__", repr(term)))
+
+
+def _custom_term(task_id: str, term, weight: float) -> RewardTerm:
+    """A Taichi function as a reward term: a ``@ti.func`` of four read-back structs, compiled
+    alone once here (`kernels.rewards.check_custom_term`) so that a broken term is refused now."""
+    name = _term_name(term)
+    if not getattr(term, "_is_taichi_function", False):
+        raise ValueError(f"{task_id}: reward term {name!r} is a Python function, not a Taichi function: decorate "
+                         f"it with @ti.func (it runs inside the kernel)")
+    try:
+        params = list(inspect.signature(term).parameters.values())  # (ti.func keeps __wrapped__)
+    except (AttributeError, TypeError, ValueError):
+        params = None
+    if params is not None and (len(params) != 4 or any(p.kind not in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+                                                       for p in params)):
+        raise ValueError(f"{task_id}: reward term {name!r} takes ({', '.join(p.name for p in params)}); a term "
+                         f"takes (robot_start, robot_end, object_start, object_end)")
+    check_custom_term(task_id, name, term)
+    return RewardTerm(name, weight, term)
+
+
+def _weight(task_id: str, name: str, weight) -> float:
+    if isinstance(weight, bool) or not isinstance(weight, numbers.Real) or not math.isfinite(float(weight)) \
+            or float(weight) == 0.0:
+        raise ValueError(f"{task_id}: reward term {name!r} has weight {weight!r}; a weight is a finite non-zero "
+                         f"number")
+    return float(weight)
+
+
+def _reward(task_id: str, reward) -> tuple[str, tuple[RewardTerm, ...]]:
+    """(kind, terms): one catalogue term of weight 1 keeps its kind (the built-in tasks' code
+    path, bit for bit); anything else is kind "weighted" with its terms in the given order."""
+    if isinstance(reward, str) or callable(reward):
+        reward = {reward: 1.0}
+    if not isinstance(reward, Mapping) or not reward:
+        raise ValueError(f"{task_id}: reward must be a term name, a Taichi function or a mapping {{term: weight}}, "
+                         f"got {reward!r}")
+    terms, names = [], set()
+    for term, weight in reward.items():
+        name = term if isinstance(term, str) else _term_name(term)
+        w = _weight(task_id, name, weight)
+        if isinstance(term, str):
+            if term not in REWARD_TERMS:
+                raise ValueError(f"{task_id}: unknown reward term {term!r}; the catalogue: {', '.join(REWARD_TERMS)}"
+                                 f" (or a @ti.func)")
+            terms.append(RewardTerm(term, w))
+        elif callable(term):
+            terms.append(_custom_term(task_id, term, w))
+        else:
+            raise ValueError(f"{task_id}: reward term {term!r} must be a catalogue name ({', '.join(REWARD_TERMS)}) "
+                             f"or a @ti.func")
+        if name in names:
+            raise ValueError(f"{task_id}: two reward terms are named {name!r}; give each Taichi function its own name")
+        names.add(name)
+    if len(terms) == 1 and terms[0].func is None and terms[0].weight == 1.0:
+        return terms[0].name, ()
+    return "weighted", tuple(terms)
 
 
 def register_task(task_id: str, world, robot_origin: tuple[int, int], observation: Sequence,
@@ -127,8 +177,8 @@ def register_task(task_id: str, world, robot_origin: tuple[int, int], observatio
     values = {k: float(v) for k, v in (terminations or {}).items()}
     if not all(np.isfinite(list(values.values()))):
         raise ValueError(f"{task_id}: termination thresholds must be finite numbers, got {values}")
-    task = Task(task_id, _observation(task_id, observation, names), RewardRule(_reward(task_id, reward), task_object,
-                                                                            values),
+    kind, terms = _reward(task_id, reward)
+    task = Task(task_id, _observation(task_id, observation, names), RewardRule(kind, task_object, values, terms),
                 description=description,
                 world=TaskWorld(task_id, "", (x, y), int(max_episode_steps), world_spec=spec))
     compile_rule(task_id, task.rule, task.observation)  # the kernel takes it (raises otherwise)

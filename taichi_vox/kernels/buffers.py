@@ -128,7 +128,8 @@ class KernelBuffers:
         self.task = task
         # two variants: the read-back and task rewards cost ~0.5 s of every kernel load, which
         # the paper's runs (fitness from the COM trace) need not pay
-        self.advance_kernel = episode_kernels(self.precision, self.arch, with_readback=bool(readback) or task is not None)
+        self.advance_kernel = episode_kernels(self.precision, self.arch, with_readback=bool(readback) or task is not None,
+                                              reward_terms=() if task is None else task.terms)
         buffers["reals"] = np.asarray(real_params(self.physics, goal, t.static_width, task_values,
                                                   self._static_shift()), dtype=self.real_np)
         self._buffers = buffers

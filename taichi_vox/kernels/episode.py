@@ -32,15 +32,19 @@ from .layout import (CANDIDATES, CPU_SPREAD, DECK, EDGE, EDGE_PARAM, INSTANCE, K
 from .observations import build_observations
 from .projection import build_projection
 from .readback import build_readback
-from .rewards import build_rewards
+from .rewards import build_rewards, needs_robot_hull
 from .runtime import compiled_cache
 
 
 @compiled_cache
 @lru_cache(maxsize=None)
-def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = False):
+def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = False, reward_terms: tuple = ()):
     """The compile-once episode kernel ``advance`` for one float precision ('f64' or 'f32')
-    and arch. Its arguments are `layout.KERNEL_ARGUMENTS`, in that order."""
+    and arch. Its arguments are `layout.KERNEL_ARGUMENTS`, in that order. `reward_terms` (a
+    registered task's weighted sum, `envs.tasks.base.RewardTerm`s) compiles a variant of the
+    read-back kernel of its own, which scores that sum (`rewards.build_rewards`)."""
+    if reward_terms and not with_readback:
+        raise ValueError("a weighted reward sum needs the read-back variant (with_readback=True)")
     real = ti.f64 if precision == "f64" else ti.f32
     # One instance per thread. Taichi's CPU backend splits a parallel range into one contiguous
     # block per thread but never smaller than 512 iterations, so a batch below 513 robots would
@@ -62,8 +66,8 @@ def episode_kernels(precision: str, arch: str = "cpu", with_readback: bool = Fal
     integrator = build_integrator(real, ix, geo, cl, fm)
     projection = build_projection(real, ix, geo, cl, deck)
     controllers = build_controllers(real, ix, fm)
-    readback_ = build_readback(real, ix, geo, cl, fm)
-    rewards = build_rewards(real, ix)
+    readback_ = build_readback(real, ix, geo, cl, fm, robot_hull=needs_robot_hull(reward_terms))
+    rewards = build_rewards(real, ix, tuple(reward_terms))
     observations = build_observations(real, ix, cl, VOXEL_SIZE)
     group_offsets = ti.func(group_table_offsets)
 

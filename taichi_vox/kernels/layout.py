@@ -114,10 +114,11 @@ CONTROLLER_KIND = {name: 1 + i for i, name in enumerate(CONTROLLER_NAMES)}  # na
 # record that trajectory (and flag contacts coupling two groups)
 DECK = Fields("eager", "lazy", "record")
 # the fused task reward of the call (kernels.rewards): "paper" is the paper's protocol (its
-# goal line on the COM, no per-step reward); every other kind is an EvoGym task's step reward
+# goal line on the COM, no per-step reward); every other kind is an EvoGym task's step reward;
+# "weighted" a registered task's weighted sum of terms (compiled into a kernel variant of its own)
 REWARD = Fields("paper", "dx", "dy", "climb2", "jump", "balance", "flip", "carrier_v0", "carrier_v1", "push",
                 "thrower", "toppler", "slider", "lifter", "catcher", "biwalk", "wingspan", "height", "area_max",
-                "area_min")
+                "area_min", "weighted")
 # the parts of an observation (kernels.observations), written in a task's order: an object's COM
 # velocity (2), orientation (1), COM minus the robot's (2); the robot's points minus its COM (2n);
 # floor / ceiling distances in 2 sight_dist + 1 columns; BidirectionalWalker-v0's goal index (1)

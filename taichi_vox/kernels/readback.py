@@ -11,7 +11,9 @@ from ..envs.constants import EVOGYM_PI
 from .layout import POINT, READBACK, READBACK_TIME, REWARD
 
 
-def build_readback(real, ix, geo, cl, fm):
+def build_readback(real, ix, geo, cl, fm, robot_hull: bool = False):
+    """The read-back functions; `robot_hull` (a weighted reward sum that reads it) computes the
+    robot's hull area every step, whatever the call's reward kind."""
     @ti.func
     def robot_com(point_state: ti.template(), d: ti.template(), b, n_robot):
         """The robot's COM: the plain mean of its points (unit masses, spec section 0)."""
@@ -211,8 +213,12 @@ def build_readback(real, ix, geo, cl, fm):
             if o > 0:
                 lo = d.robot_points + world_ints[d.world_table_objects + 1 + 2 * (o - 1)]
                 hi = d.robot_points + world_ints[d.world_table_objects + 2 + 2 * (o - 1)]
-            object_readback(point_state, robot_reals, world_reals, readback, d, b, o, n_objects, lo, hi, placement,
-                            o == 0 and (d.task == REWARD.area_max or d.task == REWARD.area_min))
+            if ti.static(robot_hull):
+                object_readback(point_state, robot_reals, world_reals, readback, d, b, o, n_objects, lo, hi,
+                                placement, o == 0)
+            else:
+                object_readback(point_state, robot_reals, world_reals, readback, d, b, o, n_objects, lo, hi,
+                                placement, o == 0 and (d.task == REWARD.area_max or d.task == REWARD.area_min))
 
     @ti.func
     def shift(readback: ti.template(), world_ints: ti.template(), d: ti.template(), b):

@@ -53,6 +53,14 @@ class TaskRules:
     task_object: str | None = None  # the world object the reward reads (package, beam)
     values: dict = field(default_factory=dict)  # layout.TASK_PARAMS that apply
     observation: tuple = ()  # the task's envs.tasks.base.ObsPart, for the stepping API
+    # kind REWARD.weighted: the envs.tasks.base.RewardTerm summed, which the kernel variant
+    # compiled for them computes (`episode.episode_kernels(..., reward_terms=)`)
+    terms: tuple = ()
+
+
+# catalogue kinds a weighted sum may hold: not the paper's protocol, not the tasks whose reward
+# walks per-instance goals or draws its start (biwalk, catcher), not a sum itself
+SUMMABLE_KINDS = tuple(k for k in REWARD.names if k not in ("paper", "biwalk", "catcher", "weighted"))
 
 
 def compile_rule(task_id: str, rule: RewardRule, observation: tuple = ()) -> TaskRules:
@@ -63,7 +71,17 @@ def compile_rule(task_id: str, rule: RewardRule, observation: tuple = ()) -> Tas
     unknown = sorted(set(values) - set(TASK_PARAMS))
     if unknown:
         raise ValueError(f"{task_id}: unknown rule thresholds {unknown}")
-    return TaskRules(task_id, getattr(REWARD, rule.kind), rule.task_object, values, tuple(observation))
+    terms = tuple(rule.terms)
+    if (rule.kind == "weighted") != bool(terms):
+        raise ValueError(f"{task_id}: reward kind 'weighted' and reward terms go together (kind {rule.kind!r}, "
+                         f"{len(terms)} terms)")
+    for term in terms:
+        if term.func is None and term.name not in SUMMABLE_KINDS:
+            raise ValueError(f"{task_id}: reward term {term.name!r} cannot be summed (summable: "
+                             f"{', '.join(SUMMABLE_KINDS)}, or a Taichi function)")
+        if not math.isfinite(term.weight):
+            raise ValueError(f"{task_id}: reward term {term.name!r} has weight {term.weight!r}; a finite number")
+    return TaskRules(task_id, getattr(REWARD, rule.kind), rule.task_object, values, tuple(observation), terms)
 
 
 FUSED_TASKS: dict[str, TaskRules] = {t: compile_rule(t, task.rule, task.observation) for t, task in TASKS.items()}
@@ -85,8 +103,87 @@ def task_rules(task_id: str) -> TaskRules:
     return FUSED_TASKS[task_id]
 
 
-def build_rewards(real, ix):
+def readback_struct(real):
+    """The Taichi struct a custom reward term receives for one object at one time (see
+    `build_rewards`): com, vel (2-vectors), orientation, width, height, hull_area (scalars)."""
+    vec2 = ti.types.vector(2, real)
+    return ti.types.struct(com=vec2, vel=vec2, orientation=real, width=real, height=real, hull_area=real)
+
+
+def reads_hull_area(func) -> bool:
+    """Whether a custom term's source names ``hull_area`` (the robot's convex hull is then
+    computed every step, a gift-wrapping march; otherwise the field holds 0)."""
+    import inspect
+
+    try:
+        return "hull_area" in inspect.getsource(func)  # (ti.func keeps __wrapped__)
+    except (OSError, TypeError):
+        return True
+
+
+def needs_robot_hull(terms) -> bool:
+    """Whether a weighted sum reads the robot's hull area (an area kind, or a custom term naming it)."""
+    return any(t.name in ("area_max", "area_min") if t.func is None else reads_hull_area(t.func) for t in terms)
+
+
+def _compile_error_line(exc: Exception) -> str:
+    """Taichi's compile error (a traceback of source lines) as its last meaningful line."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip() and not ln.strip().startswith("^")]
+    return f"{type(exc).__name__}: {lines[-1] if lines else exc!r}"
+
+
+def check_custom_term(task_id: str, name: str, func) -> None:
+    """Compile a custom term alone in a small kernel (milliseconds, not the episode kernel's
+    seconds), so that a term that does not compile, or that does not return a scalar, is one
+    ValueError naming it at registration. Initialises Taichi if nothing did yet (`runtime`)."""
+    from .runtime import active_arch, ensure_runtime
+
+    arch = active_arch() or ensure_runtime("auto")
+    real = ti.f64 if arch in ("cpu", "cuda") else ti.f32
+    Readback = readback_struct(real)
+
+    @ti.kernel
+    def probe(out: ti.types.ndarray(dtype=real)):
+        for i in range(1):
+            s0 = Readback(com=ti.Vector([0.0, 0.0], dt=real), vel=ti.Vector([0.0, 0.0], dt=real), orientation=0.0,
+                          width=0.0, height=0.0, hull_area=0.0)
+            s1 = Readback(com=ti.Vector([0.1, 0.0], dt=real), vel=ti.Vector([0.0, 0.0], dt=real), orientation=0.0,
+                          width=0.0, height=0.0, hull_area=0.0)
+            out[i] = ti.cast(func(s0, s1, s0, s1), real)
+
+    import numpy as np
+
+    try:
+        probe(np.zeros(1, dtype=np.float64 if real == ti.f64 else np.float32))
+    except Exception as exc:  # Taichi's compile errors have no common base class
+        raise ValueError(f"{task_id}: reward term {name!r} does not compile as "
+                         f"func(robot_start, robot_end, object_start, object_end) -> scalar: "
+                         f"{_compile_error_line(exc)}") from None
+
+
+def build_rewards(real, ix, terms: tuple = ()):
+    """The reward functions; `terms` (`envs.tasks.base.RewardTerm`, empty for the catalogue's
+    single kinds) compiles a weighted sum into `outcome` instead of the call's kind.
+
+    A custom term (``RewardTerm.func``) is a ``@ti.func`` called once per env step and instance
+    as ``func(robot_start, robot_end, object_start, object_end)``: four `readback_struct`
+    values -- the robot's and the task object's (the robot's again without a task object)
+    read-back at the step's start and end: ``.com`` and ``.vel`` (2-vectors: COM and mean point
+    velocity), ``.orientation`` (EvoGym's estimate, radians), ``.width`` / ``.height`` (x / y
+    extent of the points) and ``.hull_area`` (the robot's convex hull area, computed only when
+    the term's source names it; 0 for objects), in simulation units (0.1 per voxel). It
+    returns the term's step reward, a scalar (cast to the kernel's float precision). After an
+    unstable step both ends hold the last stable read-back (EvoGym's snapshot)."""
     PI = math.pi
+    Readback = readback_struct(real)
+    term_kinds = tuple(-1 if t.func is not None else getattr(REWARD, t.name) for t in terms)  # -1: custom
+    term_weights = tuple(float(t.weight) for t in terms)
+    term_funcs = tuple(t.func for t in terms)
+
+    @ti.func
+    def read(readback: ti.template(), d: ti.template(), b, n_objects, t, o, f):
+        return readback[ix.readback_at(d, b, n_objects, t, o, f)]
+
     V = VOXEL_SIZE
 
     @ti.func
@@ -134,11 +231,10 @@ def build_rewards(real, ix):
         return reward
 
     @ti.func
-    def base_reward(instance_state: ti.template(), task_ints: ti.template(), ph: ti.template(), d: ti.template(), b,
-                    c0, c1, q0, q1, r0, r1):
-        """The kind's reward from the robot's read-back (c*: COM, q*: orientation and extents)
+    def kind_reward(instance_state: ti.template(), task_ints: ti.template(), ph: ti.template(), d: ti.template(), b,
+                    k, c0, c1, q0, q1, r0, r1):
+        """Kind k's reward from the robot's read-back (c*: COM, q*: orientation and extents)
         and the task object's COM (r*) at the step's start (0) and end (1)."""
-        k = d.task
         reward = real(0.0)
         if k == REWARD.dx:
             reward = c1[0] - c0[0]
@@ -202,8 +298,40 @@ def build_rewards(real, ix):
         return reward
 
     @ti.func
-    def read(readback: ti.template(), d: ti.template(), b, n_objects, t, o, f):
-        return readback[ix.readback_at(d, b, n_objects, t, o, f)]
+    def base_reward(instance_state: ti.template(), task_ints: ti.template(), ph: ti.template(), d: ti.template(), b,
+                    c0, c1, q0, q1, r0, r1):
+        """The call's kind's reward (the 32 tasks, and a registered task of one catalogue term)."""
+        return kind_reward(instance_state, task_ints, ph, d, b, d.task, c0, c1, q0, q1, r0, r1)
+
+    @ti.func
+    def object_struct(readback: ti.template(), d: ti.template(), b, n_objects, t, o):
+        return Readback(com=ti.Vector([read(readback, d, b, n_objects, t, o, READBACK.com_x),
+                                       read(readback, d, b, n_objects, t, o, READBACK.com_y)], dt=real),
+                        vel=ti.Vector([read(readback, d, b, n_objects, t, o, READBACK.vel_x),
+                                       read(readback, d, b, n_objects, t, o, READBACK.vel_y)], dt=real),
+                        orientation=read(readback, d, b, n_objects, t, o, READBACK.orientation),
+                        width=read(readback, d, b, n_objects, t, o, READBACK.width),
+                        height=read(readback, d, b, n_objects, t, o, READBACK.height),
+                        hull_area=read(readback, d, b, n_objects, t, o, READBACK.hull_area))
+
+    @ti.func
+    def weighted_reward(readback: ti.template(), instance_state: ti.template(), task_ints: ti.template(),
+                        ph: ti.template(), d: ti.template(), b, n_objects, c0, c1, q0, q1, r0, r1):
+        """The sum of `terms`, each times its weight, in their order (compiled in: `terms` is
+        static)."""
+        bt, at = READBACK_TIME.before, READBACK_TIME.after
+        robot0 = object_struct(readback, d, b, n_objects, bt, 0)
+        robot1 = object_struct(readback, d, b, n_objects, at, 0)
+        object0 = object_struct(readback, d, b, n_objects, bt, d.task_object)
+        object1 = object_struct(readback, d, b, n_objects, at, d.task_object)
+        reward = real(0.0)
+        for i in ti.static(range(len(terms))):
+            if ti.static(term_kinds[i] >= 0):
+                reward += real(term_weights[i]) * kind_reward(instance_state, task_ints, ph, d, b, term_kinds[i],
+                                                              c0, c1, q0, q1, r0, r1)
+            else:
+                reward += real(term_weights[i]) * ti.cast(term_funcs[i](robot0, robot1, object0, object1), real)
+        return reward
 
     @ti.func
     def outcome(readback: ti.template(), instance_state: ti.template(), world_ints: ti.template(),
@@ -224,7 +352,11 @@ def build_rewards(real, ix):
                         read(readback, d, b, n_objects, bt, o, READBACK.com_y)], dt=real)
         r1 = ti.Vector([read(readback, d, b, n_objects, at, o, READBACK.com_x),
                         read(readback, d, b, n_objects, at, o, READBACK.com_y)], dt=real)
-        reward = base_reward(instance_state, task_ints, ph, d, b, c0, c1, q0, q1, r0, r1)
+        reward = real(0.0)
+        if ti.static(terms):
+            reward = weighted_reward(readback, instance_state, task_ints, ph, d, b, n_objects, c0, c1, q0, q1, r0, r1)
+        else:
+            reward = base_reward(instance_state, task_ints, ph, d, b, c0, c1, q0, q1, r0, r1)
         done = False
         goal = False
         if unstable:

@@ -57,6 +57,11 @@ def vector_ndarray(real, shape) -> ti.Ndarray:
     return arr
 
 
+def active_arch() -> str | None:
+    """The backend Taichi was initialised for by `ensure_runtime` ('cpu', 'cuda', ...), or None."""
+    return _active.get("arch")
+
+
 def real_type(precision: str):
     if precision == "f64":
         return ti.f64

@@ -73,16 +73,29 @@ class ObsPart:
 
 
 @dataclass(frozen=True)
+class RewardTerm:
+    """One term of a weighted reward sum (`RewardRule.terms`): a catalogue kind (a
+    `kernels.layout.REWARD` name, `func` None) or a Taichi function of the step's read-back
+    (`func`, named `name`; `kernels.rewards` says what it receives), times `weight`."""
+
+    name: str
+    weight: float
+    func: Callable | None = None
+
+
+@dataclass(frozen=True)
 class RewardRule:
     """A task's reward and termination as the kernel computes them (`kernels.rewards`): the
     reward kind (a `kernels.layout.REWARD` name), the world object it reads besides the robot,
     and its thresholds by name (`kernels.layout.TASK_PARAMS` without the ``task_`` prefix:
     goal_x, goal_y, goal_bonus, object_goal_x, fall_y, flip_lo, flip_hi, min_x, target_x,
-    target_y, low_y, low_y_far, switch_x); a rule that is not given never fires."""
+    target_y, low_y, low_y_far, switch_x); a rule that is not given never fires. Kind
+    "weighted" (a task of `register_task`) sums `terms` instead, in their order."""
 
     kind: str
     task_object: str | None = None
     values: Mapping[str, float] = field(default_factory=dict)
+    terms: tuple[RewardTerm, ...] = ()
 
 
 @dataclass(frozen=True)
