@@ -21,7 +21,7 @@ from .controllers.constants import CONTROLLER_NAMES, DECISION_PERIOD, MAX_MULTIP
 from .envs.bodies import validate_bodies
 from .envs.task_worlds import task_info
 from .envs.tasks.base import Task
-from .envs.tasks.registry import PAPER_WORLDS, TASK_IDS
+from .envs.tasks.registry import PAPER_WORLDS, has_task
 from .envs.constants import GOAL_BONUS, ROBOT_NAME, UNSTABLE_PENALTY
 from .envs.worlds import EPISODE_STEPS, World, task_world_model
 from .kernels.batch import RobotBatch
@@ -76,7 +76,7 @@ def scoring_task(env) -> TaskRules | None:
     """The in-kernel task scoring of `env`: None for the paper's fitness R (its short names,
     Walker-v0, BridgeWalker-v0 and any `World`), else the task's rules; a task that cannot be
     scored in the kernel raises ValueError naming it and why."""
-    if isinstance(env, str) and env in TASK_IDS and env not in PAPER_TASKS:
+    if has_task(env) and env not in PAPER_TASKS:
         return task_rules(env)
     if isinstance(env, Task):
         if env.init_state is not None:
@@ -87,7 +87,7 @@ def scoring_task(env) -> TaskRules | None:
 
 def default_steps(env) -> int:
     """The episode limit of `env`: an EvoGym task's own (e.g. 400 for Climber-v0), else 500."""
-    if (isinstance(env, str) and env in TASK_IDS) or (isinstance(env, Task) and env.world is not None):
+    if has_task(env) or (isinstance(env, Task) and env.world is not None):
         return task_info(env).max_episode_steps
     return EPISODE_STEPS
 

@@ -362,6 +362,7 @@ def render_champion(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, s
     read through `RunDir` (RunDirError names a missing or damaged one). Needs the Taichi simulator.
     """
     from ..evaluation import record_trajectory
+    from ..evo.config import unregistered_task
     from ..evo.storage import RunDir
 
     kind = run_kind(run_dir)
@@ -374,6 +375,9 @@ def render_champion(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, s
     rd, out_dir = RunDir(run_dir), Path(out_dir)
     cfg = rd.read_config()
     champ = rd.read_champion()
+    unknown = unregistered_task(cfg)
+    if unknown:
+        raise ValueError(f"cannot replay {run_dir}: {unknown}")
     controller = cfg.get("controller", "fixed")
     env = cfg.get("env", "walker")
     if controller == "ppo":

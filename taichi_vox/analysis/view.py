@@ -167,6 +167,7 @@ def record_replays(runs: pd.DataFrame, *, every: int = DEFAULT_EVERY, arch: str 
     """
     from ..envs.bodies import body_problem
     from ..evaluation import record_trajectories
+    from ..evo.config import unregistered_task
 
     entries, notes, groups = {}, [], {}
     for run in runs.itertuples():
@@ -178,6 +179,10 @@ def record_replays(runs: pd.DataFrame, *, every: int = DEFAULT_EVERY, arch: str 
             cfg, champ = RunDir(run.path).read_config(), RunDir(run.path).read_champion()
         except RunDirError as exc:
             notes.append(f"{run.path}: no replay ({exc})")
+            continue
+        unknown = unregistered_task(cfg)
+        if unknown:
+            notes.append(f"{run.path}: no replay ({unknown})")
             continue
         problem = body_problem(champ.body)
         if problem:  # one bad body would stop its whole batch

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import click
 
-from .options import arch_option, fail, out_option, steps_option
+from .options import arch_option, env_module_option, fail, out_option, steps_option
 
 
 @click.command()
@@ -32,6 +32,7 @@ def figures(results, out):
 
 
 @click.command()
+@env_module_option()
 @click.argument("rundir", type=click.Path(exists=True, file_okay=False))
 @click.option("--frames", type=click.IntRange(2), default=15, show_default=True, help="Snapshots in the timelapse strip.")
 @click.option("--gif/--no-gif", default=False, show_default=True, help="Also write an animated GIF of the episode.")

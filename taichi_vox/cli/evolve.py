@@ -7,13 +7,14 @@ import click
 
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..learn.config import PRESETS as PPO_PRESETS, preset_summary  # (learn.config imports no torch)
-from .options import (EVOLVE_CONTROLLER_HELP, algorithm_option, arch_option, checkpoint_every_option, controller_option, env_option, fail,
+from .options import (EVOLVE_CONTROLLER_HELP, algorithm_option, arch_option, checkpoint_every_option, controller_option, env_module_option, env_option, fail,
                       from_champions_option, generations_option, learnable_controller_option, out_option,
                       population_option, precision_option, seeds_option, steps_option)
 from .progress import echo_results, run_with_progress
 
 
 @click.command()
+@env_module_option()
 @env_option(required=True)
 @click.option("--size", type=click.IntRange(3, 10), required=True, help="Body bounding box is SIZE x SIZE voxels.")
 @controller_option(required=True, type=click.Choice(EVOLVE_CONTROLLERS), help=EVOLVE_CONTROLLER_HELP)
@@ -70,6 +71,7 @@ def evolve(env, size, controller, seeds, generations, population, out, arch, pre
 
 
 @click.command()
+@env_module_option()
 @from_champions_option(help="An `evolve` output directory (repeatable); every co-optimisation run below it.")
 @generations_option(default=5000)
 @learnable_controller_option()
@@ -108,6 +110,7 @@ def retrain(sources, generations, controller, out, population, arch, precision, 
 
 
 @click.command("evaluate")
+@env_module_option()
 @from_champions_option()
 @controller_option(default="fixed", show_default=True,
                    help="Controller to score the champion bodies with (learnable ones reuse the champion's weights).")

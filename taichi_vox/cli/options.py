@@ -19,14 +19,12 @@ class LazyChoice(click.Choice):
     closest valid ones before the list (a usage error: exit status 2)."""
 
     def __init__(self, load, case_sensitive: bool = False, kind: str = "env", refused=None):
-        self._load, self._choices, self.kind, self._refused = load, None, kind, refused
+        self._load, self.kind, self._refused = load, kind, refused
         self.case_sensitive = case_sensitive
 
     @property
-    def choices(self):
-        if self._choices is None:
-            self._choices = tuple(self._load())
-        return self._choices
+    def choices(self):  # loaded anew each time: an --env-module may have registered tasks since
+        return tuple(self._load())
 
     def convert(self, value, param, ctx):
         by_lower = {c.lower(): c for c in self.choices}
@@ -39,9 +37,11 @@ class LazyChoice(click.Choice):
         if str(value).lower() in known:
             name = known[str(value).lower()]
             self.fail(f"{name} cannot be scored by evaluate: {refused[name]}", param, ctx)
-        from ..evo.settings import unknown_name
+        from ..evo.settings import TASK_ID_FORM, unknown_name
 
-        self.fail(unknown_name(self.kind, value, self.choices), param, ctx)
+        own = ("; a task of your own: give the file that registers it with --env-module"
+               if self.kind == "env" and TASK_ID_FORM.fullmatch(str(value)) else "")
+        self.fail(unknown_name(self.kind, value, self.choices) + own, param, ctx)
 
 
 def evolvable_world_names():
@@ -64,9 +64,9 @@ def ppo_world_names():
     """Every task id (PPO steps the gymnasium environment, random starts included), and the
     paper's short names for Walker-v0 and BridgeWalker-v0."""
     from ..envs import WORLD_NAMES
-    from ..envs.task_worlds import TASK_IDS
+    from ..envs.tasks.registry import task_ids
 
-    return (*WORLD_NAMES, *TASK_IDS)
+    return (*WORLD_NAMES, *task_ids())
 
 
 def fail(exc: Exception):
@@ -99,6 +99,27 @@ def _option(*decls, **attrs):
     def make(**overrides):
         return click.option(*decls, **{**attrs, **overrides})
     return make
+
+
+def _load_env_modules(ctx, param, values):
+    """--env-module: import each file or module before any other option is read (it is eager),
+    so that the tasks it registers are ids --env (and the runs read) know."""
+    if values:
+        from ..evogym_api.tasks import load_env_module
+
+        for value in values:
+            try:
+                load_env_module(value)
+            except ValueError as exc:
+                fail(exc)
+    return values
+
+
+ENV_MODULE_HELP = ("A Python file (tasks.py) or module (my_pkg.tasks) that defines tasks with "
+                   "taichi_vox.register_task; their ids then name --env, and the runs of them are read "
+                   "(repeatable). A run's config.json records it.")
+env_module_option = _option("--env-module", multiple=True, is_eager=True, expose_value=False,
+                            callback=_load_env_modules, metavar="FILE|MODULE", help=ENV_MODULE_HELP)
 
 
 CONTROLLER_HELP = (f"fixed: open-loop {MIN_MULTIPLIER}/{MAX_MULTIPLIER} alternation; modular: shared "

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from ..learn.config import PRESETS, preset_summary
-from .options import LazyChoice, arch_option, fail, out_option, ppo_world_names, single_seed_option
+from .options import LazyChoice, arch_option, env_module_option, fail, out_option, ppo_world_names, single_seed_option
 from .progress import ProgressLine, graceful_interrupt
 
 EXAMPLE = "tvox ppo --env Walker-v0 --body biped.json --timesteps 400000 --out runs/ppo-biped"
@@ -33,6 +33,7 @@ def trained_timesteps(config) -> int:
 
 
 @click.command()
+@env_module_option()
 @click.option("--env", "task_id", required=True, type=LazyChoice(ppo_world_names), metavar="ENV",
               help="EvoGym task id, e.g. Walker-v0 (case ignored; walker and bridge name Walker-v0 and "
                    "BridgeWalker-v0). Scored by the task's episode return.")

@@ -6,10 +6,12 @@ from pathlib import Path
 
 import click
 
-from .options import arch_option, fail
+from .options import arch_option, env_module_option, fail
 
 
 @click.command()
+@env_module_option(help="A Python file or module that defines tasks with taichi_vox.register_task: the runs of "
+                        "them get replays (repeatable; their config.json names it as env_module).")
 @click.argument("paths", nargs=-1, required=True, type=click.Path())
 @click.option("--out", type=click.Path(dir_okay=False), default=None,
               help="The HTML file to write [default: PATH/view.html for the first PATH].")

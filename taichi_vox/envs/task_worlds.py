@@ -20,7 +20,7 @@ from .placement import check_box_free
 from .tasks.base import PlacedObject, Task, TaskWorld
 from .tasks.manipulation import (CATCHER_DEFAULT_OFFSETS, CATCHER_DX_RANGE, CATCHER_DY_RANGE, catcher_objects,
                                  draw_catcher_offsets)
-from .tasks.registry import TASK_IDS, TASKS, unknown_task
+from .tasks.registry import CUSTOM_TASKS, TASK_IDS, TASKS, unknown_task
 from .world_file import WorldObjectSpec, WorldSpec, packaged_world
 
 TASK_WORLDS = MappingProxyType({task_id: task.world for task_id, task in TASKS.items()})
@@ -39,9 +39,11 @@ def task_info(task: str | Task | TaskWorld) -> TaskWorld:
         if task.world is not None:
             return task.world
         task = task.task_id
-    if task not in TASK_WORLDS:
-        raise unknown_task(task)
-    return TASK_WORLDS[task]
+    if task in TASK_WORLDS:
+        return TASK_WORLDS[task]
+    if task in CUSTOM_TASKS:
+        return CUSTOM_TASKS[task].world
+    raise unknown_task(task)
 
 
 def placed_spec(obj: PlacedObject) -> WorldObjectSpec:

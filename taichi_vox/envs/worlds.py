@@ -187,10 +187,10 @@ def get_world(name: str) -> World:
         spec, origin = task_world(task_id)
         world = world_from_spec(spec, origin, goal_x)
         return replace(world, name=name)
-    if name in TASK_IDS:
+    if registry.has_task(name):
         return world_from_spec(*task_world(name))
     raise ValueError(f"unknown env {name!r}: expected one of {', '.join(PAPER_WORLDS)} or an EvoGym task id "
-                     f"({', '.join(TASK_IDS)})")
+                     f"({', '.join(registry.task_ids())})")
 
 
 def task_world_model(task_id: str | Task, catcher_offsets: tuple[int, int] | None = None) -> World:
@@ -198,7 +198,7 @@ def task_world_model(task_id: str | Task, catcher_offsets: tuple[int, int] | Non
     or, without, with every placement EvoGym draws (`World.placements`). A `Task` that is not
     the registered one of its id (one declared with its own placement) is built from its own."""
     if isinstance(task_id, Task):
-        registered = registry.TASKS.get(task_id.task_id)
+        registered = registry.get_task(task_id.task_id) if registry.has_task(task_id.task_id) else None
         if task_id.world is not None and (registered is None or task_id.world != registered.world):
             offsets = CATCHER_DEFAULT_OFFSETS if catcher_offsets is None else tuple(int(v) for v in catcher_offsets)
             return world_from_spec(*task_world(task_id, catcher_offsets=offsets))

@@ -10,7 +10,7 @@ import pandas as pd
 import torch
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
-from .config import NEWER_KEY_DEFAULTS, EvolutionConfig, check_env, check_size_fits
+from .config import NEWER_KEY_DEFAULTS, EvolutionConfig, check_env, check_size_fits, unregistered_task
 from .settings import canonical_env, experiment_name, retrain_experiment_name, setting_name
 from .storage import RunDir, RunDirError
 
@@ -55,7 +55,8 @@ def find_run_dirs(paths: Sequence) -> list[Path]:
 
 
 def load_champion(run_dir) -> ChampionRecord:
-    """The champion of one run (RunDirError, naming the file, when a file is missing or damaged)."""
+    """The champion of one run (RunDirError, naming the file, when a file is missing or damaged;
+    ValueError for a run of a registered task this process has not registered)."""
     rd = RunDir(run_dir)
     cfg = rd.read_config()
     champ = rd.read_champion()
@@ -63,6 +64,9 @@ def load_champion(run_dir) -> ChampionRecord:
         env, size, controller, seed = str(cfg["env"]), int(cfg["size"]), str(cfg["controller"]), int(cfg["seed"])
     except (KeyError, TypeError, ValueError) as exc:
         raise RunDirError(f"corrupt file {rd.file(RunDir.CONFIG)}: missing or bad field {exc}") from exc
+    unknown = unregistered_task(cfg)
+    if unknown:  # its champion cannot be simulated here (retrain, evaluate)
+        raise ValueError(f"{rd.path}: {unknown}")
     return ChampionRecord(
         run_dir=rd.path, env=env, size=size, controller=controller, mode=cfg.get("mode", "coopt"), seed=seed,
         body=champ.body, weights=champ.weights, fitness=champ.fitness, generation=champ.generation,

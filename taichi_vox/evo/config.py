@@ -11,10 +11,12 @@ import numpy as np
 
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..envs import EPISODE_STEPS, WORLD_NAMES
-from ..envs.task_worlds import TASK_IDS, task_info, task_world
+from ..envs.task_worlds import task_info, task_world
+from ..envs.tasks.registry import (CUSTOM_TASK_SOURCES, TASK_IDS, get_task, is_custom_task, task_definition,
+                                   task_ids)
 from ..kernels.devices import ARCHES
 from .settings import (ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, canonical_env, experiment_name, is_task,
-                       setting_name, unknown_name)
+                       named_like_task, setting_name, unknown_name)
 
 MODES = ("coopt", "retrain")
 PRECISIONS = ("f64", "f32")
@@ -29,7 +31,7 @@ PPO_REFUSED = {"innovation-protection": "it protects a new body while its evolve
 # alter the trajectory (a longer `generations` extends a run; `checkpoint_every` only changes
 # when state is saved; every `arch` computes the same bits, see kernels/ieee_math.py) or they
 # describe the software rather than the experiment.
-RESUMABLE_KEYS = ("generations", "checkpoint_every", "taichi_vox_version", "arch")
+RESUMABLE_KEYS = ("generations", "checkpoint_every", "taichi_vox_version", "arch", "env_module")
 # Keys added to config.json after runs were written without them, with the value such a run had.
 NEWER_KEY_DEFAULTS = {"algorithm": DEFAULT_ALGORITHM}
 
@@ -53,18 +55,38 @@ def default_steps(env: str) -> int:
     return int(task_info(env).max_episode_steps) if is_task(env) else EPISODE_STEPS
 
 
+def custom_task_record(env) -> dict:
+    """What a run of a registered task adds to config.json to find it again: `env_module` (the
+    --env-module that registered it, "" when Python code did) and `task` (its definition, which a
+    resumed run must match); nothing for the built-in worlds and tasks."""
+    if not is_custom_task(env):
+        return {}
+    return {"env_module": CUSTOM_TASK_SOURCES.get(env, ""), "task": task_definition(get_task(env))}
+
+
+def unregistered_task(config: dict) -> str | None:
+    """Why a run's task cannot be simulated here, or None: its config.json names a task id that
+    no --env-module of this process registered (the message names the module it recorded)."""
+    env = str(config.get("env", config.get("task_id", "")))
+    if is_task(env) or not named_like_task(env):
+        return None
+    module = config.get("env_module")
+    where = f"--env-module {module}" if module else "--env-module with the file that registers it"
+    return f"{env} is a task of your own that this process has not registered: give {where}"
+
+
 def evolvable_task_ids() -> tuple[str, ...]:
     """The task ids a run can use: those `evaluate` scores in the kernel, in registry order."""
     from ..kernels.rewards import NOT_FUSED
 
-    return tuple(t for t in TASK_IDS if t not in NOT_FUSED)
+    return tuple(t for t in task_ids() if t not in NOT_FUSED)
 
 
 def check_env(env) -> None:
     """ValueError (one line) unless `env` is a paper short name or a task `evaluate` scores."""
     if env in WORLD_NAMES:
         return
-    if not isinstance(env, str) or env not in TASK_IDS:
+    if not is_task(env):
         from ..kernels.rewards import NOT_FUSED
 
         raise ValueError(unknown_name("env", env, (*WORLD_NAMES, *evolvable_task_ids()))
@@ -246,6 +268,7 @@ class EvolutionConfig:
             del d["source_env"]
         if self.controller != PPO_CONTROLLER:  # only PPO runs record these: other runs' config.json are as before
             del d["ppo_timesteps"], d["ppo_preset"]
+        d.update(custom_task_record(self.env))
         d["seed"] = int(seed)
         return d
 

@@ -21,17 +21,18 @@ task's reward) is scored by its evaluation return on every task, so its runs of 
 worlds carry the task id: 'Walker-v0-5-ppo', setting 'Walker-v0:5'.
 
 World names come from `taichi_vox.envs.WORLD_NAMES`, task ids from
-`taichi_vox.envs.task_worlds.TASK_IDS` and controller names from
+`taichi_vox.envs.tasks.registry.task_ids()` (the built-in ones, then those registered with
+`taichi_vox.register_task`, which share their form: a name, '-v' and a version) and controller names from
 `taichi_vox.controllers.constants.EVOLVE_CONTROLLERS` (CONTROLLER_NAMES and 'ppo'); nothing here lists them again.
 """
 from __future__ import annotations
 
 import difflib
+import re
 
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..envs import WORLD_NAMES
-from ..envs.task_worlds import TASK_IDS
-from ..envs.tasks.registry import PAPER_WORLDS
+from ..envs.tasks.registry import PAPER_WORLDS, has_task, task_ids
 
 MIN_SIZE, MAX_SIZE = 3, 10
 # Search strategies (`evo.strategies` implements one module per name). AFPO's experiments keep
@@ -44,6 +45,7 @@ if len(LETTER_ENVS) != len(ENV_LETTERS):  # pragma: no cover - guards a new worl
     raise ImportError(f"two worlds share a setting letter: {ENV_LETTERS}")
 
 
+TASK_ID_FORM = re.compile(r"[A-Za-z][A-Za-z0-9_]*-v[0-9]+")  # every task id's form (`register_task` checks it)
 PAPER_TASK_WORLDS = {task: name for name, task in PAPER_WORLDS.items()}  # Walker-v0 -> walker
 
 
@@ -74,14 +76,21 @@ def unknown_name(kind: str, name, valid) -> str:
 
 
 def is_task(env) -> bool:
-    """True for an EvoGym task id ('Climber-v0'), False for the paper's short names."""
-    return str(env) in TASK_IDS
+    """True for an EvoGym task id ('Climber-v0') or a registered one (`register_task`), False
+    for the paper's short names."""
+    return has_task(str(env))
+
+
+def named_like_task(env) -> bool:
+    """True for a task id, registered in this process or not: a run of a task registered by an
+    --env-module keeps its task's names where the module was not imported (figures, view)."""
+    return is_task(env) or TASK_ID_FORM.fullmatch(str(env)) is not None
 
 
 def setting_name(env: str, size) -> str:
     """'walker', 5 -> 'W5'; 'Climber-v0', 5 -> 'Climber-v0:5'. A world in neither list (a run
     from a newer version) gets its capitalised first letter."""
-    if is_task(env):
+    if named_like_task(env):
         return f"{env}:{int(size)}"
     letter = ENV_LETTERS.get(str(env), str(env)[:1].upper() or "?")
     return f"{letter}{int(size)}"
@@ -89,7 +98,7 @@ def setting_name(env: str, size) -> str:
 
 def _task_id(text: str) -> str | None:
     """The task id spelt `text`, ignoring case ('climber-v0' -> 'Climber-v0'), or None."""
-    by_lower = {t.lower(): t for t in TASK_IDS}
+    by_lower = {t.lower(): t for t in task_ids()}
     return by_lower.get(text.strip().lower())
 
 
@@ -107,7 +116,7 @@ def parse_setting(name: str) -> tuple[str, int]:
         task, _, digits = raw.rpartition(":")
         task_id = _task_id(task)
         if task_id is None:
-            raise ValueError(f"setting {raw!r}: " + unknown_name("task", task.strip(), TASK_IDS))
+            raise ValueError(f"setting {raw!r}: " + unknown_name("task", task.strip(), task_ids()))
         if not digits.strip().isdigit():
             raise ValueError(f"setting {raw!r} is not like '{task_id}:5' (task id, a colon, then the size)")
         return task_id, _check_size(raw, int(digits))
@@ -118,7 +127,7 @@ def parse_setting(name: str) -> tuple[str, int]:
     if len(name) < 2 or name[0] not in LETTER_ENVS or not name[1:].isdigit():
         examples = ", ".join(f"{letter}5" for letter in LETTER_ENVS)
         worlds = ", ".join(f"{letter} = {env}" for letter, env in LETTER_ENVS.items())
-        near = closest_names(raw.partition(":")[0], TASK_IDS)
+        near = closest_names(raw.partition(":")[0], task_ids())
         hint = f" (did you mean {near[0]}:5?)" if near else ""
         raise ValueError(f"setting {raw!r} is not like {examples} ({worlds}, then a size in {MIN_SIZE}..{MAX_SIZE}) "
                          f"or a task id, a colon and the size such as Climber-v0:5{hint}")
@@ -162,7 +171,9 @@ def setting_order_key(name: str) -> tuple:
     except ValueError:
         return (2, 0, 0, str(name))
     if is_task(env):
-        return (1, TASK_IDS.index(env), size, "")
+        return (1, task_ids().index(env), size, "")
+    if named_like_task(env):  # a registered task this process does not know: after the known ones
+        return (1, len(task_ids()), size, str(env))
     worlds = list(WORLD_NAMES)
     return (0, worlds.index(env) if env in worlds else len(worlds), size, "")
 
@@ -172,7 +183,7 @@ def experiment_name(env: str, size: int, controller: str, mode: str = "coopt",
     """'walker', 5, 'fixed' -> 'walker5-fixed'; 'Climber-v0', 5, 'fixed' -> 'Climber-v0-5-fixed';
     mode 'retrain' appends '-retrain'; an algorithm other than AFPO appends its name:
     'walker5-fixed-map-elites'."""
-    name = f"{env}-{int(size)}-{controller}" if is_task(env) else f"{env}{int(size)}-{controller}"
+    name = f"{env}-{int(size)}-{controller}" if named_like_task(env) else f"{env}{int(size)}-{controller}"
     if algorithm != DEFAULT_ALGORITHM:
         name = f"{name}-{algorithm}"
     return name + "-retrain" if mode == "retrain" else name

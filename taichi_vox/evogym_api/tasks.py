@@ -21,6 +21,7 @@ Python.
 """
 from __future__ import annotations
 
+import hashlib
 import inspect
 import math
 import numbers
@@ -32,8 +33,9 @@ import numpy as np
 from ..envs.constants import ROBOT_NAME
 from ..envs.evo_world import EvoWorld
 from ..envs.tasks.base import ObsPart, RewardRule, RewardTerm, Task, TaskWorld
-from ..envs.tasks.registry import TASK_IDS
+from ..envs.tasks.registry import CUSTOM_TASK_SOURCES, CUSTOM_TASKS, TASK_IDS, add_custom_task, has_task
 from ..envs.world_file import WorldSpec, load_world_file
+from ..evo.settings import TASK_ID_FORM
 from ..gym import NAMESPACE
 from ..kernels.layout import OBS, REWARD, TASK_PARAMS
 from ..kernels.rewards import SUMMABLE_KINDS, check_custom_term, compile_rule
@@ -153,10 +155,13 @@ def register_task(task_id: str, world, robot_origin: tuple[int, int], observatio
     units), e.g. ``{"goal_x": 2.8, "goal_bonus": 1.0}``; `task_object`: the world object the
     reward term reads (a package, a beam). Returns the `Task`.
     """
-    if not isinstance(task_id, str) or not task_id or "/" in task_id:
-        raise ValueError(f"task_id must be a name without '/', got {task_id!r}")
+    if not isinstance(task_id, str) or not TASK_ID_FORM.fullmatch(task_id):
+        raise ValueError(f"task_id must be a name and a version such as MyWalker-v0 (letters, digits, _), "
+                         f"got {task_id!r}")
     if task_id in TASK_IDS:
         raise ValueError(f"{task_id} is a built-in task; choose another id")
+    if has_task(task_id):
+        raise ValueError(f"{task_id} is already registered")
     import gymnasium as gym
 
     env_id = f"{NAMESPACE}/{task_id}"
@@ -185,4 +190,57 @@ def register_task(task_id: str, world, robot_origin: tuple[int, int], observatio
     gym.register(id=env_id, entry_point="taichi_vox.gym.env:make_env",
                  vector_entry_point="taichi_vox.gym.vector:VoxelVectorEnv",
                  max_episode_steps=int(max_episode_steps), kwargs={"task_id": task})
+    add_custom_task(task)  # known by its id from now on: evaluate, evolve, ppo, view (`envs.tasks.registry`)
     return task
+
+
+_LOADED_MODULES: dict[str, tuple[str, ...]] = {}  # --env-module spec (resolved) -> the task ids it registered
+
+
+def load_env_module(spec: str) -> tuple[str, ...]:
+    """Import a Python file (``tasks.py``, ``path/to/tasks.py``) or a module (``my_pkg.tasks``)
+    that calls `register_task`, once per process, and return the ids it registered; each is
+    recorded with where it came from (`envs.tasks.registry.CUSTOM_TASK_SOURCES`: an absolute
+    path, or the module's name), which a run's config.json keeps. ValueError (one line) for a
+    file or module that is not there, that fails to import, or that registers no task."""
+    import importlib
+    import importlib.util
+    import sys
+
+    text = str(spec).strip()
+    is_file = text.endswith(".py") or "/" in text or "\\" in text
+    key = str(Path(text).expanduser().resolve()) if is_file else text
+    if key in _LOADED_MODULES:
+        return _LOADED_MODULES[key]
+    before = set(CUSTOM_TASKS)
+    try:
+        if is_file:
+            path = Path(key)
+            if not path.is_file():
+                raise ValueError(f"--env-module {text}: no such Python file")
+            name = f"taichi_vox_env_module_{hashlib.sha256(key.encode()).hexdigest()[:12]}"
+            module_spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(module_spec)
+            sys.modules[name] = module
+            sys.path.insert(0, str(path.parent))  # its own imports of files beside it
+            try:
+                module_spec.loader.exec_module(module)
+            finally:
+                sys.path.remove(str(path.parent))
+        else:
+            importlib.import_module(text)
+    except ValueError as exc:
+        if str(exc).startswith("--env-module"):
+            raise
+        raise ValueError(f"--env-module {text}: {exc}") from None
+    except ModuleNotFoundError as exc:
+        raise ValueError(f"--env-module {text}: {exc} (give a .py file path or an importable module name)") from None
+    except Exception as exc:  # noqa: BLE001 - whatever the user's file raises is one line naming it
+        raise ValueError(f"--env-module {text}: importing it failed: {type(exc).__name__}: {exc}") from None
+    added = tuple(t for t in CUSTOM_TASKS if t not in before)
+    if not added and not any(CUSTOM_TASK_SOURCES.get(t) == key for t in CUSTOM_TASKS):
+        raise ValueError(f"--env-module {text}: it registers no task (call taichi_vox.register_task in it)")
+    for t in added:
+        CUSTOM_TASK_SOURCES[t] = key
+    _LOADED_MODULES[key] = added
+    return added

@@ -40,7 +40,7 @@ import taichi as ti
 
 from ..envs.constants import BIWALK_REACHED, FALL_PENALTY, UNSTABLE_PENALTY, VOXEL_SIZE
 from ..envs.tasks.base import RewardRule
-from ..envs.tasks.registry import TASKS
+from ..envs.tasks.registry import CUSTOM_TASKS, TASKS
 from .layout import INSTANCE, READBACK, READBACK_TIME, REWARD, TASK_PARAMS
 
 
@@ -98,6 +98,9 @@ def task_rules(task_id: str) -> TaskRules:
     why for one that `evaluate` does not score."""
     if task_id in NOT_FUSED:
         raise ValueError(f"{task_id} cannot be scored by evaluate: {NOT_FUSED_REASON}")
+    if task_id in CUSTOM_TASKS:  # registered at run time (`register_task`)
+        task = CUSTOM_TASKS[task_id]
+        return compile_rule(task_id, task.rule, task.observation)
     if task_id not in FUSED_TASKS:
         raise ValueError(f"{task_id} has no in-kernel reward")
     return FUSED_TASKS[task_id]

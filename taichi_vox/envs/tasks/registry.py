@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
+import numpy as np
+
 from ..constants import UNKNOWN_TASK
 from .base import Task
 from .locomotion import LOCOMOTION_TASKS
@@ -52,6 +54,74 @@ def collect(tables: Iterable[Mapping[str, Task]]) -> dict[str, Task]:
 TASKS: dict[str, Task] = collect(FAMILIES.values())
 TASK_IDS: tuple[str, ...] = tuple(TASKS)
 
+# tasks defined at run time (`taichi_vox.register_task`; the CLI's --env-module imports a file
+# that calls it), id -> Task in registration order; looked up by id as the built-in ones
+CUSTOM_TASKS: dict[str, Task] = {}
+
+
+# where a registered task came from: id -> the module the CLI's --env-module imported (an absolute
+# file path or a dotted module name), which a run's config.json records to find it again
+CUSTOM_TASK_SOURCES: dict[str, str] = {}
+
+
+def add_custom_task(task: Task) -> None:
+    """Make a registered task known by its id (`register_task` calls it once all checks passed)."""
+    if task.task_id in TASKS or task.task_id in CUSTOM_TASKS:
+        raise ValueError(f"task {task.task_id!r} is already defined")
+    CUSTOM_TASKS[task.task_id] = task
+
+
+def is_custom_task(task_id) -> bool:
+    """True for a task registered at run time (not one of the built-in tasks)."""
+    return isinstance(task_id, str) and task_id in CUSTOM_TASKS
+
+
+def task_definition(task: Task) -> dict:
+    """A registered task as JSON-able data (what a run's config.json records, and what a resumed
+    run must match): its world, robot cell, limit, observation, reward terms and thresholds; a
+    Taichi term by its name and the SHA-256 of its source."""
+    import hashlib
+    import inspect
+
+    def term(t):
+        if t.func is None:
+            return {"term": t.name, "weight": t.weight}
+        try:
+            source = inspect.getsource(t.func)
+        except (OSError, TypeError):
+            source = ""
+        return {"term": t.name, "weight": t.weight, "taichi_source_sha256": hashlib.sha256(source.encode()).hexdigest()}
+
+    world = task.world
+    spec = world.world_spec
+    digest = hashlib.sha256()
+    for o in [] if spec is None else spec.objects:  # the world's cells, materials and connections
+        digest.update(repr((o.name, tuple(int(v) for v in o.origin), np.asarray(o.grid).astype(int).tolist(),
+                            None if o.connections is None else np.asarray(o.connections).astype(int).tolist()))
+                      .encode())
+    rule = task.rule
+    return {
+        "task_id": task.task_id,
+        "world": {"file": world.world_file, "grid_size": None if spec is None else [int(v) for v in spec.grid_size],
+                  "objects": [] if spec is None else [o.name for o in spec.objects],
+                  "sha256": digest.hexdigest()},
+        "robot_origin": [int(v) for v in world.robot_origin], "max_episode_steps": int(world.max_episode_steps),
+        "observation": [{"kind": p.kind, "object": p.object, "terrain": list(p.terrain), "sight_dist": p.sight_dist}
+                        for p in task.observation],
+        "reward": [term(t) for t in rule.terms] if rule.terms else [{"term": rule.kind, "weight": 1.0}],
+        "task_object": rule.task_object, "terminations": {k: float(v) for k, v in sorted(rule.values.items())},
+    }
+
+
+def task_ids() -> tuple[str, ...]:
+    """Every task id known now: the built-in ones (`TASK_IDS`), then those registered at run time."""
+    return (*TASK_IDS, *CUSTOM_TASKS)
+
+
+def has_task(task_id) -> bool:
+    """True for a built-in or a registered task id."""
+    return isinstance(task_id, str) and (task_id in TASKS or task_id in CUSTOM_TASKS)
+
 def random_start_task_ids() -> tuple[str, ...]:
     """Tasks whose start is drawn anew for every episode (`Task.init_state`): the batched
     `evaluate` scores fixed episodes, so these are not scored in the kernel (`kernels.rewards.NOT_FUSED`
@@ -64,9 +134,10 @@ RANDOM_START_REASON = ("its start is drawn anew at random for every episode, and
 
 
 def kernel_scored_task_ids() -> tuple[str, ...]:
-    """The task ids `evaluate` scores in the kernel, which `tvox evolve`/`grid`/`retrain` accept."""
+    """The task ids `evaluate` scores in the kernel, which `tvox evolve`/`grid`/`retrain` accept
+    (registered tasks included)."""
     refused = set(random_start_task_ids())
-    return tuple(t for t in TASK_IDS if t not in refused)
+    return tuple(t for t in task_ids() if t not in refused)
 
 
 # the paper's two worlds: short name -> the task whose world (and goal line, its rule's goal_x)
@@ -76,11 +147,11 @@ PAPER_WORLDS: Mapping[str, str] = {"walker": "Walker-v0", "bridge": "BridgeWalke
 
 def unknown_task(task_id) -> ValueError:
     """The one error for a task id that is not registered (it lists the valid ids)."""
-    return ValueError(UNKNOWN_TASK.format(task_id=task_id, valid=", ".join(TASK_IDS)))
+    return ValueError(UNKNOWN_TASK.format(task_id=task_id, valid=", ".join(task_ids())))
 
 
 def get_task(task_id: str) -> Task:
-    """A registered task by id; ValueError listing the valid ids."""
-    if task_id not in TASKS:
+    """A built-in or registered task by id; ValueError listing the valid ids."""
+    if not has_task(task_id):
         raise unknown_task(task_id)
-    return TASKS[task_id]
+    return TASKS[task_id] if task_id in TASKS else CUSTOM_TASKS[task_id]
