@@ -35,10 +35,14 @@ def check_task_and_bodies(task_id: str, bodies: list[BodyFile]) -> None:
 
 
 def run_config(task_id: str, bodies: list[BodyFile], config: PPOConfig, seed: int) -> dict:
-    """What config.json records (and what a resumed run must match)."""
+    """What config.json records (and what a resumed run must match; a registered task adds its
+    env_module and definition, `evo.config.custom_task_record`)."""
+    from ..evo.config import custom_task_record
+
     return {"task_id": task_id, "seed": int(seed), "ppo": config.to_dict(), "version": __version__,
             "bodies": [{"name": b.name, "structure": b.structure.tolist(),
-                        "connections": None if b.connections is None else b.connections.tolist()} for b in bodies]}
+                        "connections": None if b.connections is None else b.connections.tolist()} for b in bodies],
+            **custom_task_record(task_id)}
 
 
 def train_ppo(task_id: str, bodies: list[BodyFile], out, config: PPOConfig, seed: int = 0, device: str = "auto",

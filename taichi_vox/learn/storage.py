@@ -73,9 +73,11 @@ class PPODir:
                 old = json.loads(existing.read_text())
             except (OSError, ValueError) as exc:
                 raise PPODirError(f"{existing}: unreadable ({exc})") from None
-            strip = lambda d: {k: v for k, v in d.items() if k != "version"}  # noqa: E731
+            # (where the --env-module file lives may change; the task's definition may not)
+            strip = lambda d: {k: v for k, v in d.items() if k not in ("version", "env_module")}  # noqa: E731
             if strip(old) != strip(config):
-                changed = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k) and k != "version")
+                changed = sorted(k for k in set(old) | set(config)
+                                 if old.get(k) != config.get(k) and k not in ("version", "env_module"))
                 raise PPODirError(f"{self.path} holds another PPO run (differs in {', '.join(changed)}); "
                                   "choose another --out")
             return self.checkpoint_path.exists()
