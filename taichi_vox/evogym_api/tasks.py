@@ -25,6 +25,7 @@ import hashlib
 import inspect
 import math
 import numbers
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -33,7 +34,7 @@ import numpy as np
 from ..envs.constants import ROBOT_NAME
 from ..envs.evo_world import EvoWorld
 from ..envs.tasks.base import ObsPart, RewardRule, RewardTerm, Task, TaskWorld
-from ..envs.tasks.registry import CUSTOM_TASK_SOURCES, CUSTOM_TASKS, TASK_IDS, add_custom_task, has_task
+from ..envs.tasks.registry import CUSTOM_TASK_SOURCES, TASK_IDS, add_custom_task, has_task
 from ..envs.world_file import WorldSpec, load_world_file
 from ..evo.settings import TASK_ID_FORM
 from ..gym import NAMESPACE
@@ -191,7 +192,16 @@ def register_task(task_id: str, world, robot_origin: tuple[int, int], observatio
                  vector_entry_point="taichi_vox.gym.vector:VoxelVectorEnv",
                  max_episode_steps=int(max_episode_steps), kwargs={"task_id": task})
     add_custom_task(task)  # known by its id from now on: evaluate, evolve, ppo, view (`envs.tasks.registry`)
+    caller = sys._getframe(1).f_globals  # the module that registered it, for `load_env_module`
+    _REGISTRARS[task_id] = (str(caller.get("__name__", "")), _resolved(caller.get("__file__")))
     return task
+
+
+_REGISTRARS: dict[str, tuple[str, str]] = {}  # task id -> (module name, resolved file) of the caller
+
+
+def _resolved(path) -> str:
+    return str(Path(path).expanduser().resolve()) if path else ""
 
 
 _LOADED_MODULES: dict[str, tuple[str, ...]] = {}  # --env-module spec (resolved) -> the task ids it registered
@@ -205,14 +215,21 @@ def load_env_module(spec: str) -> tuple[str, ...]:
     file or module that is not there, that fails to import, or that registers no task."""
     import importlib
     import importlib.util
-    import sys
 
     text = str(spec).strip()
     is_file = text.endswith(".py") or "/" in text or "\\" in text
     key = str(Path(text).expanduser().resolve()) if is_file else text
     if key in _LOADED_MODULES:
         return _LOADED_MODULES[key]
-    before = set(CUSTOM_TASKS)
+    def registered_by_it() -> tuple[str, ...]:
+        return tuple(t for t, (name, file) in _REGISTRARS.items() if (file == key if is_file else name == key))
+
+    done = registered_by_it()  # imported already (as another module name, or by Python code)
+    if done:
+        for t in done:
+            CUSTOM_TASK_SOURCES[t] = key
+        _LOADED_MODULES[key] = done
+        return done
     try:
         if is_file:
             path = Path(key)
@@ -237,8 +254,8 @@ def load_env_module(spec: str) -> tuple[str, ...]:
         raise ValueError(f"--env-module {text}: {exc} (give a .py file path or an importable module name)") from None
     except Exception as exc:  # noqa: BLE001 - whatever the user's file raises is one line naming it
         raise ValueError(f"--env-module {text}: importing it failed: {type(exc).__name__}: {exc}") from None
-    added = tuple(t for t in CUSTOM_TASKS if t not in before)
-    if not added and not any(CUSTOM_TASK_SOURCES.get(t) == key for t in CUSTOM_TASKS):
+    added = registered_by_it()
+    if not added:
         raise ValueError(f"--env-module {text}: it registers no task (call taichi_vox.register_task in it)")
     for t in added:
         CUSTOM_TASK_SOURCES[t] = key

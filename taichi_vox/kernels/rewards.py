@@ -135,6 +135,20 @@ def _compile_error_line(exc: Exception) -> str:
     return f"{type(exc).__name__}: {lines[-1] if lines else exc!r}"
 
 
+def _is_scalar(value) -> bool:
+    """Whether a Taichi-scope value is a scalar (storing a vector where a scalar goes aborts the
+    process inside LLVM, so the probe refuses it at compile time)."""
+    if isinstance(value, (int, float)):
+        return True
+    get_shape = getattr(value, "get_shape", None)
+    if get_shape is None:  # a struct
+        return False
+    try:
+        return not get_shape()
+    except Exception:  # noqa: BLE001 - Taichi raises for the shape of a scalar
+        return True
+
+
 def check_custom_term(task_id: str, name: str, func) -> None:
     """Compile a custom term alone in a small kernel (milliseconds, not the episode kernel's
     seconds), so that a term that does not compile, or that does not return a scalar, is one
@@ -152,7 +166,9 @@ def check_custom_term(task_id: str, name: str, func) -> None:
                           width=0.0, height=0.0, hull_area=0.0)
             s1 = Readback(com=ti.Vector([0.1, 0.0], dt=real), vel=ti.Vector([0.0, 0.0], dt=real), orientation=0.0,
                           width=0.0, height=0.0, hull_area=0.0)
-            out[i] = ti.cast(func(s0, s1, s0, s1), real)
+            value = func(s0, s1, s0, s1)
+            ti.static_assert(ti.static(_is_scalar(value)), "it returns a vector or a struct, not a scalar")
+            out[i] = ti.cast(value, real)
 
     import numpy as np
 

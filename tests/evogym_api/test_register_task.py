@@ -66,7 +66,7 @@ def test_a_body_overlapping_the_tasks_world_is_refused():
     (dict(reward="speed"), "unknown reward term 'speed'; the catalogue: dx, dy"),
     (dict(observation=("vel", "heading")), "unknown observation part 'heading'; the catalogue: vel, ort"),
     (dict(terminations={"goal_z": 1.0}), "unknown termination term(s) ['goal_z']"),
-    (dict(reward={"dx": 1.0, "dy": 0.5}), "weighted sums of reward terms are not compiled yet"),
+    (dict(reward={"dx": 1.0, "dy": float("inf")}), "reward term 'dy' has weight inf"),
     (dict(observation=(ObsPart("floor", terrain=("lava",), sight_dist=2),)), "reads object 'lava'"),
     (dict(task_id="Walker-v0"), "Walker-v0 is a built-in task"),
 ])
