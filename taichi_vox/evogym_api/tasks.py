@@ -242,6 +242,9 @@ def load_env_module(spec: str) -> tuple[str, ...]:
             sys.path.insert(0, str(path.parent))  # its own imports of files beside it
             try:
                 module_spec.loader.exec_module(module)
+            except BaseException:
+                sys.modules.pop(name, None)
+                raise
             finally:
                 sys.path.remove(str(path.parent))
         else:

@@ -1,0 +1,94 @@
+"""A task of one's own through the CLI: `--env-module FILE` registers the tutorial's weighted-sum
+task (examples/evogym_tutorial/envs/simple_env_kernel.py, SimpleWalkerSteady-v0) for tvox
+evolve, view and ppo; the run's config.json records the module and the task's definition, so
+the same command resumes it and a changed definition is refused; a run whose task this process
+does not know is named, not crashed on. (One kernel variant, shared with
+tests/evogym_api/test_custom_reward.py.)"""
+import json
+from pathlib import Path
+
+import pytest
+
+from cli_helpers import invoke
+from taichi_vox.evo.config import unregistered_task
+from taichi_vox.evo.settings import experiment_name, setting_name
+
+ROOT = Path(__file__).resolve().parents[2]
+TUTORIAL = ROOT / "examples" / "evogym_tutorial"
+EXAMPLE = TUTORIAL / "envs" / "simple_env_kernel.py"
+TASK = "SimpleWalkerSteady-v0"
+TINY = ["--size", "5", "--controller", "fixed", "--seeds", "1", "--population", "2", "--steps", "20", "--arch", "cpu"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def tutorial_imported():
+    """The file as the other tutorial tests import it (package `envs`): --env-module of its path
+    then finds its tasks registered instead of running it a second time."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(TUTORIAL))
+        import envs.simple_env_kernel  # noqa: F401
+
+        yield
+
+
+def test_evolve_resume_view_and_ppo_of_a_registered_task(tmp_path):
+    out = tmp_path / "runs"
+    evolve = ["evolve", "--env-module", str(EXAMPLE), "--env", TASK, *TINY, "--out", str(out)]
+    first = invoke([*evolve, "--generations", "1"])
+    assert first.exit_code == 0, first.output
+    run = out / f"{TASK}-5-fixed" / "seed1"
+    config = json.loads((run / "config.json").read_text())
+    assert config["env"] == TASK and config["env_module"] == str(EXAMPLE.resolve())
+    assert [t["term"] for t in config["task"]["reward"]] == ["dx", "dy", "collapse"]
+    assert [t["weight"] for t in config["task"]["reward"]] == [1.0, -0.2, 0.5]
+
+    resumed = invoke([*evolve, "--generations", "2"])  # the same command, more generations: resumes
+    assert resumed.exit_code == 0 and "generation 2" in resumed.output, resumed.output
+    assert json.loads((run / "champion.json").read_text())["generation"] <= 2
+
+    config["task"]["reward"][2]["weight"] = 0.7  # as if the file's task had changed since
+    (run / "config.json").write_text(json.dumps(config))
+    changed = invoke([*evolve, "--generations", "3"])
+    assert changed.exit_code == 1 and "refusing to reuse" in changed.output and "task: stored" in changed.output
+    assert len(changed.output.strip().splitlines()) == 1, changed.output
+    config["task"]["reward"][2]["weight"] = 0.5
+    (run / "config.json").write_text(json.dumps(config))
+
+    page = invoke(["view", "--env-module", str(EXAMPLE), str(out), "--out", str(tmp_path / "page.html")])
+    assert page.exit_code == 0, page.output
+    html = (tmp_path / "page.html").read_text()
+    assert TASK in html and "no replay" not in html
+
+    body = tmp_path / "body.json"
+    body.write_text(json.dumps([[3, 3, 3], [3, 3, 3], [3, 0, 3]]))
+    ppo = invoke(["ppo", "--env-module", str(EXAMPLE), "--env", TASK, "--body", str(body), "--timesteps", "64",
+                  "--envs-per-body", "2", "--arch", "cpu", "--out", str(tmp_path / "ppo")])
+    assert ppo.exit_code == 0 and "eval return" in ppo.output, ppo.output
+    assert json.loads((tmp_path / "ppo" / "config.json").read_text())["task"]["task_id"] == TASK
+
+
+def test_an_unknown_task_id_and_a_bad_module_are_one_line(tmp_path):
+    typo = invoke(["evolve", "--env-module", str(EXAMPLE), "--env", "SimpleWalkerSteedy-v0", *TINY,
+                   "--generations", "1", "--out", str(tmp_path)])
+    assert typo.exit_code == 2 and "did you mean SimpleWalkerSteady-v0" in typo.output
+    missing = invoke(["evolve", "--env-module", str(tmp_path / "nope.py"), "--env", TASK, *TINY,
+                      "--generations", "1", "--out", str(tmp_path)])
+    assert missing.exit_code == 1 and "no such Python file" in missing.output
+    empty = tmp_path / "empty_tasks.py"
+    empty.write_text("X = 1\n")
+    none = invoke(["ppo", "--env-module", str(empty), "--env", TASK, "--body", "b.json"])
+    assert none.exit_code == 1 and "registers no task" in none.output
+    broken = tmp_path / "broken_tasks.py"
+    broken.write_text("raise RuntimeError('boom')\n")
+    failed = invoke(["view", "--env-module", str(broken), str(tmp_path)])
+    assert failed.exit_code == 1 and "importing it failed: RuntimeError: boom" in failed.output
+    assert not list(tmp_path.glob("*/seed1"))
+
+
+def test_a_run_of_a_task_this_process_does_not_know_keeps_its_names_and_says_what_to_give():
+    config = {"env": "Nowhere-v3", "env_module": "/work/tasks.py"}
+    assert unregistered_task(config) == ("Nowhere-v3 is a task of your own that this process has not registered: "
+                                         "give --env-module /work/tasks.py")
+    assert unregistered_task({"env": TASK}) is None and unregistered_task({"env": "walker"}) is None
+    assert setting_name("Nowhere-v3", 5) == "Nowhere-v3:5"
+    assert experiment_name("Nowhere-v3", 5, "fixed") == "Nowhere-v3-5-fixed"
