@@ -3,21 +3,26 @@
 A task is data (`envs.tasks.base.Task`): its world (a world file or an `EvoWorld` without a
 robot), the robot's cell, its episode limit, its observation parts (`OBSERVATION_PARTS`: an
 object's COM velocity, orientation, COM offset from the robot; the robot's points relative to
-its COM; floor and ceiling sight), one reward term (`REWARD_TERMS`: the kernel's reward kinds,
-e.g. "dx" for the COM x gained per step) and its termination and bonus thresholds
+its COM; floor and ceiling sight), its reward and its termination and bonus thresholds
 (`TERMINATION_TERMS`, e.g. goal_x and goal_bonus). The kernel computes all of it per step, as
 for the 32 built-in tasks; `register_task` checks every name (one line naming the unknown one
-and the catalogue) and registers gymnasium ids ``taichi_vox/<id>`` (make and make_vec, the
-built-in tasks' entry points), and the returned `Task` is what `evaluate(bodies, env=task)`
-and `VoxelVectorEnv(task, ...)` take.
+and the catalogue), registers gymnasium ids ``taichi_vox/<id>`` (make and make_vec, the
+built-in tasks' entry points) and makes the id known to the rest of the package
+(`envs.tasks.registry.CUSTOM_TASKS`: evaluate by id, evolve, ppo, view); the returned `Task` is
+what `evaluate(bodies, env=task)` and `VoxelVectorEnv(task, ...)` take.
+
+The reward is one term (`REWARD_TERMS`: the kernel's reward kinds, e.g. "dx" for the COM x
+gained per step), which runs the built-in tasks' kernel unchanged, or a weighted sum
+``{term: weight}`` of catalogue terms and Taichi functions (``@ti.func``, see
+`kernels.rewards.build_rewards` for what a term receives and returns), which compiles a kernel
+variant of its own (`kernels.episode.episode_kernels`, cached per process and on disk). A
+Taichi term is compiled alone at registration (`kernels.rewards.check_custom_term`), so a
+broken one is refused in one line naming it. `load_env_module` imports a file that calls
+`register_task`: the CLI's ``--env-module``, recorded in a run's config.json.
 
 Units are the built-in tasks' (EvoGym's BenchmarkBase: simulation units, 0.1 per voxel), so a
 task written for `EvoGymBase` in voxels (EvoGym's tutorial) has its observation and Δx reward
 scaled by 0.1 here; the unstable penalty (-3, terminate) is the kernel's for every task.
-
-Not done yet (refused in one line): weighted sums of several reward terms, and new terms
-written as Taichi functions; the CLI (evolve, ppo, view) takes registered ids only through
-Python.
 """
 from __future__ import annotations
 
@@ -152,9 +157,13 @@ def register_task(task_id: str, world, robot_origin: tuple[int, int], observatio
 
     `world`: an `EvoWorld` (without the robot) or a world file; `robot_origin`: the world cell
     of the body's bottom-left cell; `observation`: part names or `ObsPart`s, in order;
-    `reward`: a term name (or {name: 1.0}); `terminations`: thresholds by name (simulation
-    units), e.g. ``{"goal_x": 2.8, "goal_bonus": 1.0}``; `task_object`: the world object the
-    reward term reads (a package, a beam). Returns the `Task`.
+    `reward`: a term name, or ``{term: weight}`` whose step reward is the weighted sum of its
+    terms (each a `REWARD_TERMS` name or a ``@ti.func`` ``f(robot_start, robot_end,
+    object_start, object_end) -> scalar`` of read-back structs, `kernels.rewards.build_rewards`);
+    `terminations`: thresholds by name (simulation units), e.g. ``{"goal_x": 2.8,
+    "goal_bonus": 1.0}``, applied after the sum; `task_object`: the world object the reward
+    terms read (a package, a beam). `task_id`: a name and a version, e.g. ``MyWalker-v0``.
+    Returns the `Task`.
     """
     if not isinstance(task_id, str) or not TASK_ID_FORM.fullmatch(task_id):
         raise ValueError(f"task_id must be a name and a version such as MyWalker-v0 (letters, digits, _), "

@@ -10,8 +10,9 @@ paper's protocol instead ends an episode at its goal line). The phases live in t
 modules as Taichi functions; this module only orders them. A kernel costs its own load time
 (~2-3 s warm on CPU, growing with its size), so there is one per precision and arch, in two
 variants: without the read-back and task rewards (the paper's runs: they add ~0.5 s to every
-load) and with them (tasks, parity checks). The reset is folded in (the first call of an
-episode resets, even for 0 steps).
+load) and with them (tasks, parity checks), and one more per weighted reward sum of a
+registered task (`reward_terms`: its terms, a Taichi function's among them, compiled in). The
+reset is folded in (the first call of an episode resets, even for 0 steps).
 """
 from functools import lru_cache
 import inspect

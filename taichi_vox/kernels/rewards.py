@@ -5,7 +5,9 @@ end (`readback`: COM, COM velocity, orientation, extents); `outcome` turns them 
 task's reward and termination, as the host task functions (`envs.tasks`, the verified
 reference) do from the points. One compiled kernel serves every task: the call's int params
 select the reward kind (`layout.REWARD`) and the task object, the real params hold the
-thresholds (`layout.TASK_PARAMS`; an absent rule gets a threshold that never fires).
+thresholds (`layout.TASK_PARAMS`; an absent rule gets a threshold that never fires). A task of
+`register_task` whose reward is a weighted sum (kind "weighted", `TaskRules.terms`: catalogue
+kinds and Taichi functions) compiles a variant of its own that sums them (`build_rewards`).
 
 Every reward is then applied in EvoGym's order: the kind's base reward; unstable step -3
 (EvoGym keeps its last snapshot, so the end read-back equals the start's); goals on the
