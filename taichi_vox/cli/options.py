@@ -46,11 +46,11 @@ class LazyChoice(click.Choice):
 
 def evolvable_world_names():
     """The paper's short names, then the task ids a run can use (those scored in the kernel;
-    the registry says which), in registry order."""
+    the registry says which), in registry order, then those an --env-module registered."""
     from ..envs import WORLD_NAMES
-    from ..envs.tasks.registry import kernel_scored_task_ids
+    from ..envs.tasks.registry import custom_task_ids, kernel_scored_task_ids
 
-    return (*WORLD_NAMES, *kernel_scored_task_ids())
+    return (*WORLD_NAMES, *kernel_scored_task_ids(), *custom_task_ids())
 
 
 def refused_task_reasons() -> dict:

@@ -12,8 +12,8 @@ import numpy as np
 from ..controllers.constants import EVOLVE_CONTROLLERS, PPO_CONTROLLER
 from ..envs import EPISODE_STEPS, WORLD_NAMES
 from ..envs.task_worlds import task_info, task_world
-from ..envs.tasks.registry import (CUSTOM_TASK_SOURCES, TASK_IDS, get_task, is_custom_task, task_definition,
-                                   task_ids)
+from ..envs.tasks.registry import (CUSTOM_TASK_SOURCES, TASK_IDS, custom_task_ids, get_task, is_custom_task,
+                                   task_definition)
 from ..kernels.devices import ARCHES
 from .settings import (ALGORITHM_NAMES, DEFAULT_ALGORITHM, MAX_SIZE, MIN_SIZE, canonical_env, experiment_name, is_task,
                        named_like_task, setting_name, unknown_name)
@@ -76,10 +76,11 @@ def unregistered_task(config: dict) -> str | None:
 
 
 def evolvable_task_ids() -> tuple[str, ...]:
-    """The task ids a run can use: those `evaluate` scores in the kernel, in registry order."""
+    """The built-in task ids a run can use: those `evaluate` scores in the kernel, in registry
+    order (a registered task is scored too: `envs.tasks.registry.custom_task_ids`)."""
     from ..kernels.rewards import NOT_FUSED
 
-    return tuple(t for t in task_ids() if t not in NOT_FUSED)
+    return tuple(t for t in TASK_IDS if t not in NOT_FUSED)
 
 
 def check_env(env) -> None:
@@ -89,7 +90,7 @@ def check_env(env) -> None:
     if not is_task(env):
         from ..kernels.rewards import NOT_FUSED
 
-        raise ValueError(unknown_name("env", env, (*WORLD_NAMES, *evolvable_task_ids()))
+        raise ValueError(unknown_name("env", env, (*WORLD_NAMES, *evolvable_task_ids(), *custom_task_ids()))
                          + f"; not scored in the kernel: {', '.join(t for t in TASK_IDS if t in NOT_FUSED)}")
     from ..evaluation import scoring_task
 

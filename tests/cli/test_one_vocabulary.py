@@ -11,7 +11,7 @@ import pytest
 from cli_helpers import invoke
 from taichi_vox import cli
 from taichi_vox.cli.options import ARCHES
-from taichi_vox.envs.tasks.registry import TASK_IDS, kernel_scored_task_ids, random_start_task_ids, task_ids
+from taichi_vox.envs.tasks.registry import TASK_IDS, kernel_scored_task_ids, random_start_task_ids
 
 TINY = ["--seeds", "1", "--generations", "1", "--population", "3", "--steps", "20", "--arch", "cpu"]
 
@@ -74,8 +74,7 @@ def test_unknown_names_get_the_closest_and_only_what_is_accepted(tmp_path):
     listed = line.split("(valid: ")[1]
     assert all(t in listed for t in kernel_scored_task_ids())
     assert not any(t in listed for t in random_start_task_ids())  # refused ones are not offered
-    # (every task id: the built-in ones, and those other tests registered with register_task)
-    assert len(kernel_scored_task_ids()) + len(random_start_task_ids()) == len(task_ids()) >= len(TASK_IDS)
+    assert len(kernel_scored_task_ids()) + len(random_start_task_ids()) == len(TASK_IDS)
     # case is ignored, and a refused task is named with why
     assert invoke(["evolve", "--env", "catcher-v0", "--size", "3", "--controller", "fixed"]).output.count("at random") == 1
     res = invoke(["ppo", "--env", "walkr", "--body", "x.json"])

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from cli_helpers import invoke
 from taichi_vox import cli
-from taichi_vox.envs.tasks.registry import TASK_IDS, kernel_scored_task_ids, random_start_task_ids
+from taichi_vox.envs.tasks.registry import TASK_IDS, custom_task_ids, kernel_scored_task_ids, random_start_task_ids
 
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -73,7 +73,7 @@ def test_readme_grid_examples_are_valid_plans():
 def test_help_counts_come_from_the_registry():
     flat = " ".join(invoke(["evolve", "--env", "nowhere", "--size", "5", "--controller", "fixed"]).output.split())
     listed = flat.split("(valid: ")[1].rstrip(")").split(", ")
-    assert listed == ["walker", "bridge", *kernel_scored_task_ids()]
+    assert listed == ["walker", "bridge", *kernel_scored_task_ids(), *custom_task_ids()]  # (tasks tests registered)
 
 
 def test_the_registry_and_the_kernel_refuse_the_same_tasks():

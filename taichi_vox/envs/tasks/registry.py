@@ -113,6 +113,11 @@ def task_definition(task: Task) -> dict:
     }
 
 
+def custom_task_ids() -> tuple[str, ...]:
+    """The ids registered at run time (`register_task`), in registration order."""
+    return tuple(CUSTOM_TASKS)
+
+
 def task_ids() -> tuple[str, ...]:
     """Every task id known now: the built-in ones (`TASK_IDS`), then those registered at run time."""
     return (*TASK_IDS, *CUSTOM_TASKS)
@@ -134,10 +139,10 @@ RANDOM_START_REASON = ("its start is drawn anew at random for every episode, and
 
 
 def kernel_scored_task_ids() -> tuple[str, ...]:
-    """The task ids `evaluate` scores in the kernel, which `tvox evolve`/`grid`/`retrain` accept
-    (registered tasks included)."""
+    """The built-in task ids `evaluate` scores in the kernel, which `tvox evolve`/`grid`/`retrain`
+    accept (and every registered one: `custom_task_ids`)."""
     refused = set(random_start_task_ids())
-    return tuple(t for t in task_ids() if t not in refused)
+    return tuple(t for t in TASK_IDS if t not in refused)
 
 
 # the paper's two worlds: short name -> the task whose world (and goal line, its rule's goal_x)
