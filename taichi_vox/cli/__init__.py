@@ -30,7 +30,9 @@ def main(verbose, taichi_banner):
     \b
     Options mean the same in every command: --env (a world; walker and
     Walker-v0 are one world, scored by the paper's R, every other task
-    by its episode return, a PPO controller by its return), --seeds (a list such as 1-10; one seed where
+    by its episode return, a PPO controller by its return), --env-module (a
+    Python file that defines tasks of your own with register_task, whose ids
+    --env then takes), --seeds (a list such as 1-10; one seed where
     a command runs one), --arch (the backend), --out (where results go).
     --out by default: a command that starts runs writes below ./runs
     (evolve: runs/, grid: runs/grid, landscape: runs/landscape, ppo:
