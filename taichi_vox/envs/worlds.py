@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 from .constants import ROBOT_NAME
-from .task_worlds import (CATCHER_DEFAULT_OFFSETS, CATCHER_DX_RANGE, CATCHER_DY_RANGE, TASK_IDS, catcher_objects,
+from .task_worlds import (CATCHER_DEFAULT_OFFSETS, CATCHER_DX_RANGE, CATCHER_DY_RANGE, catcher_objects,
                           placed_spec, task_world)
 from .tasks import registry
 from .tasks.base import Task

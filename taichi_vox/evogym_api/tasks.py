@@ -43,7 +43,7 @@ from ..envs.tasks.registry import CUSTOM_TASK_SOURCES, TASK_IDS, add_custom_task
 from ..envs.world_file import WorldSpec, load_world_file
 from ..evo.settings import TASK_ID_FORM
 from ..gym import NAMESPACE
-from ..kernels.layout import OBS, REWARD, TASK_PARAMS
+from ..kernels.layout import OBS, TASK_PARAMS
 from ..kernels.rewards import SUMMABLE_KINDS, check_custom_term, compile_rule
 
 OBSERVATION_PARTS = tuple(k for k in OBS.names if k not in ("goal_index", "goal_x"))  # (BidirectionalWalker's own)

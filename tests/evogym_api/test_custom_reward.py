@@ -116,3 +116,13 @@ def test_a_bad_reward_term_is_one_line_naming_it(reward, words):
 def test_a_task_id_needs_a_name_and_a_version():
     with pytest.raises(ValueError, match="task_id must be a name and a version such as MyWalker-v0"):
         register_task("my walker", str(WORLD), (1, 1), ("vel",), "dx")
+
+
+def test_load_env_module_finds_the_tasks_of_a_module_imported_already(tasks):
+    from taichi_vox.envs.tasks.registry import CUSTOM_TASK_SOURCES
+    from taichi_vox.evogym_api.tasks import load_env_module
+
+    ids = ("SimpleWalkerKernel-v0", "SimpleWalkerSteady-v0")
+    assert load_env_module("envs.simple_env_kernel") == ids  # by module name: not run a second time
+    path = str((TUTORIAL / "envs" / "simple_env_kernel.py").resolve())
+    assert load_env_module(path) == ids and CUSTOM_TASK_SOURCES["SimpleWalkerSteady-v0"] == path
