@@ -229,6 +229,8 @@ def load_env_module(spec: str) -> tuple[str, ...]:
     is_file = text.endswith(".py") or "/" in text or "\\" in text
     key = str(Path(text).expanduser().resolve()) if is_file else text
     if key in _LOADED_MODULES:
+        for t in _LOADED_MODULES[key]:
+            CUSTOM_TASK_SOURCES[t] = key  # (the spec named last is what a run records)
         return _LOADED_MODULES[key]
     def registered_by_it() -> tuple[str, ...]:
         return tuple(t for t, (name, file) in _REGISTRARS.items() if (file == key if is_file else name == key))
