@@ -147,10 +147,13 @@ class EvoSim:
             raise RuntimeError(f"EvoSim.step: time {self.max_steps} is max_steps; EvoSim(world, max_steps=...) "
                                "allows longer episodes")
         self._sim.step(self._action)
-        state = self._sim.point_state()
+        state = self._sim.point_state()  # a new array: taken over whole when every env stepped
         unstable = self._sim.unstable()
         ok = ~unstable
-        self._now[ok] = state[ok]  # an unstable step leaves the last snapshot (EvoGym's readers see it)
+        if ok.all():
+            self._now = state
+        else:
+            self._now[ok] = state[ok]  # an unstable step leaves the last snapshot (EvoGym's readers see it)
         self._time[ok] += 1
         self._unstable = unstable
         if self._history is not None and ok[0]:
@@ -202,7 +205,8 @@ class EvoSim:
         return self._time.copy() if self.batched else int(self._time[0])
 
     def _snapshot(self, time) -> np.ndarray:
-        """(N, 2, points, 2) state at `time` (an int, or (N,) ints with N envs)."""
+        """(N, 2, points, 2) state at `time` (an int, or (N,) ints with N envs): at the current
+        time the held snapshot itself (read only: every reader computes a new array from it)."""
         times = np.asarray(time)
         if times.dtype.kind not in "iu" or isinstance(time, bool) or (times.ndim and not self.batched):
             raise TypeError(f"time {time} is not of type int")
@@ -216,14 +220,16 @@ class EvoSim:
             raise ValueError(f"time {int(times[k])} is outside valid range [0, {int(self._time[k])}]{which}")
         if self._history is not None:
             return self._history[int(times[0])][None]
-        out = self._now.copy() if (times == self._time).all() else np.empty_like(self._now)
-        for k in np.flatnonzero(times != self._time):
+        now = times == self._time
+        if now.all():
+            return self._now
+        out = np.empty_like(self._now)
+        for k in np.flatnonzero(~now):
             if times[k] != 0:
                 which = f"env {k} " if self.batched else ""
                 raise ValueError(f"time {int(times[k])} is not kept: {which}history='current' keeps times 0 and "
                                  f"{int(self._time[k])}; EvoSim(world, history='full') keeps every step as EvoGym does")
             out[k] = self._initial
-        now = times == self._time
         out[now] = self._now[now]
         return out
 

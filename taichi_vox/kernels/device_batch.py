@@ -55,7 +55,7 @@ class DeviceBatch(KernelBuffers):
         self.deck = None  # the recorded deck (`deck_recording.SharedDeck`) a lazy run follows
         self.deck_mode = DECK.eager
         self.eager_reruns = 0  # instances re-run with the whole deck (lazy assumption failed)
-        self._snapshot_buffer = None  # compact (pos, vel) copy for the stepping API, made on first use
+        self._snapshot_buffer = None  # (point state, host (pos, vel) array, its prepared copy launch), on first use
         self._pack_topology()
 
     @classmethod

@@ -9,7 +9,7 @@ ndarrays, C-contiguous numpy arrays, contiguous torch tensors) is worked out onc
 launch only hands the same arguments to the launch context again (one call per argument: the
 launcher rewrites an ndarray's slot with its device address, so a context cannot be launched
 twice as it is). Every argument must stay alive and keep its memory while the launch is used
-(`BatchSimulation` holds them).
+(`BatchSimulation` holds them). A Python int argument (an i32 scalar) is bound by value.
 """
 from __future__ import annotations
 
@@ -17,6 +17,8 @@ import numpy as np
 from taichi.lang import impl
 from taichi.lang._ndarray import Ndarray
 from taichi.types import primitive_types
+
+SIGNED_INT_IDS = {id(t) for t in (primitive_types.i8, primitive_types.i16, primitive_types.i32, primitive_types.i64)}
 
 
 class PreparedLaunch:
@@ -32,6 +34,11 @@ class PreparedLaunch:
             needed = arg.annotation
             if isinstance(v, Ndarray):
                 setters.append((ctx.set_arg_ndarray, ((i,), v.arr)))
+                continue
+            if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+                if id(needed) not in SIGNED_INT_IDS:
+                    raise TypeError(f"argument {arg.name}: a Python int is bound only to a signed integer parameter")
+                setters.append((ctx.set_arg_int, ((i,), int(v))))
                 continue
             shape = tuple(v.shape)
             if needed.dtype is not None and id(needed.dtype) not in primitive_types.type_ids:

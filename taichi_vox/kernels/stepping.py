@@ -7,16 +7,15 @@ simulated, an instance the lazy deck's kernel flagged (`_replay_flagged`).
 from __future__ import annotations
 
 import numpy as np
-import taichi as ti
 import torch
 
 from ..envs.worlds import EPISODE_STEPS
 from .controller_plan import ControllerPlan
 from .deck_recording import shared_deck
 from .episode import snapshot_kernel
+from .launch import PreparedLaunch
 from .layout import CONTROLLER, DECK, INSTANCE, STEP_OUT
 from .rewards import TaskRules
-from .runtime import vector_ndarray
 
 
 class SteppingAPI:
@@ -127,14 +126,17 @@ class SteppingAPI:
                 out[:, D + STEP_OUT.truncated])
 
     def point_state(self) -> np.ndarray:
-        """(N, 2, points, 2) float64: every point's position and velocity (RK4 state), copied
-        on the device into a compact buffer first (one host transfer of just these)."""
+        """(N, 2, points, 2) float64, a new array: every point's position and velocity (RK4
+        state), gathered on the device into a compact host array by one prepared launch (one
+        host transfer of just these, no Taichi launch path and no to_numpy)."""
         N, _, n_points = self.pstate_shape
-        if self._snapshot_buffer is None or self._snapshot_buffer.shape[0] != N * 2 * n_points:
-            real = ti.f64 if self.precision == "f64" else ti.f32
-            self._snapshot_buffer = vector_ndarray(real, (N * 2 * n_points,))
-        snapshot_kernel(self.precision, self.arch)(self.pstate, self._snapshot_buffer, N, n_points)
-        return self._snapshot_buffer.to_numpy().reshape(N, 2, n_points, 2).astype(np.float64)
+        prepared = self._snapshot_buffer
+        if prepared is None or prepared[0] is not self.pstate:  # (start() allocates a new point state)
+            host = np.empty((N * 2 * n_points, 2), dtype=self.real_np)
+            launch = PreparedLaunch(snapshot_kernel(self.precision, self.arch), (self.pstate, host, N, n_points))
+            prepared = self._snapshot_buffer = (self.pstate, host, launch)
+        prepared[2].launch()
+        return prepared[1].reshape(N, 2, n_points, 2).astype(np.float64)
 
 
 __all__ = ["SteppingAPI"]
