@@ -9,7 +9,8 @@ ndarrays, C-contiguous numpy arrays, contiguous torch tensors) is worked out onc
 launch only hands the same arguments to the launch context again (one call per argument: the
 launcher rewrites an ndarray's slot with its device address, so a context cannot be launched
 twice as it is). Every argument must stay alive and keep its memory while the launch is used
-(`BatchSimulation` holds them). A Python int argument (an i32 scalar) is bound by value.
+(`BatchSimulation` holds them). A scalar argument (an int for a signed integer parameter, or a
+real) is bound by value.
 """
 from __future__ import annotations
 
@@ -35,10 +36,14 @@ class PreparedLaunch:
             if isinstance(v, Ndarray):
                 setters.append((ctx.set_arg_ndarray, ((i,), v.arr)))
                 continue
-            if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
-                if id(needed) not in SIGNED_INT_IDS:
-                    raise TypeError(f"argument {arg.name}: a Python int is bound only to a signed integer parameter")
-                setters.append((ctx.set_arg_int, ((i,), int(v))))
+            if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
+                if id(needed) in SIGNED_INT_IDS and isinstance(v, (int, np.integer)):
+                    setters.append((ctx.set_arg_int, ((i,), int(v))))
+                elif id(needed) in primitive_types.real_type_ids:
+                    setters.append((ctx.set_arg_float, ((i,), float(v))))
+                else:
+                    raise TypeError(f"argument {arg.name}: a scalar is bound only to a signed integer parameter "
+                                    f"(an int) or a real one, got {type(v).__name__} for {needed}")
                 continue
             shape = tuple(v.shape)
             if needed.dtype is not None and id(needed.dtype) not in primitive_types.type_ids:
