@@ -1,6 +1,6 @@
 """Speed of EvoGym's tutorial walker task (envs/simple_env.py) on taichi_vox against EvoGym 2.0.0, in one run.
 
-    python bench/evogym_custom_task.py [--envs 256] [--steps 200] [--workers 2] [--arch cpu]
+    python bench/evogym_custom_task.py [--envs 256] [--steps 200] [--workers 2] [--arch cpu] [--blocks 1]
 
 Rows (env steps per second, random actions in [0.6, 1.6], the tutorial's 5x5 walker body):
 
@@ -16,9 +16,10 @@ Rows (env steps per second, random actions in [0.6, 1.6], the tutorial's 5x5 wal
 * taichi_vox, the single-env port (envs/simple_env.py with its imports changed);
 * EvoGym, the tutorial's single env.
 
-Each row steps `--warmup` steps first (untimed: kernel loads, process starts). The table gives
-each row's ratio against its EvoGym baseline measured in the same run, before and after the
-taichi_vox rows (their mean).
+Each row steps `--warmup` steps first (untimed: kernel loads, process starts); with `--blocks K` the
+three batched rows are timed in turn in K blocks of steps (drift then falls on all three alike).
+The table gives each row's ratio against its EvoGym baseline measured in the same run, before and
+after the taichi_vox rows (their mean).
 """
 from __future__ import annotations
 
@@ -89,20 +90,22 @@ def taichi_rows(args) -> dict:
 
     body = np.array(BODY)
     rng = np.random.default_rng(0)
-    out = {}
-    vec = EvoTaskVectorEnv(SimpleWalkerBatched, args.envs, max_episode_steps=500, body=body, arch=args.arch)
-    vec.reset(seed=0)
-    A = vec.single_action_space.shape[0]
-    out["batched"] = args.envs * timed_steps(vec.step, lambda: rng.uniform(0.6, 1.6, size=(args.envs, A)),
-                                             args.steps, args.warmup)
-    kernel = VoxelVectorEnv(SIMPLE_WALKER_KERNEL, args.envs, body=body, arch=args.arch)
-    kernel.reset(seed=0)
-    out["kernel"] = args.envs * timed_steps(kernel.step, lambda: rng.uniform(0.6, 1.6, size=(args.envs, A)),
-                                            args.steps, args.warmup)
-    builtin = VoxelVectorEnv("Walker-v0", args.envs, body=body, arch=args.arch)
-    builtin.reset(seed=0)
-    out["builtin"] = args.envs * timed_steps(builtin.step, lambda: rng.uniform(0.6, 1.6, size=(args.envs, A)),
-                                             args.steps, args.warmup)
+    vectors = {
+        "batched": EvoTaskVectorEnv(SimpleWalkerBatched, args.envs, max_episode_steps=500, body=body, arch=args.arch),
+        "kernel": VoxelVectorEnv(SIMPLE_WALKER_KERNEL, args.envs, body=body, arch=args.arch),
+        "builtin": VoxelVectorEnv("Walker-v0", args.envs, body=body, arch=args.arch),
+    }
+    seconds = dict.fromkeys(vectors, 0.0)
+    for vec in vectors.values():
+        vec.reset(seed=0)
+    A = vectors["batched"].single_action_space.shape[0]
+    per_block = [args.steps // args.blocks + (k < args.steps % args.blocks) for k in range(args.blocks)]
+    for k, steps in enumerate(per_block):  # the rows in turn, block by block (one block: one row after another)
+        for name, vec in vectors.items():
+            rate = timed_steps(vec.step, lambda: rng.uniform(0.6, 1.6, size=(args.envs, A)), steps,
+                               args.warmup if k == 0 else 0)
+            seconds[name] += steps / rate
+    out = {name: args.envs * args.steps / seconds[name] for name in vectors}
     env = gym.wrappers.TimeLimit(SimpleWalkerEnvClass(body), 500)
     env.reset(seed=0)
 
@@ -120,6 +123,9 @@ def main(argv=None) -> int:
     ap.add_argument("--envs", type=int, default=256)
     ap.add_argument("--steps", type=int, default=200, help="timed vector steps per row (single envs: 5x)")
     ap.add_argument("--warmup", type=int, default=20)
+    ap.add_argument("--blocks", type=int, default=1,
+                    help="time the three 256-env rows in turn in this many blocks of steps each (they then see "
+                         "the same minutes of a drifting machine; 1: one row after another)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--arch", default="cpu")
     ap.add_argument("--python", type=Path, default=DEFAULT_PYTHON, help="the EvoGym venv's python")
@@ -127,6 +133,8 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=600.0)
     ap.add_argument("--evogym-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if not 1 <= args.blocks <= args.steps:
+        ap.error(f"--blocks must be between 1 and --steps ({args.steps}), got {args.blocks}")
     if args.evogym_child:
         evogym_child(args)
         return 0
