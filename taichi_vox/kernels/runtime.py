@@ -7,11 +7,13 @@ Starting on arch=x64"); both are kept out of the package's output unless asked f
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import io
 import os
 import threading
 import weakref
 
+import numpy as np
 import taichi as ti
 from taichi.lang import impl
 
@@ -55,6 +57,21 @@ def vector_ndarray(real, shape) -> ti.Ndarray:
     arr = ti.ndarray(dtype=ti.types.vector(2, real), shape=shape)
     weakref.finalize(arr, _delete_ndarray, impl.get_runtime().prog, arr.arr)
     return arr
+
+
+def host_view(arr: ti.Ndarray, dtype) -> np.ndarray:
+    """A numpy view of a CPU ndarray's memory, element axes last: no copy and no kernel launch.
+    Valid while `arr` lives (the caller holds it) and between launches (a CPU launch returns when
+    the kernel is done); on other archs the memory is the device's, which this refuses."""
+    if impl.current_cfg().arch != ti.cpu:
+        raise ValueError("host_view reads a CPU ndarray's memory; on a device copy it with to_numpy")
+    shape = tuple(arr.arr.total_shape())
+    dtype = np.dtype(dtype)
+    if arr.arr.element_size() * arr.arr.nelement() != dtype.itemsize * int(np.prod(shape)):
+        raise ValueError(f"host_view: a {arr.arr.element_size()}-byte element is not {shape[len(arr.shape):]} {dtype}")
+    ptr = impl.get_runtime().prog.get_ndarray_data_ptr_as_int(arr.arr)
+    raw = (ctypes.c_char * (dtype.itemsize * int(np.prod(shape)))).from_address(ptr)
+    return np.frombuffer(raw, dtype=dtype).reshape(shape)
 
 
 def real_type(precision: str):

@@ -14,8 +14,9 @@ from .controller_plan import ControllerPlan
 from .deck_recording import shared_deck
 from .episode import snapshot_kernel
 from .launch import PreparedLaunch
-from .layout import CONTROLLER, DECK, INSTANCE, STEP_OUT
+from .layout import CONTROLLER, DECK, INSTANCE, POINT, STEP_OUT
 from .rewards import TaskRules
+from .runtime import host_view
 
 
 class SteppingAPI:
@@ -127,16 +128,23 @@ class SteppingAPI:
 
     def point_state(self) -> np.ndarray:
         """(N, 2, points, 2) float64, a new array: every point's position and velocity (RK4
-        state), gathered on the device into a compact host array by one prepared launch (one
-        host transfer of just these, no Taichi launch path and no to_numpy)."""
+        state). On CPU a copy out of the point state's own memory (`runtime.host_view`: no
+        launch); on a device gathered there into a compact host array by one prepared launch
+        (one transfer of just these, no Taichi launch path and no to_numpy)."""
         N, _, n_points = self.pstate_shape
         prepared = self._snapshot_buffer
         if prepared is None or prepared[0] is not self.pstate:  # (start() allocates a new point state)
-            host = np.empty((N * 2 * n_points, 2), dtype=self.real_np)
-            launch = PreparedLaunch(snapshot_kernel(self.precision, self.arch), (self.pstate, host, N, n_points))
-            prepared = self._snapshot_buffer = (self.pstate, host, launch)
-        prepared[2].launch()
-        return prepared[1].reshape(N, 2, n_points, 2).astype(np.float64)
+            if self.arch == "cpu":
+                view = host_view(self.pstate, self.real_np).reshape(N, POINT.count, n_points, 2)
+                prepared = (self.pstate, view[:, POINT.pos:POINT.vel + 1], None)
+            else:
+                host = np.empty((N * 2 * n_points, 2), dtype=self.real_np)
+                launch = PreparedLaunch(snapshot_kernel(self.precision, self.arch), (self.pstate, host, N, n_points))
+                prepared = (self.pstate, host.reshape(N, 2, n_points, 2), launch)
+            self._snapshot_buffer = prepared
+        if prepared[2] is not None:
+            prepared[2].launch()
+        return np.array(prepared[1], dtype=np.float64)
 
 
 __all__ = ["SteppingAPI"]

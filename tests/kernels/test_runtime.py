@@ -1,5 +1,6 @@
 """What keeps kernel loads short: the memoised source-position messages of `kernels.runtime` are
-Taichi's own, node for node, and the shared structs go to Taichi functions by reference."""
+Taichi's own, node for node, and the shared structs go to Taichi functions by reference. `host_view` reads a CPU
+ndarray's memory in place."""
 
 import ast
 import inspect
@@ -71,3 +72,19 @@ def test_every_taichi_function_takes_the_shared_structs_by_reference():
                 plain += [f"{path.name}:{node.name}({a.arg})" for a in node.args.args if a.arg in ("d", "ph")
                           and not (a.annotation and ast.unparse(a.annotation) == "ti.template()")]
     assert not plain, plain
+
+
+def test_host_view_reads_a_cpu_ndarray_in_place():
+    import numpy as np
+
+    from taichi_vox.kernels.runtime import host_view, vector_ndarray
+
+    ensure_runtime("cpu")
+    arr = vector_ndarray(ti.f64, (3,))
+    arr.from_numpy(np.arange(6.0).reshape(3, 2))
+    view = host_view(arr, np.float64)
+    np.testing.assert_array_equal(view, np.arange(6.0).reshape(3, 2))
+    arr.from_numpy(-np.arange(6.0).reshape(3, 2))  # the ndarray's memory itself: no copy was taken
+    np.testing.assert_array_equal(view, -np.arange(6.0).reshape(3, 2))
+    with pytest.raises(ValueError, match="host_view"):
+        host_view(arr, np.float32)
