@@ -7,16 +7,16 @@ simulated, an instance the lazy deck's kernel flagged (`_replay_flagged`).
 from __future__ import annotations
 
 import numpy as np
-import taichi as ti
 import torch
 
 from ..envs.worlds import EPISODE_STEPS
 from .controller_plan import ControllerPlan
 from .deck_recording import shared_deck
 from .episode import snapshot_kernel
-from .layout import CONTROLLER, DECK, INSTANCE, STEP_OUT
+from .launch import PreparedLaunch
+from .layout import CONTROLLER, DECK, INSTANCE, POINT, STEP_OUT
 from .rewards import TaskRules
-from .runtime import vector_ndarray
+from .runtime import host_view
 
 
 class SteppingAPI:
@@ -128,14 +128,24 @@ class SteppingAPI:
                 out[:, D + STEP_OUT.truncated])
 
     def point_state(self) -> np.ndarray:
-        """(N, 2, points, 2) float64: every point's position and velocity (RK4 state), copied
-        on the device into a compact buffer first (one host transfer of just these)."""
+        """(N, 2, points, 2) float64, a new array: every point's position and velocity (RK4
+        state). On CPU a copy out of the point state's own memory (`runtime.host_view`: no
+        launch); on a device gathered there into a compact host array by one prepared launch
+        (one transfer of just these, no Taichi launch path and no to_numpy)."""
         N, _, n_points = self.pstate_shape
-        if self._snapshot_buffer is None or self._snapshot_buffer.shape[0] != N * 2 * n_points:
-            real = ti.f64 if self.precision == "f64" else ti.f32
-            self._snapshot_buffer = vector_ndarray(real, (N * 2 * n_points,))
-        snapshot_kernel(self.precision, self.arch)(self.pstate, self._snapshot_buffer, N, n_points)
-        return self._snapshot_buffer.to_numpy().reshape(N, 2, n_points, 2).astype(np.float64)
+        prepared = self._snapshot_buffer
+        if prepared is None or prepared[0] is not self.pstate:  # (start() allocates a new point state)
+            if self.arch == "cpu":
+                view = host_view(self.pstate, self.real_np).reshape(N, POINT.count, n_points, 2)
+                prepared = (self.pstate, view[:, POINT.pos:POINT.vel + 1], None)
+            else:
+                host = np.empty((N * 2 * n_points, 2), dtype=self.real_np)
+                launch = PreparedLaunch(snapshot_kernel(self.precision, self.arch), (self.pstate, host, N, n_points))
+                prepared = (self.pstate, host.reshape(N, 2, n_points, 2), launch)
+            self._snapshot_buffer = prepared
+        if prepared[2] is not None:
+            prepared[2].launch()
+        return np.array(prepared[1], dtype=np.float64)
 
 
 __all__ = ["SteppingAPI"]
