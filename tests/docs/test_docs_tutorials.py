@@ -43,10 +43,15 @@ def test_tutorial_blocks_run(page, tmp_path):
     tvox_launcher(tmp_path / "bin")
     work = tmp_path / "work"
     work.mkdir()
-    for block in code_blocks(page.read_text()):
+    for k, block in enumerate(code_blocks(page.read_text())):
         if block.lang not in RUN_LANGUAGES:
             continue
-        cmd = ["bash", "-euo", "pipefail", "-c", block.code] if block.lang == "bash" else [sys.executable, "-c", block.code]
+        if block.lang == "bash":
+            cmd = ["bash", "-euo", "pipefail", "-c", block.code]
+        else:  # a file, as a user runs a script (Taichi reads a ti.func's source from its file)
+            script = work / f"block_{k}.py"
+            script.write_text(block.code)
+            cmd = [sys.executable, str(script)]
         start = time.perf_counter()
         try:
             proc = subprocess.run(cmd, cwd=work, env=env, capture_output=True, text=True, timeout=BLOCK_TIMEOUT_S)
