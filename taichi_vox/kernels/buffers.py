@@ -228,7 +228,7 @@ class KernelBuffers:
 
     def _copy_state(self) -> dict:
         """A copy of every buffer the kernel writes (into twins kept for the next copy)."""
-        twins = self.__dict__.setdefault("_state_twins", {})
+        twins = self._state_twins
         for name, buf in self._buffers.items():
             if name in self._READ_ONLY:
                 continue

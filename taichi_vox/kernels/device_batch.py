@@ -51,6 +51,7 @@ class DeviceBatch(KernelBuffers):
         # (hundreds of steps of the whole movable world) would cost more than it saves
         self.lazy_deck = lazy_deck and not loop_capped(arch)
         self.substeps_per_launch = physics.substeps  # there: halved while a part does not run whole
+        self._state_twins = {}  # there: copies of the state a part's launch writes (`_copy_state`)
         self.physics = physics
         self.real_np = np.float64 if precision == "f64" else np.float32
         self.real_torch = torch.float64 if precision == "f64" else torch.float32

@@ -180,8 +180,10 @@ def loop_capped(backend: str) -> bool:
     in all (one counter per SIMD group of invocations, never reset); an env step of the bridge
     world runs more. The kernel then reports whether a launch ran whole, and the host launches
     an env step in parts that fit (`buffers.KernelBuffers._launch_step`)."""
+    if backend != "vulkan":
+        return False
     devices = vulkan_devices()
-    return backend == "vulkan" and bool(devices) and all(d.software for d in devices)
+    return bool(devices) and all(d.software for d in devices)
 
 
 def torch_device(backend: str) -> str:
