@@ -372,6 +372,13 @@ def render_champion(run_dir, out_dir, *, n_frames: int = 15, gif: bool = True, s
     if kind == "landscape":
         raise ValueError(f"{run_dir} is {KIND_NAMES[kind]}, which holds no champion episode: tvox landscape "
                          "draws its figures (DIRECTORY/figures); render one of its bodies with tvox evolve or tvox ppo")
+    if kind == "unknown":
+        runs = RunDir.below(run_dir, RunDir.CHAMPION)
+        if runs:  # an experiment folder (tvox evolve --seeds, tvox grid): name the runs inside it
+            names = [str(r.path.relative_to(run_dir)) for r in runs]
+            shown = ", ".join(names[:4]) + (f" and {len(names) - 4} more" if len(names) > 4 else "")
+            raise ValueError(f"{run_dir} holds {len(names)} runs, not one: render one of them ({shown}), "
+                             f"e.g. tvox render {runs[0].path}")
     rd, out_dir = RunDir(run_dir), Path(out_dir)
     cfg = rd.read_config()
     champ = rd.read_champion()

@@ -142,3 +142,10 @@ def test_figures_and_render_from_the_runs(evolved, tmp_path):
     assert res.exit_code != 0 and "Traceback" not in res.output
     res = CliRunner().invoke(cli.main, ["render", str(tmp_path / "render")])
     assert res.exit_code != 0 and "cannot read the champion" in res.output
+
+
+def test_render_of_an_experiment_folder_names_its_runs(evolved):
+    res = invoke(["render", str(evolved / "walker4-fixed"), *TINY])
+    assert res.exit_code != 0
+    line = res.output.strip().splitlines()[-1]
+    assert "holds 2 runs, not one" in line and "seed1, seed2" in line and "tvox render" in line, res.output
