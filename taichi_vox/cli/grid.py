@@ -5,16 +5,19 @@ from pathlib import Path
 
 import click
 
-from .options import (SCORING_RULE, arch_option, checkpoint_every_option, fail, out_option, population_option,
-                      precision_option, seeds_option, steps_option)
+from .options import (SCORING_RULE, arch_option, checkpoint_every_option, env_module_option, fail, out_option,
+                      population_option, precision_option, seeds_option, steps_option)
 from .progress import ProgressLine, graceful_interrupt
 
 
 @click.command()
+@env_module_option(help="A Python file (tasks.py) or module (my_pkg.tasks) that defines tasks with "
+                        "taichi_vox.register_task: their ids then name settings (MyTask-v0:5), and on Ray every "
+                        "worker imports it before its group (repeatable). Each run's config.json records it.")
 @click.option("--settings", default="W5,W7,B5,B7", show_default=True,
               help="Comma-separated settings: the paper's (W=walker, B=bridge, then a body size in 3..10: W5; the "
-                   "paper ran 5 and 7) or an EvoGym task id, a colon and a size its world holds (Climber-v0:5; "
-                   "Walker-v0:5 is W5). " + SCORING_RULE + ".")
+                   "paper ran 5 and 7), an EvoGym task id, a colon and a size its world holds (Climber-v0:5; "
+                   "Walker-v0:5 is W5), or a task of --env-module's the same way. " + SCORING_RULE + ".")
 @click.option("--controllers", default="fixed,modular", show_default=True, help="Comma-separated co-optimised controllers.")
 @click.option("--algorithms", default="afpo", show_default=True,
               help="Comma-separated search strategies, one more grid axis: afpo, innovation-protection, map-elites, ga "
@@ -54,6 +57,7 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
                         checkpoint_every=checkpoint_every)
     except ValueError as exc:
         fail(exc)
+    worker_setup = _worker_setup(plan) if ray_address is not None else None
     bar = ProgressLine("grid", "tasks")
 
     def progress(state):
@@ -65,7 +69,7 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
         with graceful_interrupt() as stop:
             state = run_grid(plan, out, ray_address=ray_address, max_parallel=max_parallel,
                              report=grid_figures_and_report, progress=progress, use_gpu=gpu_per_task,
-                             should_stop=stop)
+                             should_stop=stop, worker_setup=worker_setup)
     except (ValueError, OSError) as exc:
         bar.close()
         fail(exc)
@@ -77,3 +81,15 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
         click.echo(f"{stage}: {done}/{total} done")
     click.echo(f"report: {Path(out) / 'report.md'}")
     click.echo(f"browser page: {Path(out) / 'view.html'} (tvox view {out} --serve to watch it live)")
+
+
+def _worker_setup(plan):
+    """What a Ray worker runs before its group: importing the --env-module files or modules that
+    registered the plan's tasks of your own (None when it has none)."""
+    import functools
+
+    from ..envs.tasks.registry import CUSTOM_TASK_SOURCES
+    from ..evogym_api.tasks import load_env_modules
+
+    specs = sorted({CUSTOM_TASK_SOURCES.get(cfg.env, "") for cfg in plan.coopt_configs()} - {""})
+    return functools.partial(load_env_modules, tuple(specs)) if specs else None

@@ -191,14 +191,17 @@ class GridState:
 
 
 def run_group(config_dict: dict, run_dirs: list[str], bodies: list | None = None, stop_file: str | None = None,
-              should_stop: Callable[[], bool] | None = None) -> dict:
+              should_stop: Callable[[], bool] | None = None, worker_setup: Callable[[], object] | None = None) -> dict:
     """Run one setting x controller group to completion (in this process or a Ray worker),
     holding its run directories' locks; it stops early, checkpointed, once `should_stop()` is
-    true or `stop_file` exists ("complete" is then False)."""
+    true or `stop_file` exists ("complete" is then False). `worker_setup` runs first (on Ray:
+    registering the tasks of `tvox grid --env-module` in the worker)."""
     import numpy as np
 
     from .afpo import run_evolution
 
+    if worker_setup is not None:
+        worker_setup()
     cfg = EvolutionConfig(**config_dict)
     frozen = None if bodies is None else [np.asarray(b) for b in bodies]
     if should_stop is None and stop_file is not None:
@@ -221,9 +224,11 @@ def _config_dict(cfg: EvolutionConfig) -> dict:
 class Executor:
     """Runs group tasks: locally (in order) or on Ray (in parallel, with retries)."""
 
-    def __init__(self, ray_address: str | None = None, max_parallel: int | None = None, use_gpu: bool = False):
+    def __init__(self, ray_address: str | None = None, max_parallel: int | None = None, use_gpu: bool = False,
+                 worker_setup: Callable[[], object] | None = None):
         self.ray = None
         self.max_parallel = max_parallel
+        self.worker_setup = worker_setup  # run by each Ray task before its group (this process needs none)
         if ray_address is not None:
             try:
                 import ray
@@ -264,7 +269,7 @@ class Executor:
                 stop_file.write_text("stop\n")
             while queue and len(pending) < limit:
                 key, cfg, dirs, bodies = queue.pop(0)
-                pending[self.remote.remote(cfg, dirs, bodies, str(stop_file))] = key
+                pending[self.remote.remote(cfg, dirs, bodies, str(stop_file), None, self.worker_setup)] = key
             if not pending:
                 break
             ready, _ = self.ray.wait(list(pending), num_returns=1, timeout=1.0)
@@ -284,20 +289,26 @@ class Executor:
 
 def run_grid(plan: GridPlan, out, *, ray_address: str | None = None, max_parallel: int | None = None,
              report: Callable[[Path], None] | None = None, progress: Callable[[GridState], None] | None = None,
-             use_gpu: bool = False, should_stop: Callable[[], bool] | None = None) -> GridState:
+             use_gpu: bool = False, should_stop: Callable[[], bool] | None = None,
+             worker_setup: Callable[[], object] | None = None) -> GridState:
     """Run (or resume) the four stages of `plan` under `out`; returns the final grid state
-    (`state.stopped` when `should_stop` stopped it: rerunning resumes). Holds the grid's lock."""
+    (`state.stopped` when `should_stop` stopped it: rerunning resumes). Holds the grid's lock.
+    `worker_setup` (picklable) runs in each Ray task before its group: registered tasks are
+    per process, so a grid of them on Ray passes what registers them
+    (`functools.partial(taichi_vox.evogym_api.tasks.load_env_modules, specs)`, as `tvox grid --env-module` does)."""
     out = Path(out)
     with lock_dir(out, "grid"):
         stop_file = out / STOP_FILE
         stop_file.unlink(missing_ok=True)  # left by a stopped run: this one starts afresh
         try:
-            return _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, should_stop, stop_file)
+            return _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, should_stop, stop_file,
+                             worker_setup)
         finally:
             stop_file.unlink(missing_ok=True)
 
 
-def _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, should_stop, stop_file) -> GridState:
+def _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, should_stop, stop_file,
+              worker_setup) -> GridState:
     from .champions import cross_evaluate, load_champions, retrain_plans
 
     state = GridState(out, plan)
@@ -311,7 +322,7 @@ def _run_grid(plan, out, ray_address, max_parallel, report, progress, use_gpu, s
         state.task("evaluate/fixed-on-modular", "evaluate")
     state.task("figures", "figures")
     state.save()
-    executor = Executor(ray_address, max_parallel, use_gpu)
+    executor = Executor(ray_address, max_parallel, use_gpu, worker_setup)
 
     def finish(key: str, info: dict):
         t = state.tasks[key]

@@ -116,7 +116,9 @@ def parse_setting(name: str) -> tuple[str, int]:
         task, _, digits = raw.rpartition(":")
         task_id = _task_id(task)
         if task_id is None:
-            raise ValueError(f"setting {raw!r}: " + unknown_name("task", task.strip(), task_ids()))
+            own = ("; a task of your own needs --env-module with the file that registers it"
+                   if TASK_ID_FORM.fullmatch(task.strip()) else "")
+            raise ValueError(f"setting {raw!r}: " + unknown_name("task", task.strip(), task_ids()) + own)
         if not digits.strip().isdigit():
             raise ValueError(f"setting {raw!r} is not like '{task_id}:5' (task id, a colon, then the size)")
         return task_id, _check_size(raw, int(digits))

@@ -216,6 +216,13 @@ def _resolved(path) -> str:
 _LOADED_MODULES: dict[str, tuple[str, ...]] = {}  # --env-module spec (resolved) -> the task ids it registered
 
 
+def load_env_modules(specs) -> tuple[str, ...]:
+    """`load_env_module` of each spec in turn (what a Ray worker of `tvox grid --env-module`
+    runs before its group, so that it knows the tasks the command's process registered); the ids
+    they registered."""
+    return tuple(t for spec in specs for t in load_env_module(spec))
+
+
 def load_env_module(spec: str) -> tuple[str, ...]:
     """Import a Python file (``tasks.py``, ``path/to/tasks.py``) or a module (``my_pkg.tasks``)
     that calls `register_task`, once per process, and return the ids it registered; each is

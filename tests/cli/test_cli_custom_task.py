@@ -92,3 +92,44 @@ def test_a_run_of_a_task_this_process_does_not_know_keeps_its_names_and_says_wha
     assert unregistered_task({"env": TASK}) is None and unregistered_task({"env": "walker"}) is None
     assert setting_name("Nowhere-v3", 5) == "Nowhere-v3:5"
     assert experiment_name("Nowhere-v3", 5, "fixed") == "Nowhere-v3-5-fixed"
+
+
+GRID_TINY = ["--controllers", "fixed", "--seeds", "1", "--generations", "1", "--population", "2", "--steps", "20",
+             "--arch", "cpu"]
+
+
+def test_grid_of_a_registered_task_runs_every_stage_and_records_its_module(tmp_path):
+    out = tmp_path / "grid"
+    res = invoke(["grid", "--env-module", str(EXAMPLE), "--settings", f"{TASK}:5", *GRID_TINY, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    for stage in ("coopt", "retrain"):
+        assert f"{stage}: 1/1 done" in res.output
+    for run in (out / "coopt" / f"{TASK}-5-fixed" / "seed1", out / "retrain" / f"{TASK}-5-fixed-retrain-modular" / "seed1"):
+        config = json.loads((run / "config.json").read_text())
+        assert config["env"] == TASK and config["env_module"] == str(EXAMPLE.resolve()), run
+    assert f"{TASK}:5" in (out / "report.md").read_text()
+    again = invoke(["grid", "--env-module", str(EXAMPLE), "--settings", f"{TASK}:5", *GRID_TINY, "--out", str(out)])
+    assert again.exit_code == 0 and "coopt: 1/1 done" in again.output, again.output  # finished: nothing redone
+
+
+def test_grid_names_env_module_for_a_task_id_it_does_not_know(tmp_path):
+    res = invoke(["grid", "--settings", "Nowhere-v3:5", *GRID_TINY, "--out", str(tmp_path / "grid")])
+    assert res.exit_code == 1 and len(res.output.strip().splitlines()) == 1, res.output
+    assert "unknown task 'Nowhere-v3'" in res.output and "needs --env-module" in res.output
+    assert not (tmp_path / "grid").exists()
+
+
+@pytest.mark.slow
+def test_grid_of_a_registered_task_on_ray_registers_it_in_the_workers(tmp_path):
+    """Ray's workers are processes of their own: each imports --env-module's file before its group."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "grid"
+    res = subprocess.run([sys.executable, "-c", "from taichi_vox.cli import main; main()", "grid", "--env-module",
+                          str(EXAMPLE), "--settings", f"{TASK}:5", *GRID_TINY, "--out", str(out),
+                          "--ray-address", "local", "--max-parallel", "1"],
+                         capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "retrain: 1/1 done" in res.stdout
+    assert json.loads((out / "coopt" / f"{TASK}-5-fixed" / "seed1" / "config.json").read_text())["env"] == TASK
