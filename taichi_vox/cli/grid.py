@@ -5,8 +5,8 @@ from pathlib import Path
 
 import click
 
-from .options import (SCORING_RULE, arch_option, checkpoint_every_option, env_module_option, fail, out_option,
-                      population_option, precision_option, seeds_option, steps_option)
+from .options import (SCORING_RULE, arch_option, checkpoint_every_option, env_module_option, env_module_worker_setup,
+                      fail, out_option, population_option, precision_option, seeds_option, steps_option)
 from .progress import ProgressLine, graceful_interrupt
 
 
@@ -57,7 +57,8 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
                         checkpoint_every=checkpoint_every)
     except ValueError as exc:
         fail(exc)
-    worker_setup = _worker_setup(plan) if ray_address is not None else None
+    worker_setup = (env_module_worker_setup(cfg.env for cfg in plan.coopt_configs())
+                    if ray_address is not None else None)
     bar = ProgressLine("grid", "tasks")
 
     def progress(state):
@@ -82,14 +83,3 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
     click.echo(f"report: {Path(out) / 'report.md'}")
     click.echo(f"browser page: {Path(out) / 'view.html'} (tvox view {out} --serve to watch it live)")
 
-
-def _worker_setup(plan):
-    """What a Ray worker runs before its group: importing the --env-module files or modules that
-    registered the plan's tasks of your own (None when it has none)."""
-    import functools
-
-    from ..envs.tasks.registry import CUSTOM_TASK_SOURCES
-    from ..evogym_api.tasks import load_env_modules
-
-    specs = sorted({CUSTOM_TASK_SOURCES.get(cfg.env, "") for cfg in plan.coopt_configs()} - {""})
-    return functools.partial(load_env_modules, tuple(specs)) if specs else None

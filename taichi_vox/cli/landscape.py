@@ -6,11 +6,12 @@ import sys
 import click
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
-from .options import (arch_option, env_option, fail, out_option, population_option, precision_option,
-                      single_seed_option, steps_option)
+from .options import (arch_option, env_module_option, env_module_worker_setup, env_option, fail, out_option,
+                      population_option, precision_option, single_seed_option, steps_option)
 
 
 @click.command()
+@env_module_option()
 @env_option(default="walker", show_default=True)
 @click.option("--size", type=int, default=3, show_default=True,
               help="Box side, 3..5: every valid SIZE x SIZE body (4 and 5 need --sample).")
@@ -79,7 +80,8 @@ def landscape(env, size, generations, controller, sample, seed, sources, shard, 
                f"of {size}x{size} in {env}, {generations} generations each, chunks of {chunk_size}", err=True)
     if ray_address is not None:
         summaries = run_shards_on_ray(plan, out, shards or 1, ray_address=ray_address, arch=arch,
-                                      checkpoint_every=checkpoint_every, use_gpu=arch == "cuda")
+                                      checkpoint_every=checkpoint_every, use_gpu=arch == "cuda",
+                                      worker_setup=env_module_worker_setup([env]))
         summary = summaries[-1]
     else:
         summary, stop = _run_with_progress(plan, out, part, arch, checkpoint_every, run_landscape, graceful_interrupt)

@@ -115,6 +115,19 @@ def _load_env_modules(ctx, param, values):
     return values
 
 
+def env_module_worker_setup(env_ids):
+    """What a Ray worker runs before its work: importing the --env-module files or modules that
+    registered these task ids (None when none of them is a task of your own). Registered tasks
+    are per process, and a worker is a process of its own."""
+    import functools
+
+    from ..envs.tasks.registry import CUSTOM_TASK_SOURCES
+    from ..evogym_api.tasks import load_env_modules
+
+    specs = sorted({CUSTOM_TASK_SOURCES.get(env, "") for env in env_ids} - {""})
+    return functools.partial(load_env_modules, tuple(specs)) if specs else None
+
+
 ENV_MODULE_HELP = ("A Python file (tasks.py) or module (my_pkg.tasks) that defines tasks with "
                    "taichi_vox.register_task; their ids then name --env, and the runs of them are read "
                    "(repeatable). A run's config.json records it.")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import click
 
-from .options import arch_option, env_option, fail, steps_option
+from .options import arch_option, env_module_option, env_option, fail, steps_option
 
 EXAMPLE_BODIES = (
     [[3, 3, 3, 3, 3], [3, 3, 3, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3], [3, 3, 0, 3, 3]],
@@ -13,6 +13,7 @@ EXAMPLE_BODIES = (
 
 
 @click.command()
+@env_module_option()
 @env_option(default="walker", show_default=True)
 @steps_option()
 @arch_option()

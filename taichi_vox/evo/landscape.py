@@ -47,7 +47,7 @@ from typing import Callable
 import numpy as np
 
 from ..controllers.constants import LEARNABLE_CONTROLLERS
-from .config import EvolutionConfig, check_env, check_size_fits
+from .config import EvolutionConfig, check_env, check_size_fits, custom_task_record
 from .settings import MIN_SIZE
 
 N_MATERIALS = 5
@@ -274,6 +274,9 @@ class LandscapePlan:
             del d["bodies"]
         else:
             d["bodies"] = list(self.bodies)
+        task = custom_task_record(self.env).get("task")
+        if task is not None:  # a registered task: its definition, which a resumed run must match
+            d["task"] = task
         return d
 
     def body_ids(self) -> np.ndarray:
@@ -390,9 +393,11 @@ def run_landscape(plan: LandscapePlan, out, *, shard: tuple[int, int] = (1, 1), 
 
 
 def run_shards_on_ray(plan: LandscapePlan, out, n_shards: int, *, ray_address: str = "local",
-                      arch: str = "cpu", checkpoint_every: int = 10, use_gpu: bool = False) -> list[dict]:
+                      arch: str = "cpu", checkpoint_every: int = 10, use_gpu: bool = False,
+                      worker_setup: Callable[[], object] | None = None) -> list[dict]:
     """Run shards 1/N .. N/N as Ray tasks (retried up to 3 times; each resumes where a failed
-    attempt stopped) into one `out` that every worker sees; returns their summaries."""
+    attempt stopped) into one `out` that every worker sees; returns their summaries.
+    `worker_setup` (picklable) runs in each task first: a registered task's module, as in `grid.run_grid`."""
     try:
         import ray
     except ImportError:
@@ -409,12 +414,16 @@ def run_shards_on_ray(plan: LandscapePlan, out, n_shards: int, *, ray_address: s
     LandscapeDir(out).open(plan.comparable())
     resources = {"num_gpus": 1} if use_gpu else {"num_cpus": 1}
     task = ray.remote(max_retries=3, **resources)(_run_shard)
-    refs = [task.remote(asdict(plan), str(out), (k, n_shards), arch, checkpoint_every) for k in range(1, n_shards + 1)]
+    refs = [task.remote(asdict(plan), str(out), (k, n_shards), arch, checkpoint_every, worker_setup)
+            for k in range(1, n_shards + 1)]
     summaries = ray.get(refs)
     return summaries + [run_landscape(plan, out, shard=(1, 1), arch=arch, checkpoint_every=checkpoint_every)]
 
 
-def _run_shard(plan: dict, out: str, shard: tuple[int, int], arch: str, checkpoint_every: int) -> dict:
+def _run_shard(plan: dict, out: str, shard: tuple[int, int], arch: str, checkpoint_every: int,
+               worker_setup: Callable[[], object] | None = None) -> dict:
+    if worker_setup is not None:
+        worker_setup()
     return run_landscape(LandscapePlan(**plan), out, shard=shard, arch=arch, checkpoint_every=checkpoint_every)
 
 

@@ -133,3 +133,36 @@ def test_grid_of_a_registered_task_on_ray_registers_it_in_the_workers(tmp_path):
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
     assert "retrain: 1/1 done" in res.stdout
     assert json.loads((out / "coopt" / f"{TASK}-5-fixed" / "seed1" / "config.json").read_text())["env"] == TASK
+
+
+LANDSCAPE_TINY = ["--env", TASK, "--size", "3", "--sample", "3", "--generations", "1", "--population", "2",
+                  "--steps", "20", "--arch", "cpu", "--no-figures"]
+
+
+def test_landscape_and_simulate_of_a_registered_task(tmp_path):
+    out = tmp_path / "landscape"
+    res = invoke(["landscape", "--env-module", str(EXAMPLE), *LANDSCAPE_TINY, "--out", str(out)])
+    assert res.exit_code == 0 and "1 of 1 chunks finished" in res.output, res.output
+    plan = json.loads((out / "landscape.json").read_text())
+    assert plan["env"] == TASK and [t["weight"] for t in plan["task"]["reward"]] == [1.0, -0.2, 0.5]
+    plan["task"]["reward"][2]["weight"] = 0.7  # as if the file's task had changed since
+    (out / "landscape.json").write_text(json.dumps(plan))
+    changed = invoke(["landscape", "--env-module", str(EXAMPLE), *LANDSCAPE_TINY, "--out", str(out)])
+    assert changed.exit_code == 1 and "task" in changed.output, changed.output
+    assert len(changed.output.strip().splitlines()) == 1, changed.output
+    scored = invoke(["simulate", "--env-module", str(EXAMPLE), "--env", TASK, "--steps", "20", "--arch", "cpu"])
+    assert scored.exit_code == 0 and scored.output.count("fitness") == 3, scored.output
+
+
+@pytest.mark.slow
+def test_landscape_of_a_registered_task_on_ray_registers_it_in_the_workers(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "landscape"
+    res = subprocess.run([sys.executable, "-c", "from taichi_vox.cli import main; main()", "landscape",
+                          "--env-module", str(EXAMPLE), *LANDSCAPE_TINY, "--out", str(out),
+                          "--ray-address", "local", "--shards", "1"],
+                         capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    assert "1 of 1 chunks finished" in res.stdout and (out / "landscape.parquet").exists()
