@@ -82,4 +82,3 @@ def grid(settings, controllers, algorithms, seeds, generations, retrain_generati
         click.echo(f"{stage}: {done}/{total} done")
     click.echo(f"report: {Path(out) / 'report.md'}")
     click.echo(f"browser page: {Path(out) / 'view.html'} (tvox view {out} --serve to watch it live)")
-
